@@ -1,0 +1,47 @@
+"""qpucm: constrained motion control of surgical tools through an incision.
+
+A rigid tool, straight or curved, follows a 3D path with its tip while its body
+passes through the incision point (RCM) or stays inside a wider hole (UCM).
+See the README for the notation table and the paper's equations.
+"""
+
+from . import paths, scenarios
+from .controller import BACKENDS, Command, Controller, StepErrors
+from .errors import InvalidArgumentError, QpucmError, UnknownNameError
+from .geometry import CurvedTool, SplineTool, StraightTool, Tool, ToolPoint
+from .hierarchy import ProjectionHierarchy
+from .scenario import PaperFigures, Scenario, aligned_start
+from .sim import Result, Trajectory, simulate
+from .tasks import ApproachTask, PathFollowingTask, RCMTask, TaskRecord, UCMTask
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "BACKENDS",
+    "ApproachTask",
+    "Command",
+    "Controller",
+    "CurvedTool",
+    "InvalidArgumentError",
+    "PaperFigures",
+    "PathFollowingTask",
+    "ProjectionHierarchy",
+    "QpucmError",
+    "RCMTask",
+    "Result",
+    "Scenario",
+    "SplineTool",
+    "StepErrors",
+    "StraightTool",
+    "TaskRecord",
+    "Tool",
+    "ToolPoint",
+    "Trajectory",
+    "UCMTask",
+    "UnknownNameError",
+    "__version__",
+    "aligned_start",
+    "paths",
+    "scenarios",
+    "simulate",
+]

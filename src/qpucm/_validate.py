@@ -1,0 +1,104 @@
+"""Input validation at the library boundary.
+
+Each helper normalises its input (``np.asarray``, float conversion) and raises
+:class:`~qpucm.errors.InvalidArgumentError` naming the argument and the
+expected range before any computation is done.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pinocchio as pin
+from numpy.typing import ArrayLike, NDArray
+
+from .errors import InvalidArgumentError
+
+
+def finite_float(name: str, value: object) -> float:
+    """Return ``value`` as a finite float."""
+    try:
+        x = float(value)  # type: ignore[arg-type]
+    except (TypeError, ValueError):
+        raise InvalidArgumentError(name, "a finite real number", value) from None
+    if not math.isfinite(x):
+        raise InvalidArgumentError(name, "a finite real number", value)
+    return x
+
+
+def positive(name: str, value: object) -> float:
+    """Return ``value`` as a float > 0."""
+    x = finite_float(name, value)
+    if x <= 0.0:
+        raise InvalidArgumentError(name, "a finite number > 0", value)
+    return x
+
+
+def non_negative(name: str, value: object) -> float:
+    """Return ``value`` as a float >= 0."""
+    x = finite_float(name, value)
+    if x < 0.0:
+        raise InvalidArgumentError(name, "a finite number >= 0", value)
+    return x
+
+
+def negative(name: str, value: object) -> float:
+    """Return ``value`` as a float < 0."""
+    x = finite_float(name, value)
+    if x >= 0.0:
+        raise InvalidArgumentError(name, "a finite number < 0", value)
+    return x
+
+
+def vector(name: str, value: ArrayLike, size: int) -> NDArray[np.float64]:
+    """Return ``value`` as a finite float array of shape ``(size,)``."""
+    try:
+        a = np.array(value, dtype=float).reshape(-1)
+    except (TypeError, ValueError):
+        raise InvalidArgumentError(name, f"a finite array of shape ({size},)", value) from None
+    if a.shape != (size,) or not np.all(np.isfinite(a)):
+        raise InvalidArgumentError(name, f"a finite array of shape ({size},)", value)
+    return a
+
+
+def points(name: str, value: ArrayLike, min_distinct: int = 2) -> NDArray[np.float64]:
+    """Return ``value`` as a finite ``(N, 3)`` array with >= ``min_distinct`` distinct points."""
+    try:
+        a = np.array(value, dtype=float)
+    except (TypeError, ValueError):
+        raise InvalidArgumentError(name, "a finite (N, 3) array of points", value) from None
+    if a.ndim != 2 or a.shape[1] != 3 or not np.all(np.isfinite(a)):
+        raise InvalidArgumentError(name, "a finite (N, 3) array of points", value)
+    if len(np.unique(a.round(12), axis=0)) < min_distinct:
+        raise InvalidArgumentError(name, f"at least {min_distinct} distinct points", value)
+    return a
+
+
+def pose(name: str, value: object) -> pin.SE3:
+    """Return ``value`` as a ``pinocchio.SE3`` with a finite, proper rotation."""
+    if isinstance(value, pin.SE3):
+        M = value
+    else:
+        try:
+            H = np.array(value, dtype=float)
+        except (TypeError, ValueError):
+            raise InvalidArgumentError(name, "a pinocchio.SE3 or a 4x4 homogeneous matrix", value) from None
+        if H.shape != (4, 4):
+            raise InvalidArgumentError(name, "a pinocchio.SE3 or a 4x4 homogeneous matrix", value)
+        M = pin.SE3(H)
+    R, p = M.rotation, M.translation
+    if not (np.all(np.isfinite(R)) and np.all(np.isfinite(p))):
+        raise InvalidArgumentError(name, "a pose with finite entries (no NaN or inf)", value)
+    if np.abs(R.T @ R - np.eye(3)).max() > 1e-6 or np.linalg.det(R) < 0.0:
+        raise InvalidArgumentError(name, "a pose whose rotation is orthonormal with det +1", value)
+    return M.copy()
+
+
+def choice(name: str, value: object, valid: tuple[str, ...]) -> str:
+    """Return ``value`` if it is one of ``valid``."""
+    from .errors import UnknownNameError
+
+    if not isinstance(value, str) or value not in valid:
+        raise UnknownNameError(name, value, list(valid))
+    return value

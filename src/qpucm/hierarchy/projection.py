@@ -1,0 +1,85 @@
+"""The projection-gradient task hierarchy (paper eqs 46-49), the reference backend."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+
+from .._validate import choice
+from ..tasks.task import TaskRecord
+from .linalg import Array, Damping, damped_pinv
+
+Projector = Literal["exact", "paper"]
+PROJECTORS: tuple[str, ...] = ("exact", "paper")
+
+
+@dataclass(frozen=True)
+class LevelReport:
+    """What one priority level did: its name, rank, smallest singular value and damping."""
+
+    name: str
+    rank: int
+    sigma_min: float
+    damping: float
+    adaptive: bool
+
+
+@dataclass(frozen=True)
+class Solution:
+    """A hierarchy's answer: the twist ``v_e`` (6,) in R_e and one report per level."""
+
+    velocity: Array
+    levels: tuple[LevelReport, ...]
+
+    @property
+    def damped(self) -> tuple[LevelReport, ...]:
+        """The levels whose adaptive damping was switched on."""
+        return tuple(level for level in self.levels if level.adaptive)
+
+
+class ProjectionHierarchy:
+    """Strict priorities by null-space projection, over the end-effector twist.
+
+    ``projector="exact"`` is the successive form (DESIGN.md erratum 4)::
+
+        v_i = v_{i-1} + (J_i P_{i-1})^# (x_i - J_i v_{i-1}),   P_i = P_{i-1} - (J_i P_{i-1})^# J_i P_{i-1}
+
+    which meets a lower level exactly whenever the levels above leave it feasible.
+    ``projector="paper"`` is the literal ``J_1^# x_1 + (I - J_1^# J_1) J_2^# x_2`` of
+    eqs 46-49 (generalised as ``v += N J_i^# x_i``, ``N <- N (I - J_i^# J_i)``).
+    ``^#`` is :func:`~qpucm.hierarchy.linalg.damped_pinv` with the level's fixed
+    damping and the hierarchy's adaptive one. A level of weight ``w`` and damping
+    ``mu`` (``min w^2 ||J v - x||^2 + mu^2 ||v||^2``) is the unweighted level with
+    damping ``mu / w``; a level of weight 0 is skipped.
+    """
+
+    def __init__(self, projector: Projector = "exact", damping: Damping | None = None) -> None:
+        self.projector = choice("projector", projector, PROJECTORS)
+        self.damping = Damping() if damping is None else damping
+        self._identity = np.eye(6)
+
+    def solve(self, levels: Sequence[TaskRecord]) -> Solution:
+        """Twist (6,) in R_e meeting ``levels`` in priority order (first is highest)."""
+        v = np.zeros(6)
+        P = self._identity.copy()
+        reports = []
+        for rec in levels:
+            if rec.weight <= 0.0:
+                reports.append(LevelReport(rec.name, 0, float("nan"), float("inf"), False))
+                continue
+            fixed = rec.damping / rec.weight
+            J = rec.jacobian
+            if self.projector == "exact":
+                A = J @ P
+                inv = damped_pinv(A, self.damping, fixed)
+                v = v + inv.matrix @ (rec.target - J @ v)
+                P = P - inv.matrix @ A
+            else:
+                inv = damped_pinv(J, self.damping, fixed)
+                v = v + P @ (inv.matrix @ rec.target)
+                P = P @ (self._identity - inv.matrix @ J)
+            reports.append(LevelReport(rec.name, inv.rank, inv.sigma_min, inv.damping, inv.adaptive))
+        return Solution(v, tuple(reports))

@@ -1,0 +1,38 @@
+"""Summary metrics of a simulated run, over its inside phase."""
+
+from __future__ import annotations
+
+from collections import Counter
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+if TYPE_CHECKING:
+    from .sim import Trajectory
+
+#: Metric name -> the trajectory column it summarises (inside phase only).
+SUMMARISED = {"rcm_angle_deg": "rcm_angle_deg", "ucm_lateral_mm": "d_rcm_mm", "pf_mm": "d_pf_mm"}
+
+
+def summary(x: np.ndarray) -> dict[str, float]:
+    """Median, mean, standard deviation and maximum of ``x`` (NaN for an empty ``x``)."""
+    if x.size == 0:
+        return {"median": float("nan"), "mean": float("nan"), "std": float("nan"), "max": float("nan")}
+    return {"median": float(np.median(x)), "mean": float(np.mean(x)), "std": float(np.std(x)), "max": float(np.max(x))}
+
+
+def compute_metrics(traj: Trajectory, completed: bool) -> dict[str, Any]:
+    """The DESIGN.md metrics: for each of ``rcm_angle_deg``, ``ucm_lateral_mm`` (``||d_rcm||``)
+    and ``pf_mm`` (``||d_pf||``), median / mean / std / max over the inside phase; plus
+    ``joint_limit_violation`` (0 without a robot), ``steps``, ``inside_steps``,
+    ``completed``, ``duration_s`` and ``status_counts``.
+    """
+    inside = traj.phase == "inside"
+    out: dict[str, Any] = {name: summary(getattr(traj, col)[inside]) for name, col in SUMMARISED.items()}
+    out["joint_limit_violation"] = 0.0
+    out["steps"] = len(traj)
+    out["inside_steps"] = int(np.count_nonzero(inside))
+    out["completed"] = bool(completed)
+    out["duration_s"] = float(traj.t[-1]) if len(traj) else 0.0
+    out["status_counts"] = dict(Counter(str(s) for s in traj.status))
+    return out

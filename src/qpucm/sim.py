@@ -1,0 +1,111 @@
+"""Kinematic simulation: ``Controller.step`` and ``oMe <- oMe * exp6(v_e dt)`` in a loop."""
+
+from __future__ import annotations
+
+from collections import Counter
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import pinocchio as pin
+
+from .controller import Backend, Controller
+from .hierarchy import Projector
+from .metrics import compute_metrics
+from .scenario import Scenario
+from .tasks.task import Array
+
+
+@dataclass(frozen=True)
+class Trajectory:
+    """What a simulation logged, one row per control step (N rows).
+
+    Columns carry their unit in their name where it is not SI:
+    ``t`` [s]; ``phase``, ``region``, ``status`` (str); ``oMe`` (N, 7) as
+    Pinocchio's XYZQUAT [m, unit quaternion x y z w]; ``tip`` (N, 3) in R_r [m];
+    ``rcm_angle_deg``; ``d_rcm_mm``; ``d_pf_mm`` (NaN outside); ``e_app_mm``
+    (NaN inside); ``alpha_obs`` (NaN unless UCM inside); ``progress`` [m];
+    ``twist`` (N, 6) in R_e [m/s, rad/s].
+    """
+
+    t: Array
+    phase: np.ndarray
+    region: np.ndarray
+    status: np.ndarray
+    oMe: Array
+    tip: Array
+    rcm_angle_deg: Array
+    d_rcm_mm: Array
+    d_pf_mm: Array
+    e_app_mm: Array
+    alpha_obs: Array
+    progress: Array
+    twist: Array
+
+    def __len__(self) -> int:
+        return len(self.t)
+
+
+@dataclass(frozen=True)
+class Result:
+    """A finished simulation: its trajectory, metrics and whether it reached the path's end."""
+
+    scenario: Scenario
+    backend: str
+    projector: str
+    trajectory: Trajectory
+    metrics: dict[str, Any]
+    completed: bool
+    notes: dict[str, int] = field(default_factory=dict)
+
+
+def simulate(
+    scenario: Scenario,
+    backend: Backend = "projection",
+    robot: str | None = None,
+    solver: str | None = None,
+    projector: Projector = "exact",
+) -> Result:
+    """Run ``scenario`` from ``scenario.start`` until the path's end or ``scenario.duration``.
+
+    Returns a :class:`Result`; ``Result.metrics`` summarises the inside phase
+    (see :func:`~qpucm.metrics.compute_metrics`).
+    """
+    ctrl = Controller(scenario, backend=backend, solver=solver, robot=robot, projector=projector)
+    dt = scenario.dt
+    n_max = int(np.ceil(scenario.duration / dt)) + 1
+    oMe = scenario.start.copy()
+    rMo = scenario.incision.inverse()
+    tip_e = scenario.tool.tip
+    rows: list[tuple[Any, ...]] = []
+    notes: Counter[str] = Counter()
+    completed = False
+    for k in range(n_max):
+        cmd = ctrl.step(oMe)
+        e = cmd.errors
+        rows.append(
+            (
+                k * dt,
+                cmd.phase,
+                cmd.region,
+                cmd.status,
+                pin.SE3ToXYZQUAT(oMe),
+                rMo.act(oMe.act(tip_e)),
+                np.degrees(e.rcm_angle),
+                1e3 * e.d_rcm,
+                1e3 * e.d_pf,
+                1e3 * e.e_app,
+                e.alpha_obs,
+                e.progress,
+                cmd.velocity,
+            )
+        )
+        notes.update(note.split(" (")[0] for note in cmd.notes)
+        if cmd.phase == "done":
+            completed = True
+            break
+        oMe = oMe * pin.exp6(cmd.velocity * dt)
+    cols = list(zip(*rows, strict=True))
+    traj = Trajectory(*(np.array(c) for c in cols))
+    metrics = compute_metrics(traj, completed)
+    return Result(scenario, backend, projector, traj, metrics, completed, dict(notes))

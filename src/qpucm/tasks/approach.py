@@ -1,0 +1,37 @@
+"""Approach task: bring the tool tip to the incision point (outside phase, paper eq 45)."""
+
+from __future__ import annotations
+
+import pinocchio as pin
+from numpy.typing import ArrayLike
+
+from .._validate import positive
+from ..geometry.tool import Tool
+from .incision_point import as_incision_frame
+from .task import Task, TaskRecord
+from .tip import tip_in_frame, tip_jacobian
+
+
+class ApproachTask(Task):
+    """Drive ``e_app = O_t - O_r`` (in R_r [m]) to zero at rate ``gamma``.
+
+    ``d e_app/dt = rRe (I, -[V_et]x) v_e`` (eq 45 with erratum 5: the tip lever
+    ``V_et``, as in eq 5), target ``-gamma e_app``. The rows are expressed in R_r;
+    the least-squares solutions are those of the paper's R_e rows.
+
+    Args:
+        tool: the tool, in R_e.
+        incision_point: the incision ``O_r`` in the world: a point (3,) [m] or a pose.
+        gamma: gain ``gamma`` [1/s], > 0.
+    """
+
+    name = "approach"
+
+    def __init__(self, tool: Tool, incision_point: ArrayLike | pin.SE3, gamma: float = 1.0) -> None:
+        self.tool = tool
+        self.incision = as_incision_frame("incision_point", incision_point)
+        self.gamma = positive("gamma", gamma)
+
+    def evaluate(self, oMe: pin.SE3) -> TaskRecord:
+        e = tip_in_frame(self.tool, oMe, self.incision)
+        return TaskRecord(self.name, e, tip_jacobian(self.tool, oMe, self.incision), -self.gamma * e)
