@@ -11,7 +11,7 @@ import pinocchio as pin
 
 from ._validate import choice, pose
 from .errors import InvalidArgumentError
-from .hierarchy import PROJECTORS, Phase, ProjectionHierarchy, Projector, Region, region_of, task_stack
+from .hierarchy import Phase, ProjectionHierarchy, Projector, Region, region_of, task_stack
 from .scenario import Scenario
 from .tasks import ApproachTask, PathFollowingTask, RCMTask, TaskRecord, UCMTask
 from .tasks.task import Array
@@ -91,7 +91,7 @@ class Controller:
         if robot is not None:
             raise InvalidArgumentError("robot", "None (robot models are not available in this version)", robot)
         self.scenario = sc = scenario
-        self.hierarchy = ProjectionHierarchy(choice("projector", projector, PROJECTORS))
+        self.hierarchy = ProjectionHierarchy(projector)
         self.rcm = RCMTask(sc.tool, sc.incision, sc.lam)
         self.ucm = UCMTask(
             sc.tool, sc.incision, sc.lam, sc.d_min, sc.d_max, sc.d_cri, sc.ucm_weight, sc.ucm_damping, 1.0 / sc.dt

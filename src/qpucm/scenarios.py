@@ -43,7 +43,9 @@ def _spiral() -> Path:
     return concat(_insertion(), Spiral(radius=2 * MM, turns=3, start=[0.0, INSERTION, 0.0]))
 
 
-def _table(rows: dict[float, tuple[float, ...]], keys: tuple[str, ...]) -> dict[float, dict[str, float]]:
+def _table(metrics: tuple[str, str], rows: dict[float, tuple[float, ...]]) -> dict[float, dict[str, float]]:
+    """Per-variant figures from rows of (median, mean, std) of two metrics."""
+    keys = [f"{m}.{stat}" for m in metrics for stat in ("median", "mean", "std")]
     return {lam: dict(zip(keys, vals, strict=True)) for lam, vals in rows.items()}
 
 
@@ -72,14 +74,13 @@ def paper_rcm_helix() -> Scenario:
         _insertion(),
         Helix(radius=0.0, radius_end=2 * MM, pitch=3 * MM, turns=4, start=[0.0, INSERTION, 0.0]),
     )
-    keys = ("rcm_angle_deg.median", "rcm_angle_deg.mean", "rcm_angle_deg.std", "pf_mm.median", "pf_mm.mean", "pf_mm.std")
     figures = _table(
+        ("rcm_angle_deg", "pf_mm"),
         {
             0.1: (0.0, 0.007, 0.018, 0.022, 0.027, 0.023),
             1.0: (0.0, 0.001, 0.011, 0.022, 0.027, 0.02),
             10.0: (0.0, 0.0, 0.001, 0.022, 0.027, 0.016),
         },
-        keys,
     )
     return Scenario(
         name="paper-rcm-helix",
@@ -102,14 +103,13 @@ def paper_rcm_helix() -> Scenario:
 def paper_ucm_murocs() -> Scenario:
     tool = CurvedTool(radius=25 * MM, arc_length=40 * MM)
     word = text("μRoCS", 2.5 * MM, start=[0.0, INSERTION, 0.0], normal="y", up="z")
-    keys = ("ucm_lateral_mm.median", "ucm_lateral_mm.mean", "ucm_lateral_mm.std", "pf_mm.median", "pf_mm.mean", "pf_mm.std")
     figures = _table(
+        ("ucm_lateral_mm", "pf_mm"),
         {
             0.1: (1.254, 1.08, 0.328, 0.082, 0.089, 0.023),
             1.0: (1.22, 1.077, 0.3, 0.12, 0.133, 0.084),
             10.0: (1.175, 1.064, 0.289, 0.148, 0.16, 0.097),
         },
-        keys,
     )
     return Scenario(
         name="paper-ucm-murocs",
@@ -150,8 +150,14 @@ def bench_rcm_spiral() -> Scenario:
         duration=60.0,
         paper=PaperFigures(
             "Section 7.2 (experiment)",
-            values={"rcm_angle_deg.median": 0.035, "rcm_angle_deg.mean": 0.04, "rcm_angle_deg.std": 0.02,
-                    "pf_mm.median": 0.068, "pf_mm.mean": 0.08, "pf_mm.std": 0.05},
+            values={
+                "rcm_angle_deg.median": 0.035,
+                "rcm_angle_deg.mean": 0.04,
+                "rcm_angle_deg.std": 0.02,
+                "pf_mm.median": 0.068,
+                "pf_mm.mean": 0.08,
+                "pf_mm.std": 0.05,
+            },
         ),
     )
 
@@ -176,8 +182,14 @@ def bench_ucm_spiral_straight() -> Scenario:
         duration=120.0,
         paper=PaperFigures(
             "Section 7.3 (experiment)",
-            values={"ucm_lateral_mm.median": 0.73, "ucm_lateral_mm.mean": 0.67, "ucm_lateral_mm.std": 0.23,
-                    "pf_mm.median": 0.207, "pf_mm.mean": 0.208, "pf_mm.std": 0.12},
+            values={
+                "ucm_lateral_mm.median": 0.73,
+                "ucm_lateral_mm.mean": 0.67,
+                "ucm_lateral_mm.std": 0.23,
+                "pf_mm.median": 0.207,
+                "pf_mm.mean": 0.208,
+                "pf_mm.std": 0.12,
+            },
         ),
     )
 
@@ -203,8 +215,14 @@ def bench_ucm_spiral_curved() -> Scenario:
         duration=120.0,
         paper=PaperFigures(
             "Section 7.3 (experiment)",
-            values={"ucm_lateral_mm.median": 0.92, "ucm_lateral_mm.mean": 0.83, "ucm_lateral_mm.std": 0.28,
-                    "pf_mm.median": 0.24, "pf_mm.mean": 0.33, "pf_mm.std": 0.24},
+            values={
+                "ucm_lateral_mm.median": 0.92,
+                "ucm_lateral_mm.mean": 0.83,
+                "ucm_lateral_mm.std": 0.28,
+                "pf_mm.median": 0.24,
+                "pf_mm.mean": 0.33,
+                "pf_mm.std": 0.24,
+            },
         ),
     )
 

@@ -1,0 +1,200 @@
+"""A path as a dense polyline in the incision frame R_r, parameterised by arc length."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+from numpy.typing import ArrayLike, NDArray
+
+from .._validate import finite_float, pose, positive, vector
+from .._validate import points as _points
+from ..errors import InvalidArgumentError
+
+_DUPLICATE_TOL = 1e-12  # [m] consecutive vertices closer than this are merged
+_END_TOL = 1e-9  # [m] progress this close to the length counts as the end
+
+
+def _readonly(a: NDArray[np.float64]) -> NDArray[np.float64]:
+    a.setflags(write=False)
+    return a
+
+
+class Path:
+    """A polyline through ``points`` [m], in R_r, parameterised by arc length ``s`` [m].
+
+    Consecutive duplicate vertices are removed. Between vertices the path is the straight
+    chord, so ``tangent(s)`` is the direction of the chord that holds ``s``. ``tangents``
+    (optional, one per vertex) are analytic unit tangents kept as ``vertex_tangents`` for
+    callers that want them; the chords define the geometry.
+    """
+
+    def __init__(self, points: ArrayLike, tangents: ArrayLike | None = None) -> None:
+        pts = _points("points", points)
+        seg = np.linalg.norm(np.diff(pts, axis=0), axis=1)
+        keep = np.concatenate(([True], seg > _DUPLICATE_TOL))
+        pts = pts[keep]
+        if len(pts) < 2:
+            raise InvalidArgumentError("points", "at least 2 distinct points", points)
+        tan = None
+        if tangents is not None:
+            tan = np.array(tangents, dtype=float)
+            if tan.shape != keep.shape + (3,) or not np.all(np.isfinite(tan)):
+                raise InvalidArgumentError("tangents", "None or a finite (N, 3) array like points", tangents)
+            norms = np.linalg.norm(tan, axis=1)
+            if np.any(norms < 1e-12):
+                raise InvalidArgumentError("tangents", "non-zero vectors", tangents)
+            tan = _readonly((tan / norms[:, None])[keep])
+        d = np.diff(pts, axis=0)
+        self._lens = _readonly(np.linalg.norm(d, axis=1))
+        self._dirs = _readonly(d / self._lens[:, None])
+        self._arc = _readonly(np.concatenate(([0.0], np.cumsum(self._lens))))
+        self._points = _readonly(pts)
+        self._tangents = tan
+
+    @property
+    def points(self) -> NDArray[np.float64]:
+        """Vertices (N, 3) [m], in R_r (read-only)."""
+        return self._points
+
+    @property
+    def arc(self) -> NDArray[np.float64]:
+        """Cumulative arc length (N,) at each vertex [m], starting at 0."""
+        return self._arc
+
+    @property
+    def length(self) -> float:
+        """Total arc length [m]."""
+        return float(self._arc[-1])
+
+    @property
+    def start(self) -> NDArray[np.float64]:
+        """First vertex (3,) [m], in R_r."""
+        return self._points[0]
+
+    @property
+    def end(self) -> NDArray[np.float64]:
+        """Last vertex (3,) [m], in R_r."""
+        return self._points[-1]
+
+    @property
+    def vertex_tangents(self) -> NDArray[np.float64] | None:
+        """Analytic unit tangents (N, 3) at the vertices if the constructor gave them, else None."""
+        return self._tangents
+
+    def _segment(self, s: float) -> int:
+        i = int(np.searchsorted(self._arc, s, side="right")) - 1
+        return min(max(i, 0), len(self._lens) - 1)
+
+    def point(self, s: float) -> NDArray[np.float64]:
+        """Point (3,) [m] in R_r at arc length ``s`` [m], clamped to [0, length]."""
+        s = min(max(finite_float("s", s), 0.0), self.length)
+        i = self._segment(s)
+        return self._points[i] + (s - self._arc[i]) * self._dirs[i]
+
+    def tangent(self, s: float) -> NDArray[np.float64]:
+        """Unit tangent (3,) in R_r at arc length ``s`` [m]: the direction of its chord."""
+        s = min(max(finite_float("s", s), 0.0), self.length)
+        return self._dirs[self._segment(s)].copy()
+
+    def transformed(self, M: pin.SE3) -> Path:
+        """The path moved by ``M`` (each point ``p -> M.act(p)``), as a new Path."""
+        M = pose("M", M)
+        R, t = M.rotation, M.translation
+        tan = None if self._tangents is None else self._tangents @ R.T
+        return Path(self._points @ R.T + t, tan)
+
+    def resampled(self, ds: float) -> Path:
+        """The same polyline with extra vertices on each chord, at most ``ds`` [m] apart."""
+        ds = positive("ds", ds)
+        n = np.maximum(np.ceil(self._lens / ds).astype(int), 1)
+        seg = np.repeat(np.arange(len(n)), n)
+        frac = (np.arange(n.sum()) - np.repeat(np.cumsum(n) - n, n)) / np.repeat(n, n)
+        pts = self._points[seg] + (frac * self._lens[seg])[:, None] * self._dirs[seg]
+        return Path(np.vstack((pts, self._points[-1:])))
+
+    def tracker(self, window: float = 2e-3) -> PathTracker:
+        """A :class:`PathTracker` on this path, looking ``window`` [m] ahead of its progress."""
+        return PathTracker(self, window)
+
+    def __repr__(self) -> str:
+        return f"{type(self).__name__}(vertices={len(self._points)}, length={self.length:.6g} m)"
+
+
+@dataclass(frozen=True, eq=False)
+class PathPoint:
+    """Projection of a point onto a path.
+
+    Attributes:
+        s: arc length of the projection [m].
+        point: projected point (3,) [m], in R_r.
+        tangent: unit tangent (3,) of the segment that holds it, in R_r.
+        segment: index of that segment (vertex ``segment`` to ``segment + 1``).
+        at_end: True when the projection reached the end of the path.
+    """
+
+    s: float
+    point: NDArray[np.float64]
+    tangent: NDArray[np.float64]
+    segment: int
+    at_end: bool
+
+
+class PathTracker:
+    """Projects a moving point (e.g. the tool tip, in R_r) onto a path, with monotone progress.
+
+    Only the part of the path between the progress ``s`` and ``s + window`` [m] is searched;
+    the nearest point wins, ties go to the furthest-along one, and progress never decreases.
+    When the projection clamps at the end of a segment it is handed to the next segment (same
+    point, the next segment's tangent), so a tip does not stall at a sharp corner.
+    """
+
+    def __init__(self, path: Path, window: float = 2e-3) -> None:
+        if not isinstance(path, Path):
+            raise InvalidArgumentError("path", "a qpucm.paths.Path", path)
+        self.path = path
+        self.window = positive("window", window)
+        self._s = 0.0
+
+    @property
+    def s(self) -> float:
+        """Current progress along the path [m]."""
+        return self._s
+
+    def reset(self) -> None:
+        """Put the progress back to the start of the path."""
+        self._s = 0.0
+
+    def project(self, p: ArrayLike) -> PathPoint:
+        """Project ``p`` (3,) [m], in R_r, onto the window ahead; advance and return the progress."""
+        q = vector("p", p, 3)
+        path = self.path
+        arc, lens, dirs, pts = path._arc, path._lens, path._dirs, path._points
+        nseg = len(lens)
+        s0 = self._s
+        s1 = min(s0 + self.window, path.length)
+        i0 = path._segment(s0)
+        i1 = path._segment(s1) + 1
+        a, d, sa = pts[i0:i1], dirs[i0:i1], arc[i0:i1]
+        # distance along each segment of the projection, clamped to the segment and the window
+        u = np.einsum("ij,ij->i", q - a, d)
+        u = np.clip(u, np.maximum(s0 - sa, 0.0), np.minimum(s1 - sa, lens[i0:i1]))
+        dist = np.linalg.norm(q - a - u[:, None] * d, axis=1)
+        k = int(np.flatnonzero(dist <= dist.min() + 1e-12)[-1])
+        seg = i0 + k
+        if u[k] >= lens[seg] - _DUPLICATE_TOL:  # clamped at the segment's end vertex
+            s = float(arc[seg + 1])
+            point = pts[seg + 1].copy()
+            if seg + 1 < nseg:
+                seg += 1
+        else:
+            s = float(sa[k] + u[k])
+            point = a[k] + u[k] * d[k]
+        s = max(s, s0)
+        self._s = s
+        at_end = s >= path.length - _END_TOL
+        return PathPoint(s=s, point=point, tangent=dirs[seg].copy(), segment=seg, at_end=at_end)
+
+
+__all__ = ["Path", "PathPoint", "PathTracker"]
