@@ -9,7 +9,7 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
-from ._validate import choice, negative, non_negative, pose, positive
+from ._validate import choice, finite_float, negative, non_negative, pose, positive
 from .errors import InvalidArgumentError
 from .geometry.tool import Tool
 from .hierarchy.phases import Mode
@@ -118,10 +118,13 @@ class Scenario:
 def aligned_start(tool: Tool, incision: pin.SE3, offset: float = 2e-3) -> pin.SE3:
     """An ``oMe`` with the tool aligned on the incision and its tip ``offset`` [m] before it.
 
-    The tool's centre line, extended past the tip, passes through ``O_r`` at arc
-    length ``length + offset``, with its tangent there along ``r_y``.
+    The tool's centre line (extended past the tip if ``offset > 0``) passes through
+    ``O_r`` at arc length ``length + offset``, with its tangent there along ``r_y``;
+    a negative ``offset`` puts the tip inside, ``-offset`` deep.
     """
-    s = tool.length + non_negative("offset", offset)
+    s = tool.length + finite_float("offset", offset)
+    if s <= 0.0:
+        raise InvalidArgumentError("offset", f"a distance > -tool.length = {-tool.length}", offset)
     p = tool.point(s)
     k = tool.project(p).tangent
     R = pin.Quaternion.FromTwoVectors(k, np.array([0.0, 1.0, 0.0])).matrix()

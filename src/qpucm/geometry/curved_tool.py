@@ -26,7 +26,9 @@ class CurvedTool(Tool):
         self.radius = positive("radius", radius)
         length = positive("arc_length", arc_length)
         if length >= 2.0 * math.pi * self.radius:
-            raise InvalidArgumentError("arc_length", f"a length < 2*pi*radius = {2 * math.pi * self.radius}", arc_length)
+            raise InvalidArgumentError(
+                "arc_length", f"a length < 2*pi*radius = {2 * math.pi * self.radius}", arc_length
+            )
         self._length = length
         self.centre = np.array([self.radius, 0.0, 0.0])
 
