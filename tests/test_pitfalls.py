@@ -78,7 +78,9 @@ def test_a_path_that_starts_sideways_is_survived() -> None:
 def test_sharp_corners_are_handed_over_not_stalled_at() -> None:
     tool = qpucm.StraightTool(0.1)
     depth = 13e-3
-    square = Polyline([[0, depth, 0], [1e-3, depth, 0], [1e-3, depth, 1e-3], [-1e-3, depth, 1e-3], [-1e-3, depth, -1e-3]])
+    square = Polyline(
+        [[0, depth, 0], [1e-3, depth, 0], [1e-3, depth, 1e-3], [-1e-3, depth, 1e-3], [-1e-3, depth, -1e-3]]
+    )
     path = concat(Line([0, 0, 0], [0, depth, 0]), square)
     sc = qpucm.Scenario(tool=tool, incision=INCISION, path=path, start=qpucm.aligned_start(tool, INCISION))
     r = qpucm.simulate(sc.replace(duration=30.0))
@@ -102,6 +104,7 @@ def test_ucm_command_is_continuous_and_free_in_the_free_region() -> None:
     ctrl = qpucm.Controller(sc)
     ctrl.phase = "inside"
     aligned = qpucm.aligned_start(sc.tool, sc.incision, offset=-5e-3)
+
     # translate the tool sideways: ||d_rcm|| equal to the given distance
     def at(d: float) -> pin.SE3:
         return pin.SE3(np.eye(3), np.array([d, 0.0, 0.0])) * aligned

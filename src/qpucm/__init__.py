@@ -17,8 +17,8 @@ from .tasks import ApproachTask, PathFollowingTask, RCMTask, TaskRecord, UCMTask
 __version__ = "0.1.0"
 
 __all__ = [
-    "BACKENDS",
     "ApproachTask",
+    "BACKENDS",
     "Command",
     "Controller",
     "CurvedTool",

@@ -11,7 +11,8 @@ import pinocchio as pin
 
 from ._validate import choice, pose
 from .errors import InvalidArgumentError
-from .hierarchy import Phase, ProjectionHierarchy, Projector, Region, region_of, task_stack
+from .geometry.incision import IncisionGeometry
+from .hierarchy import Phase, ProjectionHierarchy, Projector, Region, Solution, region_of, task_stack
 from .scenario import Scenario
 from .tasks import ApproachTask, PathFollowingTask, RCMTask, TaskRecord, UCMTask
 from .tasks.task import Array
@@ -51,7 +52,8 @@ class Command:
         region: UCM region ("free" | "safe" | "critical"), "-" in RCM mode or outside.
         stack: the task names in priority order that were solved.
         status: the worst of "ok" < "damped" < "degraded" < "saturated" < "failed".
-        notes: why, one sentence per event (empty when ``status == "ok"``).
+        notes: what happened, one sentence per event (damping, degenerate geometry,
+            saturation, a switch to alignment-first ahead of the UCM wall).
         errors: the errors at the state the command was computed from.
     """
 
@@ -125,13 +127,6 @@ class Controller:
                 self.phase = "done"
         ucm = sc.mode == "ucm" and self.phase == "inside"
         region: Region = region_of(g.d_norm, sc.d_min, sc.d_cri) if ucm else "-"
-        stack = task_stack(self.phase, sc.mode, region)
-        if "rcm" in stack:
-            records["rcm"] = self.rcm.evaluate(oMe, g)
-        if "ucm" in stack:
-            records["ucm"] = self.ucm.evaluate(oMe, g)
-        solution = self.hierarchy.solve([records[name] for name in stack])
-
         status: Status = "ok"
         notes: list[str] = []
 
@@ -139,6 +134,16 @@ class Controller:
             nonlocal status
             status = max(status, level, key=_SEVERITY.index)
             notes.append(note)
+
+        stack = task_stack(self.phase, sc.mode, region)
+        solution = self._solve(stack, records, oMe, g)
+        wall = records["ucm"].bounds if region == "safe" else None
+        if wall is not None and g.d_norm + sc.dt * float(wall.G[0] @ solution.velocity) >= sc.d_cri:
+            # the safe-region command would cross the wall within one period: alignment first now
+            region = "critical"
+            stack = task_stack(self.phase, sc.mode, region)
+            solution = self._solve(stack, records, oMe, g)
+            worsen("ok", "wall ahead: alignment first for this step")
 
         for level in solution.damped:
             worsen("damped", f"{level.name}: damped near a singularity (sigma_min {level.sigma_min:.2g})")
@@ -162,6 +167,16 @@ class Controller:
             self.path_following.tracker.s,
         )
         return Command(v, self.phase, region, stack, status, tuple(notes), errors)
+
+    def _solve(
+        self, stack: tuple[str, ...], records: dict[str, TaskRecord], oMe: pin.SE3, g: IncisionGeometry
+    ) -> Solution:
+        """Evaluate the alignment tasks of ``stack`` not yet in ``records``, then solve it."""
+        if "rcm" in stack and "rcm" not in records:
+            records["rcm"] = self.rcm.evaluate(oMe, g)
+        if "ucm" in stack and "ucm" not in records:
+            records["ucm"] = self.ucm.evaluate(oMe, g)
+        return self.hierarchy.solve([records[name] for name in stack])
 
 
 def _room(bound: float, x: Array) -> float:

@@ -51,8 +51,8 @@ def _table(metrics: tuple[str, str], rows: dict[float, tuple[float, ...]]) -> di
 
 def paper_outside() -> Scenario:
     tool = _straight()
-    # tip 15 mm right of and 20 mm above the incision (r_y points into the body), tool tilted 20 deg
-    rMe = pin.SE3(pin.exp3(np.array([0.0, 0.0, np.radians(20.0)])), np.zeros(3))
+    # tip 15 mm right of and 20 mm above the incision (r_y points into the body), tool tilted 10 deg
+    rMe = pin.SE3(pin.exp3(np.array([0.0, 0.0, np.radians(10.0)])), np.zeros(3))
     rMe.translation = np.array([15 * MM, -20 * MM, 0.0]) - rMe.rotation @ tool.tip
     return Scenario(
         name="paper-outside",
@@ -64,6 +64,8 @@ def paper_outside() -> Scenario:
         lam=1.0,
         gamma=1.0,
         duration=60.0,
+        max_linear_speed=0.1,
+        max_angular_speed=2.0,
         variants={"lam": (0.5, 1.0, 2.0), "gamma": (0.5, 1.0, 2.0)},
     )
 

@@ -5,4 +5,10 @@ from .spline_tool import SplineTool
 from .straight_tool import StraightTool
 from .tool import Tool, ToolPoint
 
-__all__ = ["CurvedTool", "SplineTool", "StraightTool", "Tool", "ToolPoint"]
+__all__ = [
+    "CurvedTool",
+    "SplineTool",
+    "StraightTool",
+    "Tool",
+    "ToolPoint",
+]

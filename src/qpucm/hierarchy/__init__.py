@@ -5,10 +5,10 @@ from .phases import Mode, Phase, Region, region_of, task_stack
 from .projection import PROJECTORS, LevelReport, ProjectionHierarchy, Projector, Solution
 
 __all__ = [
-    "PROJECTORS",
     "Damping",
     "LevelReport",
     "Mode",
+    "PROJECTORS",
     "Phase",
     "ProjectionHierarchy",
     "Projector",

@@ -7,4 +7,13 @@ from .task import Bounds, Task, TaskRecord
 from .ucm import UCMTask
 from .ucm_weight import UCMWeight
 
-__all__ = ["ApproachTask", "Bounds", "PathFollowingTask", "RCMTask", "Task", "TaskRecord", "UCMTask", "UCMWeight"]
+__all__ = [
+    "ApproachTask",
+    "Bounds",
+    "PathFollowingTask",
+    "RCMTask",
+    "Task",
+    "TaskRecord",
+    "UCMTask",
+    "UCMWeight",
+]
