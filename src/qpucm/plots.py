@@ -1,0 +1,238 @@
+"""Figures of a simulation: the tip path in 3D and the errors against time (the paper's Figs 12-14).
+
+Everything is drawn on :class:`matplotlib.figure.Figure` objects with an Agg canvas, never
+through pyplot, so the backend a user has chosen is left alone. Lengths are shown in mm,
+angles in deg, time in s; the 3D plot is in the incision frame R_r.
+"""
+
+from __future__ import annotations
+
+import pathlib
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+import pinocchio as pin
+from matplotlib.axes import Axes
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+from matplotlib.patches import Patch
+from matplotlib.ticker import MaxNLocator
+from mpl_toolkits.mplot3d import Axes3D
+
+from .sim import Result
+
+MM = 1e3  # metres -> millimetres
+PHASE_COLOURS = {"outside": "#f6d7b0", "inside": "#cfe3f5"}
+_DECADES = 2.0  # a log axis is used when positive values span more than this many decades
+_LOG_FLOOR = 1e-6  # a log axis shows values down to this fraction of the largest one
+_OUTSIDE: dict[str, Any] = {"loc": "upper left", "bbox_to_anchor": (1.01, 1.0), "fontsize": 8}
+
+
+def _figure(figsize: tuple[float, float]) -> Figure:
+    fig = Figure(figsize=figsize, layout="constrained")
+    FigureCanvasAgg(fig)
+    return fig
+
+
+def _tool_in_rr(result: Result, k: int, n: int = 40) -> np.ndarray:
+    """The tool centre line at logged step ``k``, ``n`` points (n, 3) in R_r [m]."""
+    sc = result.scenario
+    rMe = sc.incision.inverse() * pin.XYZQUATToSE3(result.trajectory.oMe[k])
+    pts = sc.tool.sample(n)
+    return pts @ rMe.rotation.T + rMe.translation
+
+
+def _clip_to_box(pts: np.ndarray, lo: np.ndarray, hi: np.ndarray, refine: int = 20) -> np.ndarray:
+    """``pts`` (n, 3) densified and with points outside the box [lo, hi] set to NaN (not drawn)."""
+    s = np.linspace(0.0, len(pts) - 1.0, refine * (len(pts) - 1) + 1)
+    dense = np.column_stack([np.interp(s, np.arange(len(pts)), pts[:, i]) for i in range(3)])
+    dense[np.any((dense < lo) | (dense > hi), axis=1)] = np.nan
+    return dense
+
+
+def _runs(phase: np.ndarray) -> list[tuple[str, int, int]]:
+    """Contiguous runs of equal phase as (phase, first, last) indices; "done" extends its predecessor."""
+    runs: list[tuple[str, int, int]] = []
+    for i, p in enumerate(phase):
+        p = str(p)
+        if runs and (p == runs[-1][0] or p == "done"):
+            runs[-1] = (runs[-1][0], runs[-1][1], i)
+        else:
+            runs.append((p, i, i))
+    return runs
+
+
+def plot_path_3d(result: Result, ax: Axes3D | None = None) -> Figure:
+    """The tip trajectory (inside solid, outside dashed) and the reference path, in R_r [mm].
+
+    Also drawn: the incision point ``O_r``, the tool at its first and last logged pose (clipped
+    to the view), and for UCM the wall circle ``d_cri`` with dashed ``d_min``/``d_max`` circles
+    in the plane through ``O_r`` normal to ``r_y``. ``ax`` must be a 3D axes if given.
+    """
+    sc, tr = result.scenario, result.trajectory
+    if ax is None:
+        fig = _figure((7.5, 7.0))
+        ax = fig.add_subplot(projection="3d")
+    else:
+        parent = ax.figure
+        fig = parent if isinstance(parent, Figure) else parent.figure  # a SubFigure's root figure
+    path, tip = sc.path.points * MM, tr.tip * MM
+    inside = np.array([str(p) != "outside" for p in tr.phase])
+    out_tip = np.where(~inside[:, None], tip, np.nan)
+    in_tip = np.where(inside[:, None], tip, np.nan)
+    ax.plot(*out_tip.T, color="tab:orange", ls="--", lw=1.6, label="tip, outside phase")
+    ax.plot(*in_tip.T, color="tab:blue", lw=1.4, label="tip, inside phase")
+    ax.plot(*path.T, color="k", lw=0.6, label="reference path")
+    ax.scatter([0.0], [0.0], [0.0], color="k", marker="x", s=50, depthshade=False, label="incision point $O_r$")
+    data = np.vstack([path, tip, np.zeros((1, 3))])
+    if sc.mode == "ucm":
+        th = np.linspace(0.0, 2.0 * np.pi, 121)
+        for d, name, ls, lw in (
+            (sc.d_cri, "d_{cri}", "-", 1.6),
+            (sc.d_min, "d_{min}", (0, (2, 2)), 1.0),
+            (sc.d_max, "d_{max}", "--", 1.0),
+        ):
+            r = d * MM
+            circle = np.column_stack([r * np.cos(th), np.zeros_like(th), r * np.sin(th)])
+            ax.plot(*circle.T, color="tab:red", ls=ls, lw=lw, label=f"${name}$ = {r:.2f} mm")
+            data = np.vstack([data, circle])
+    lo, hi = data.min(axis=0), data.max(axis=0)
+    half = np.maximum((hi - lo) / 2.0, max(0.15 * float(np.max(hi - lo)), 1.0)) * 1.1
+    mid = (hi + lo) / 2.0
+    lo, hi = mid - half, mid + half
+    for k, colour, label in ((0, "0.55", "tool, first pose"), (len(tr) - 1, "0.1", "tool, last pose")):
+        tool = _clip_to_box(_tool_in_rr(result, k) * MM, lo, hi)
+        ax.plot(*tool.T, color=colour, lw=3.0, alpha=0.6, label=label)
+    ax.set_xlim(lo[0], hi[0])
+    ax.set_ylim(hi[1], lo[1])  # r_y points into the body: depth grows downward ...
+    ax.set_zlim(hi[2], lo[2])  # ... and z flips too, so that the view stays right-handed (not mirrored)
+    ax.view_init(elev=35.0, azim=-55.0, vertical_axis="y")
+    ax.set_box_aspect(tuple(hi - lo), zoom=0.9)  # after view_init: the aspect is read in the current vertical axis
+    for axis, extent in zip((ax.xaxis, ax.yaxis, ax.zaxis), hi - lo, strict=True):
+        axis.set_major_locator(MaxNLocator(int(np.clip(round(6 * extent / np.max(hi - lo)), 2, 6))))
+    ax.set_xlabel("$x_r$ [mm]")
+    ax.set_ylabel("$y_r$ (depth) [mm]", labelpad=10)
+    ax.set_zlabel("$z_r$ [mm]")
+    ax.set_title(f"{sc.name}: tool tip path in $R_r$ ({sc.mode.upper()}, {result.backend})")
+    ax.legend(loc="upper left", fontsize=8, framealpha=0.8)
+    return fig
+
+
+def _auto_scale(ax: Axes, values: Sequence[np.ndarray]) -> None:
+    """Log scale if the positive finite ``values`` span more than 2 decades, else linear."""
+    v = np.concatenate([np.ravel(x) for x in values])
+    pos = v[np.isfinite(v) & (v > 0)]
+    if pos.size and pos.max() / pos.min() > 10.0**_DECADES:
+        floor = max(pos.min(), pos.max() * _LOG_FLOOR) / 2.0
+        ax.set_yscale("log")
+        ax.set_ylim(floor, pos.max() * 2.0)
+        if np.any(v[np.isfinite(v)] < floor):
+            note = f"values below {floor:.0e} (and zeros) run off the bottom"
+            ax.text(0.99, 0.02, note, transform=ax.transAxes, ha="right", fontsize=7, color="0.3")
+
+
+def _shade_phases(ax: Axes, result: Result) -> None:
+    t, dt = result.trajectory.t, result.scenario.dt
+    for phase, i, j in _runs(result.trajectory.phase):
+        ax.axvspan(t[i], t[j] + dt, color=PHASE_COLOURS.get(phase, "0.9"), alpha=0.6, lw=0, zorder=0)
+
+
+def _phase_legend(ax: Axes) -> None:
+    handles, labels = ax.get_legend_handles_labels()
+    handles += [Patch(color=c, alpha=0.6) for c in PHASE_COLOURS.values()]
+    labels += [f"{p} phase" for p in PHASE_COLOURS]
+    ax.legend(handles, labels, **_OUTSIDE)
+
+
+def _top_axis(ax: Axes, results: dict[str, Result], ucm: bool, single: bool) -> None:
+    """RCM angle [deg] (or, if ``ucm``, lateral error [mm] with d lines) of every run."""
+    curves = []
+    for label, r in results.items():
+        y = r.trajectory.d_rcm_mm if ucm else r.trajectory.rcm_angle_deg
+        name = ("lateral error" if ucm else "RCM angle") if single else label
+        ax.plot(r.trajectory.t, y, lw=1.2, label=name)
+        curves.append(y)
+    if ucm:
+        sc = next(iter(results.values())).scenario
+        for d, name, ls in (
+            (sc.d_min, "d_{min}", (0, (2, 2))),
+            (sc.d_max, "d_{max}", "--"),
+            (sc.d_cri, "d_{cri}", "-"),
+        ):
+            ax.axhline(d * MM, color="tab:red", ls=ls, lw=1.0, label=f"${name}$ = {d * MM:.2f} mm")
+        ax.set_ylabel("lateral error $\\|d_{rcm}\\|$ [mm]")
+        ax.set_ylim(bottom=0.0, top=max(sc.d_cri * MM * 1.15, ax.get_ylim()[1]))
+    else:
+        ax.set_ylabel("RCM angle [deg]")
+        _auto_scale(ax, curves)
+
+
+def _bottom_axis(ax: Axes, results: dict[str, Result], single: bool) -> None:
+    """Path error d_pf [mm] (inside, solid) and approach error e_app [mm] (outside, dashed)."""
+    curves = []
+    for i, (label, r) in enumerate(results.items()):
+        tr, colour = r.trajectory, f"C{i}"
+        d_pf = np.where(tr.phase == "inside", tr.d_pf_mm, np.nan)  # the final "done" row is left out
+        pf = "path error $d_{pf}$ (inside)" if single else f"{label}: $d_{{pf}}$"
+        app = "approach error $e_{app}$ (outside)" if single else f"{label}: $e_{{app}}$"
+        ax.plot(tr.t, d_pf, color="tab:blue" if single else colour, lw=1.2, label=pf)
+        ax.plot(tr.t, tr.e_app_mm, color="tab:orange" if single else colour, ls="--", lw=1.2, label=app)
+        curves += [d_pf, tr.e_app_mm]
+    ax.set_ylabel("error [mm]")
+    ax.set_xlabel("time [s]")
+    _auto_scale(ax, curves)
+
+
+def _errors_figure(results: dict[str, Result], title: str, single: bool) -> Figure:
+    ucm = all(r.scenario.mode == "ucm" for r in results.values())
+    fig = _figure((10.0, 6.0))
+    top, bottom = fig.subplots(2, 1, sharex=True)
+    _top_axis(top, results, ucm, single)
+    _bottom_axis(bottom, results, single)
+    if single:
+        r = next(iter(results.values()))
+        for ax in (top, bottom):
+            _shade_phases(ax, r)
+            _phase_legend(ax)
+    else:
+        top.legend(**_OUTSIDE)
+        bottom.legend(**_OUTSIDE)
+    for ax in (top, bottom):
+        ax.grid(True, which="major", alpha=0.4)
+    bottom.set_xlim(left=0.0)
+    fig.suptitle(title)
+    return fig
+
+
+def plot_errors(result: Result) -> Figure:
+    """Errors against time [s]: top the RCM angle [deg] (RCM) or lateral error [mm] (UCM),
+    bottom the path error d_pf and the approach error e_app [mm]; phases shaded."""
+    sc = result.scenario
+    return _errors_figure({sc.name: result}, f"{sc.name}: errors ({sc.mode.upper()}, {result.backend})", True)
+
+
+def compare_errors(results: dict[str, Result]) -> Figure:
+    """Overlay several runs' error curves (as :func:`plot_errors`), labelled by the dict keys.
+
+    The top axis shows the lateral error [mm] if every run is UCM (d lines of the first run),
+    otherwise the RCM angle [deg] of every run.
+    """
+    if not results:
+        raise ValueError("compare_errors needs at least one result")
+    names = ", ".join(dict.fromkeys(r.scenario.name for r in results.values()))
+    return _errors_figure(dict(results), f"{names}: errors, comparison", False)
+
+
+def save_plots(result: Result, out_dir: str | pathlib.Path) -> list[pathlib.Path]:
+    """Write ``path_3d.png`` and ``errors.png`` (dpi 120) in ``out_dir`` (created); return their paths."""
+    out = pathlib.Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    paths = []
+    for name, make in (("path_3d.png", plot_path_3d), ("errors.png", plot_errors)):
+        fig = make(result)
+        target = out / name
+        fig.savefig(target, dpi=120)
+        fig.clear()
+        paths.append(target)
+    return paths
