@@ -13,7 +13,7 @@ from ..tasks.task import TaskRecord
 from .linalg import Array, Damping, damped_pinv
 
 Projector = Literal["exact", "paper"]
-PROJECTORS: tuple[str, ...] = ("exact", "paper")
+PROJECTORS: tuple[Projector, ...] = ("exact", "paper")
 
 
 @dataclass(frozen=True)

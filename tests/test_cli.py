@@ -1,0 +1,44 @@
+"""The command line, through ``python -m qpucm`` in a subprocess."""
+
+from __future__ import annotations
+
+import json
+import pathlib
+import subprocess
+import sys
+
+
+def _qpucm(*args: str) -> subprocess.CompletedProcess[str]:
+    return subprocess.run([sys.executable, "-m", "qpucm", *args], capture_output=True, text=True, timeout=300)
+
+
+def test_list_names_every_scenario() -> None:
+    out = _qpucm("list")
+    assert out.returncode == 0
+    for name in ("paper-outside", "paper-rcm-helix", "paper-ucm-murocs", "bench-ucm-spiral-curved"):
+        assert name in out.stdout
+
+
+def test_run_prints_the_table_and_writes_metrics_and_plots(tmp_path: pathlib.Path) -> None:
+    out = _qpucm("run", "paper-rcm-helix", "--single", "--out", str(tmp_path))
+    assert out.returncode == 0, out.stderr
+    assert "ours / paper" in out.stdout and "Table II" in out.stdout
+    metrics = json.loads((tmp_path / "metrics.json").read_text())
+    assert metrics["completed"] and metrics["pf_mm"]["median"] < 0.01
+    for png in ("path_3d.png", "errors.png"):
+        assert (tmp_path / png).stat().st_size > 10_000
+
+
+def test_run_sweeps_the_paper_parameter_into_sub_folders(tmp_path: pathlib.Path) -> None:
+    out = _qpucm("run", "paper-rcm-helix", "--duration", "3", "--out", str(tmp_path))
+    assert out.returncode == 1  # a 3 s run does not reach the end of the path
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["lam=0.1", "lam=1", "lam=10"]
+
+
+def test_bad_input_is_one_line_and_exit_code_2(tmp_path: pathlib.Path) -> None:
+    out = _qpucm("run", "no-such-scenario", "--out", str(tmp_path))
+    assert out.returncode == 2
+    assert out.stderr.strip().startswith("qpucm: error: name: expected one of")
+    assert "Traceback" not in out.stderr
+    out = _qpucm("run", "--beta", "2", "--single", "--out", str(tmp_path))
+    assert out.returncode == 2 and "beta: expected" in out.stderr
