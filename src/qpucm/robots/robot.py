@@ -1,0 +1,190 @@
+"""Robot models: a Pinocchio arm, its tool-mount frame R_e, and its joint limits.
+
+Two robots are built in (:data:`ROBOTS`):
+
+- ``hexapod``: a serial-equivalent 6-DoF model of the PI SpaceFAB SF-3000 BS (the paper's
+  robot), read from ``hexapod.urdf`` shipped with the package: prismatic x, y, z then revolute
+  x, y, z about the platform centre. Travel +-25 / +-50 / +-6.35 mm and +-5 deg (data sheet,
+  centred). Velocity limits 10 mm/s and 0.1 rad/s are *our choice* (the data sheet we have
+  gives none). Its base frame is the platform centre at home (q = 0), where R_e sits.
+- ``panda``: the Franka Panda of ``example-robot-data``, fingers locked at 0 (nq = nv = 7),
+  R_e on the flange (``panda_link8``) turned so that the tool's +y (R_e) is the flange's +z.
+
+Conventions: SI units; poses are ``pinocchio.SE3`` in the world; the Jacobian is the LOCAL
+frame Jacobian of R_e, so ``J @ q_dot`` is the twist ``[v, w]`` of R_e expressed in R_e.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+from dataclasses import dataclass, field
+from functools import lru_cache
+from importlib import resources
+
+import numpy as np
+import pinocchio as pin
+from numpy.typing import ArrayLike, NDArray
+
+from .._validate import non_negative, pose, vector
+from ..errors import InvalidArgumentError, UnknownNameError
+from ..geometry.tool import Tool
+
+ROBOTS: tuple[str, ...] = ("hexapod", "panda")
+TOOL_MOUNT = "tool_mount"
+TOOL_TIP = "tool_tip"
+PANDA_READY = np.array([0.0, -np.pi / 4, 0.0, -3 * np.pi / 4, 0.0, np.pi / 2, np.pi / 4])
+
+Array = NDArray[np.float64]
+
+
+def _frozen(a: ArrayLike) -> Array:
+    out = np.array(a, dtype=float)
+    out.setflags(write=False)
+    return out
+
+
+@dataclass(frozen=True, eq=False)
+class Robot:
+    """An arm carrying the tool on its frame R_e (``frame_id``, named "tool_mount").
+
+    Attributes:
+        name: "hexapod", "panda", or a user's name.
+        model: the Pinocchio model of the arm only, with its base placement applied.
+        frame_id: index of the frame R_e in ``model.frames``.
+        q_min, q_max: joint position limits, (nq,) [m or rad].
+        v_max: joint velocity limits, (nv,) [m/s or rad/s].
+        q_nominal: a comfortable configuration, (nq,), in the middle of the workspace.
+        base: the base placement in the world (identity unless :meth:`placed`).
+        tool: the tool, if one was given to :func:`load`.
+        tip_frame_id: index of the frame "tool_tip" (at ``tool.tip`` in R_e), if a tool was given.
+    """
+
+    name: str
+    model: pin.Model
+    frame_id: int
+    q_min: Array
+    q_max: Array
+    v_max: Array
+    q_nominal: Array
+    base: pin.SE3 = field(default_factory=pin.SE3.Identity)
+    tool: Tool | None = None
+    tip_frame_id: int | None = None
+
+    def __post_init__(self) -> None:
+        for key in ("q_min", "q_max", "v_max", "q_nominal"):
+            object.__setattr__(self, key, _frozen(getattr(self, key)))
+
+    @property
+    def nq(self) -> int:
+        """Size of a configuration."""
+        return int(self.model.nq)
+
+    @property
+    def nv(self) -> int:
+        """Size of a joint velocity."""
+        return int(self.model.nv)
+
+    def data(self) -> pin.Data:
+        """A new ``pinocchio.Data`` for this model."""
+        return self.model.createData()
+
+    def _q(self, q: ArrayLike) -> Array:
+        return vector("q", q, self.nq)
+
+    def pose(self, q: ArrayLike, data: pin.Data | None = None) -> pin.SE3:
+        """The pose ``oMe`` of R_e in the world at configuration ``q`` (forward kinematics)."""
+        data = self.data() if data is None else data
+        pin.forwardKinematics(self.model, data, self._q(q))
+        return pin.updateFramePlacement(self.model, data, self.frame_id).copy()
+
+    def jacobian(self, q: ArrayLike, data: pin.Data | None = None) -> Array:
+        """The LOCAL frame Jacobian of R_e, (6, nv): ``J @ q_dot`` is the twist ``[v, w]`` in R_e."""
+        data = self.data() if data is None else data
+        J = pin.computeFrameJacobian(self.model, data, self._q(q), self.frame_id, pin.LOCAL)
+        return np.array(J)
+
+    def placed(self, base: pin.SE3) -> Robot:
+        """A copy of this robot with its base at ``base`` in the world (this one is unchanged).
+
+        Every joint and frame attached to the universe is moved by ``base * self.base^-1``.
+        """
+        base = pose("base", base)
+        delta = base * self.base.inverse()
+        model = pin.Model(self.model)
+        for j in range(1, model.njoints):
+            if model.parents[j] == 0:
+                model.jointPlacements[j] = delta * model.jointPlacements[j]
+        for i in range(1, len(model.frames)):  # frame 0 is the universe itself
+            if model.frames[i].parentJoint == 0:
+                model.frames[i].placement = delta * model.frames[i].placement
+        return dataclasses.replace(self, model=model, base=base)
+
+    def limit_violation(self, q: ArrayLike) -> float:
+        """The largest amount by which ``q`` exceeds its position limits [m or rad]; 0 if within."""
+        q = self._q(q)
+        return float(max(0.0, np.max(self.q_min - q), np.max(q - self.q_max)))
+
+    def within_limits(self, q: ArrayLike, tol: float = 0.0) -> bool:
+        """True if ``q`` is within its position limits, up to ``tol`` [m or rad]."""
+        return self.limit_violation(q) <= non_negative("tol", tol)
+
+
+def _hexapod() -> tuple[pin.Model, Array]:
+    xml = resources.files("qpucm.robots").joinpath("hexapod.urdf").read_text(encoding="utf-8")
+    return pin.buildModelFromXML(xml), np.zeros(6)
+
+
+@lru_cache(maxsize=1)
+def _panda_arm() -> pin.Model:
+    import example_robot_data as erd
+    from example_robot_data.panda import PandaLoader as L
+
+    urdf = os.path.join(erd.getModelPath(L.path), L.path, L.urdf_subpath, L.urdf_filename)
+    full = pin.buildModelFromUrdf(urdf)
+    fingers = [full.getJointId(n) for n in ("panda_finger_joint1", "panda_finger_joint2")]
+    arm = pin.buildReducedModel(full, fingers, pin.neutral(full))  # fingers locked at 0
+    flange_id = arm.getFrameId("panda_link8")
+    flange = arm.frames[flange_id]
+    turn = pin.SE3(pin.exp3(np.array([np.pi / 2, 0.0, 0.0])), np.zeros(3))  # R_e's +y = flange +z
+    mount = pin.Frame(TOOL_MOUNT, flange.parentJoint, flange_id, flange.placement * turn, pin.FrameType.OP_FRAME)
+    arm.addFrame(mount)
+    return arm
+
+
+def _panda() -> tuple[pin.Model, Array]:
+    return pin.Model(_panda_arm()), PANDA_READY.copy()
+
+
+_BUILDERS = {"hexapod": _hexapod, "panda": _panda}
+
+
+def load(name: str, tool: Tool | None = None, base: pin.SE3 | None = None) -> Robot:
+    """The robot ``name`` ("hexapod" or "panda"), optionally with a tool and a base placement.
+
+    With ``tool``, a frame "tool_tip" is added at ``tool.tip`` in R_e. With ``base``, the robot's
+    base is placed there in the world (see :meth:`Robot.placed`).
+    """
+    if name not in _BUILDERS:
+        raise UnknownNameError("name", name, list(ROBOTS))
+    if tool is not None and not isinstance(tool, Tool):
+        raise InvalidArgumentError("tool", "a qpucm Tool or None", tool)
+    model, q_nominal = _BUILDERS[name]()
+    frame_id = model.getFrameId(TOOL_MOUNT)
+    tip_id = None
+    if tool is not None:
+        mount = model.frames[frame_id]
+        tip = mount.placement * pin.SE3(np.eye(3), np.asarray(tool.tip, dtype=float))
+        tip_id = model.addFrame(pin.Frame(TOOL_TIP, mount.parentJoint, frame_id, tip, pin.FrameType.OP_FRAME))
+    robot = Robot(
+        name=name,
+        model=model,
+        frame_id=frame_id,
+        q_min=model.lowerPositionLimit,
+        q_max=model.upperPositionLimit,
+        v_max=model.velocityLimit,
+        q_nominal=q_nominal,
+        tool=tool,
+        tip_frame_id=tip_id,
+    )
+    return robot if base is None else robot.placed(base)
