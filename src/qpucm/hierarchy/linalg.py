@@ -15,7 +15,9 @@ class Damping:
     """How a level's pseudo-inverse is regularised.
 
     Attributes:
-        rcond: singular values below ``rcond * sigma_max`` are dropped (numerical rank).
+        rcond: singular values below ``rcond * sigma_max`` are dropped (numerical rank), and
+            so are those below ``atol`` (a level with nothing left to act on).
+        atol: absolute floor of the kept singular values.
         threshold: the adaptive damping switches on when the smallest kept singular
             value ``sigma_min`` falls below this (absolute, in the units of the rows).
         max_damping: adaptive damping ``mu = max_damping sqrt(1 - (sigma_min/threshold)^2)``
@@ -23,6 +25,7 @@ class Damping:
     """
 
     rcond: float = 1e-6
+    atol: float = 1e-12
     threshold: float = 1e-3
     max_damping: float = 1e-3
 
@@ -48,7 +51,7 @@ def damped_pinv(A: Array, damping: Damping, fixed: float = 0.0) -> Inverse:
     if m == 0:
         return Inverse(np.zeros((n, 0)), np.inf, 0, fixed, False)
     U, s, Vt = np.linalg.svd(A, full_matrices=False)
-    keep = s > max(damping.rcond * (s[0] if s.size else 0.0), 1e-300)
+    keep = s > max(damping.rcond * (s[0] if s.size else 0.0), damping.atol)
     k = int(np.count_nonzero(keep))
     if k == 0:
         return Inverse(np.zeros((n, m)), 0.0, 0, fixed, False)

@@ -1,0 +1,420 @@
+"""Strict task priorities as a hierarchical QP (lexicographic least squares).
+
+The problem, over ``n`` variables ``x`` (an end-effector twist or joint velocities):
+
+- hard constraints above every level: ``lower <= x <= upper`` and
+  ``g_lower <= G x <= g_upper``;
+- levels ``k = 1..K`` in priority order. Level ``k`` solves::
+
+      x_k* = argmin  w_k^2 ||J_k x - t_k||^2 + mu_k^2 ||x||^2
+             over x meeting the hard constraints and J_i x = J_i x_i*  (i < k)
+
+  i.e. a lower level never changes what a higher one achieved. A level of weight 0
+  is skipped;
+- a last regularisation level ``min ||x||^2`` over what is left, so the solution is
+  unique.
+
+Relation with the projection hierarchy (:class:`~qpucm.hierarchy.ProjectionHierarchy`,
+``projector="exact"``): with no hard constraint active, ``x_{k-1}*`` lies in the row
+space of the levels above and the step ``z = x - x_{k-1}*`` in their null space, so
+``w^2 ||J x - t||^2 + mu^2 ||x||^2 = w^2 (||J z - b||^2 + (mu/w)^2 ||z||^2) + const``
+with ``b = t - J x_{k-1}*``: the damped step of the projection form. Both definitions
+therefore agree when damping is used (if at all) on the last level only. A damped
+level that is *not* the last one is where they part: the QP keeps that level's
+achieved ``J x`` for the levels below, whereas the projection keeps the damped
+``P - A^# A``, which is not a projector and lets the levels below change ``J x``.
+
+Two solver paths implement this definition (see :data:`SOLVERS`): DAQP's native
+hierarchical mode (:mod:`.qp_daqp`) and a cascade of one QP per level
+(:mod:`.qp_cascade`). Neither raises for numerical trouble nor returns NaN: a
+failing level gives the last solved level's ``x`` and a status saying why.
+"""
+
+from __future__ import annotations
+
+import importlib
+from collections.abc import Sequence
+from dataclasses import dataclass
+from functools import cached_property
+from types import ModuleType
+from typing import Literal, Protocol
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from .._validate import choice
+from ..errors import InvalidArgumentError
+
+Array = NDArray[np.float64]
+Status = Literal["ok", "infeasible", "failed"]
+
+SOLVERS: tuple[str, ...] = ("daqp-hierarchical", "proxqp", "osqp", "daqp", "quadprog")
+"""The solver names :class:`HierarchicalQP` accepts (the first is the default)."""
+
+FEASIBILITY_TOL = 1e-6
+"""A solver's point violating a hard constraint by more than this (scaled) is a failure."""
+
+SCALE_SPREAD = 1e-2
+
+RANK_TOL = 1e-9
+"""Rows of a level whose part outside the higher levels' row space is below this
+fraction of the level's norm are treated as dependent on them."""
+
+
+@dataclass(frozen=True, eq=False)
+class Level:
+    """One priority level, the equality task ``w J x = w target`` (least squares).
+
+    Attributes:
+        name: the task's name (used in messages).
+        J: ``(m, n)`` rows of the task (``m`` may be 0).
+        target: ``(m,)``.
+        weight: ``w`` in [0, 1]; 0 skips the level.
+        damping: ``mu >= 0``; the level minimises ``w^2 ||J x - t||^2 + mu^2 ||x||^2``.
+    """
+
+    name: str
+    J: Array
+    target: Array
+    weight: float = 1.0
+    damping: float = 0.0
+
+    def __post_init__(self) -> None:
+        J = _finite_matrix(f"level {self.name!r}: J", self.J)
+        target = _finite_vector(f"level {self.name!r}: target", self.target, J.shape[0])
+        weight = _finite_scalar(f"level {self.name!r}: weight", self.weight)
+        damping = _finite_scalar(f"level {self.name!r}: damping", self.damping)
+        if not 0.0 <= weight <= 1.0:
+            raise InvalidArgumentError(f"level {self.name!r}: weight", "a number in [0, 1]", self.weight)
+        if damping < 0.0:
+            raise InvalidArgumentError(f"level {self.name!r}: damping", "a number >= 0", self.damping)
+        object.__setattr__(self, "J", J)
+        object.__setattr__(self, "target", target)
+        object.__setattr__(self, "weight", weight)
+        object.__setattr__(self, "damping", damping)
+
+    @property
+    def skipped(self) -> bool:
+        """True if the level has weight 0 or no rows: it does not take part."""
+        return self.weight <= 0.0 or self.J.shape[0] == 0
+
+    @property
+    def ratio(self) -> float:
+        """``mu / w``: the damping of the unweighted level (the projection form's); 0 if skipped."""
+        return self.damping / self.weight if self.weight > 0.0 else 0.0
+
+
+@dataclass(frozen=True, eq=False)
+class HardConstraints:
+    """Constraints above every level: ``lower <= x <= upper``, ``g_lower <= G x <= g_upper``.
+
+    Any part may be None (no constraint); bounds may hold ``+-inf``. ``G`` without
+    ``g_upper`` (or ``g_lower``) is unbounded on that side.
+    """
+
+    lower: Array | None = None
+    upper: Array | None = None
+    G: Array | None = None
+    g_upper: Array | None = None
+    g_lower: Array | None = None
+
+    def __post_init__(self) -> None:
+        for name in ("lower", "upper", "g_upper", "g_lower"):
+            value = getattr(self, name)
+            if value is not None:
+                object.__setattr__(self, name, _bound_vector(name, value))
+        if self.G is not None:
+            object.__setattr__(self, "G", _finite_matrix("G", self.G))
+        elif self.g_upper is not None or self.g_lower is not None:
+            raise InvalidArgumentError("G", "a (k, n) matrix when g_upper or g_lower is given", None)
+
+    def size(self) -> int | None:
+        """The number of variables the constraints imply (None if they imply none)."""
+        for v in (self.lower, self.upper):
+            if v is not None:
+                return int(v.shape[0])
+        return None if self.G is None else int(self.G.shape[1])
+
+
+@dataclass(frozen=True, eq=False)
+class HQPResult:
+    """What :meth:`HierarchicalQP.solve` returns.
+
+    Attributes:
+        x: ``(n,)`` solution, never NaN (the last solved level's on failure, zeros
+            if no level could be solved).
+        status: "ok", "infeasible" (the solver proved a level infeasible: the hard
+            constraints) or "failed" (numerical trouble).
+        message: "" when ok, else e.g. ``"proxqp level 2 (path_following): exit
+            PROXQP_MAX_ITER_REACHED"`` (levels are numbered from 1 in the order given,
+            level 0 is the hard constraints).
+        levels_solved: how many of the given levels (skipped ones included) were
+            solved before a failure; ``len(levels)`` when ok.
+    """
+
+    x: Array
+    status: Status
+    message: str
+    levels_solved: int
+
+    @property
+    def ok(self) -> bool:
+        """True if every level was solved."""
+        return self.status == "ok"
+
+
+@dataclass(frozen=True, eq=False)
+class HQPProblem:
+    """A validated problem: ``n``, the levels (all of them, in priority order) and the
+    hard constraints with every bound explicit (``+-inf`` where there is none)."""
+
+    n: int
+    levels: tuple[Level, ...]
+    lower: Array
+    upper: Array
+    G: Array
+    g_lower: Array
+    g_upper: Array
+
+    @staticmethod
+    def build(levels: Sequence[Level], hard: HardConstraints | None) -> HQPProblem:
+        """Check shapes and fill in absent bounds."""
+        hard = HardConstraints() if hard is None else hard
+        levels = tuple(levels)
+        n = levels[0].J.shape[1] if levels else hard.size()
+        if n is None:
+            raise InvalidArgumentError("levels", "at least one level, or hard constraints giving n", levels)
+        for level in levels:
+            if level.J.shape[1] != n:
+                raise InvalidArgumentError(f"level {level.name!r}: J", f"{n} columns", level.J.shape)
+        G = np.zeros((0, n)) if hard.G is None else hard.G
+        if G.shape[1] != n:
+            raise InvalidArgumentError("G", f"{n} columns", G.shape)
+        k = G.shape[0]
+        return HQPProblem(
+            n,
+            levels,
+            _filled("lower", hard.lower, n, -np.inf),
+            _filled("upper", hard.upper, n, np.inf),
+            G,
+            _filled("g_lower", hard.g_lower, k, -np.inf),
+            _filled("g_upper", hard.g_upper, k, np.inf),
+        )
+
+    @property
+    def active(self) -> list[tuple[int, Level]]:
+        """``(index, level)`` of the levels that take part (not skipped)."""
+        return [(i, lv) for i, lv in enumerate(self.levels) if not lv.skipped]
+
+    def contradiction(self) -> str:
+        """Why the hard constraints are trivially infeasible ("" if they are not)."""
+        for name, lo, up in (("x", self.lower, self.upper), ("G x", self.g_lower, self.g_upper)):
+            bad = np.flatnonzero(lo > up)
+            if bad.size:
+                i = int(bad[0])
+                return f"lower bound {lo[i]:.6g} > upper bound {up[i]:.6g} on {name}[{i}]"
+        return ""
+
+    def violation(self, x: Array) -> float:
+        """Largest violation of the hard constraints at ``x``, relative to ``1 + |bound|`` (0 if feasible)."""
+        lo, up, scale = self._bounds
+        v = np.concatenate([x, self.G @ x])
+        return max(0.0, float(np.max(np.maximum(lo - v, v - up) / scale)))
+
+    @cached_property
+    def _bounds(self) -> tuple[Array, Array, Array]:
+        """All lower and upper bounds of ``[x; G x]``, and ``1 + |finite bound|`` (per side's worst)."""
+        lo = np.concatenate([self.lower, self.g_lower])
+        up = np.concatenate([self.upper, self.g_upper])
+        finite = np.minimum(
+            np.where(np.isfinite(lo), np.abs(lo), np.inf), np.where(np.isfinite(up), np.abs(up), np.inf)
+        )
+        return lo, up, 1.0 + np.where(np.isfinite(finite), finite, 0.0)
+
+
+class Backend(Protocol):
+    """A solver path: turns a validated problem into a result."""
+
+    name: str
+
+    def solve(self, problem: HQPProblem) -> HQPResult: ...
+
+
+class HierarchicalQP:
+    """Strict lexicographic least squares under hard constraints.
+
+    Level ``k`` minimises ``w_k^2 ||J_k x - t_k||^2 + mu_k^2 ||x||^2`` over the ``x``
+    meeting the hard constraints and ``J_i x = J_i x_i*`` for every level ``i`` above;
+    then ``min ||x||^2`` over what is left. With no hard constraint active and damping
+    (if any) on the last level only, this is the projection hierarchy's exact form; a
+    damped level above others is where the two part (see the module docstring).
+
+    Args:
+        solver: one of :data:`SOLVERS`. ``"daqp-hierarchical"`` uses DAQP's native
+            hierarchical mode (one workspace reused across calls); the others solve a
+            cascade of one QP per level with that solver, warm-started from the
+            previous call's solution of the same level.
+
+    Raises:
+        UnknownNameError: ``solver`` is not in :data:`SOLVERS`.
+        InvalidArgumentError: the solver's package is not installed (the message says
+            what to ``pip install``).
+    """
+
+    def __init__(self, solver: str = "daqp-hierarchical") -> None:
+        self.solver = choice("solver", solver, SOLVERS)
+        self._backend = _make_backend(self.solver)
+
+    def solve(self, levels: Sequence[Level], hard: HardConstraints | None = None) -> HQPResult:
+        """The lexicographic solution of ``levels`` (highest priority first) under ``hard``.
+
+        Never raises for numerical trouble; raises InvalidArgumentError for inputs of
+        inconsistent shapes.
+        """
+        problem = HQPProblem.build(levels, hard)
+        result = self._backend.solve(problem)
+        return _checked(result, problem, self.solver)
+
+
+def require(module: str, package: str, solver: str) -> ModuleType:
+    """Import ``module`` or raise InvalidArgumentError saying how to install it."""
+    try:
+        return importlib.import_module(module)
+    except ImportError:
+        raise InvalidArgumentError(
+            "solver", f"an installed solver; {solver!r} needs `pip install {package}`", solver
+        ) from None
+
+
+def failure(problem: HQPProblem, x: Array, status: Status, message: str, solved: int) -> HQPResult:
+    """A failed result: ``x`` (finite) as the last solved point, and why."""
+    if problem.contradiction():
+        status = "infeasible"
+        message = f"{message}; {problem.contradiction()}"
+    return HQPResult(_finite_or_zero(x), status, message, solved)
+
+
+def level_label(problem: HQPProblem, index: int | None) -> str:
+    """``"level 2 (path_following)"``; ``index`` None is the final min-norm level."""
+    if index is None:
+        return f"level {len(problem.levels) + 1} (min_norm)"
+    return f"level {index + 1} ({problem.levels[index].name})"
+
+
+def extend_basis(C: Array, J: Array) -> Array:
+    """Orthonormal rows spanning ``rowspace(C) + rowspace(J)``; ``C`` has orthonormal rows.
+
+    Directions of ``J`` whose part outside ``rowspace(C)`` is below ``RANK_TOL ||J||_F``
+    count as dependent (they are already fixed, up to round-off).
+    """
+    scale = float(np.sqrt(np.sum(J * J)))
+    if scale == 0.0:
+        return C
+    R = J - (J @ C.T) @ C
+    R = R - (R @ C.T) @ C  # re-orthogonalise once ("twice is enough")
+    _, s, Vt = np.linalg.svd(R, full_matrices=False)
+    keep = int(np.count_nonzero(s > RANK_TOL * scale))
+    return np.vstack([C, Vt[:keep]])
+
+
+def column_scale(problem: HQPProblem) -> Array:
+    """``S``: ``x = S y`` equilibrates the columns of the stacked (normalised) levels.
+
+    Twist and joint variables mix units (a rotation moves a point by its lever arm,
+    millimetres here), so the levels' singular values spread over decades. The
+    solvers' regularisation and tolerances are absolute: DAQP's ``rho`` weighed on
+    the small-lever directions (1.3e-6 relative off on the RCM/path stack, 8e-8 in
+    ``y``), as did ProxQP's and OSQP's ``eps_abs`` (1e-5). Scaling the variables
+    changes none of the definition: bounds, rows, and the ``||x||^2`` of the damping
+    and minimum-norm terms are all written in ``y``.
+    """
+    n = problem.n
+    rows = [lv.J / max(float(np.sqrt(np.sum(lv.J * lv.J))), 1e-300) for _, lv in problem.active]
+    if not rows:
+        return np.ones(n)
+    norms = np.linalg.norm(np.vstack(rows), axis=0)
+    top = float(norms.max())
+    if top == 0.0:
+        return np.ones(n)
+    norms = np.maximum(norms, SCALE_SPREAD * top)  # columns the levels barely use: bounded
+    S = 1.0 / norms
+    return np.asarray(S / np.exp(np.mean(np.log(S))))
+
+
+def _make_backend(solver: str) -> Backend:
+    if solver == "daqp-hierarchical":
+        from .qp_daqp import DaqpHierarchical
+
+        return DaqpHierarchical()
+    from .qp_cascade import Cascade
+
+    return Cascade(solver)
+
+
+def _checked(result: HQPResult, problem: HQPProblem, solver: str) -> HQPResult:
+    """Guard the contract: a finite x of the right shape, feasible when "ok"."""
+    x = result.x
+    if x.shape != (problem.n,) or not np.all(np.isfinite(x)):
+        return HQPResult(np.zeros(problem.n), "failed", f"{solver}: returned a non-finite point", 0)
+    why = infeasibility(problem, x) if result.ok else ""
+    if why:
+        return failure(problem, np.zeros(problem.n), "failed", f"{solver}: {why}", 0)
+    return result
+
+
+def infeasibility(problem: HQPProblem, x: Array) -> str:
+    """Why a solver's ``x`` is not acceptable ("" if it is finite and feasible)."""
+    if not np.all(np.isfinite(x)):
+        return "returned a non-finite point"
+    gap = problem.violation(x)
+    return f"returned a point violating the hard constraints by {gap:.2e}" if gap > FEASIBILITY_TOL else ""
+
+
+def _finite_or_zero(x: Array) -> Array:
+    return x if np.all(np.isfinite(x)) else np.zeros_like(x)
+
+
+def _finite_scalar(name: str, value: object) -> float:
+    try:
+        v = float(value)  # type: ignore[arg-type]
+    except (TypeError, ValueError):
+        raise InvalidArgumentError(name, "a finite number", value) from None
+    if not np.isfinite(v):
+        raise InvalidArgumentError(name, "a finite number", value)
+    return v
+
+
+def _finite_matrix(name: str, value: ArrayLike) -> Array:
+    try:
+        a = np.array(value, dtype=float)
+    except (TypeError, ValueError):
+        raise InvalidArgumentError(name, "a finite 2-D array", value) from None
+    if a.ndim != 2 or not np.all(np.isfinite(a)):
+        raise InvalidArgumentError(name, "a finite 2-D array", value)
+    return a
+
+
+def _finite_vector(name: str, value: ArrayLike, size: int) -> Array:
+    a = _bound_vector(name, value)
+    if a.shape != (size,) or not np.all(np.isfinite(a)):
+        raise InvalidArgumentError(name, f"a finite array of shape ({size},)", value)
+    return a
+
+
+def _bound_vector(name: str, value: ArrayLike) -> Array:
+    """A 1-D float array without NaN (``+-inf`` allowed)."""
+    try:
+        a = np.array(value, dtype=float).reshape(-1)
+    except (TypeError, ValueError):
+        raise InvalidArgumentError(name, "a 1-D array of numbers", value) from None
+    if np.any(np.isnan(a)):
+        raise InvalidArgumentError(name, "a 1-D array without NaN", value)
+    return a
+
+
+def _filled(name: str, value: Array | None, size: int, default: float) -> Array:
+    if value is None:
+        return np.full(size, default)
+    if value.shape != (size,):
+        raise InvalidArgumentError(name, f"an array of shape ({size},)", value.shape)
+    return value
