@@ -11,7 +11,7 @@ from qpucm.hierarchy import Damping, ProjectionHierarchy
 from qpucm.paths import Line, Polyline, concat
 from qpucm.tasks import TaskRecord, UCMWeight
 
-PLAIN = Damping(rcond=1e-15, threshold=0.0, max_damping=0.0)
+PLAIN = Damping(rcond=1e-15, atol=0.0, threshold=0.0, max_damping=0.0)
 INCISION = pin.SE3.Identity()
 
 

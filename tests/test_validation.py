@@ -44,7 +44,9 @@ def _scenario(**overrides: object) -> qpucm.Scenario:
         (lambda: qpucm.scenarios.load("no-such-scenario"), "name"),
         (lambda: qpucm.Controller(_scenario(), backend="magic"), "backend"),
         (lambda: qpucm.Controller(_scenario(), projector="fast"), "projector"),
-        (lambda: qpucm.Controller(_scenario(), robot="hexapod"), "robot"),
+        (lambda: qpucm.Controller(_scenario(), robot="kuka"), "robot"),
+        (lambda: qpucm.Controller(_scenario(), backend="hqp", solver="cplex"), "solver"),
+        (lambda: qpucm.Controller(_scenario(), backend="hqp", projector="paper"), "projector"),
         (lambda: qpucm.Controller(_scenario(), solver="daqp"), "solver"),
     ],
 )

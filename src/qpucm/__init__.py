@@ -5,8 +5,9 @@ passes through the incision point (RCM) or stays inside a wider hole (UCM).
 See the README for the notation table and the paper's equations.
 """
 
-from . import paths, scenarios
-from .controller import BACKENDS, Command, Controller, StepErrors
+from . import paths, robots, scenarios
+from .command import Command, StepErrors
+from .controller import BACKENDS, Controller
 from .errors import InvalidArgumentError, QpucmError, UnknownNameError
 from .geometry import CurvedTool, SplineTool, StraightTool, Tool, ToolPoint
 from .hierarchy import ProjectionHierarchy
@@ -42,6 +43,7 @@ __all__ = [
     "__version__",
     "aligned_start",
     "paths",
+    "robots",
     "scenarios",
     "simulate",
 ]

@@ -2,68 +2,28 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
-from dataclasses import dataclass
-from typing import Literal
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pinocchio as pin
+from numpy.typing import ArrayLike
 
-from ._validate import choice, pose
+from ._validate import pose, vector
+from .command import SEVERITY, Command, Status, StepErrors
 from .errors import InvalidArgumentError
-from .geometry.incision import IncisionGeometry
-from .hierarchy import Phase, ProjectionHierarchy, Projector, Region, Solution, region_of, task_stack
+from .hierarchy import Phase, Projector, Region, region_of, task_stack
+from .hierarchy.backend import BACKENDS, Backend, make_backend
+from .hierarchy.hqp import HardConstraints
 from .scenario import Scenario
-from .tasks import ApproachTask, PathFollowingTask, RCMTask, TaskRecord, UCMTask
+from .tasks import ApproachTask, Bounds, PathFollowingTask, RCMTask, TaskRecord, UCMTask
 from .tasks.task import Array
 
-Backend = Literal["projection"]
-BACKENDS: tuple[str, ...] = ("projection",)
-#: What a step did, from best to worst; a command carries the worst that applied.
-Status = Literal["ok", "damped", "degraded", "saturated", "failed"]
-_SEVERITY: tuple[Status, ...] = ("ok", "damped", "degraded", "saturated", "failed")
+if TYPE_CHECKING:
+    from .robots import Robot
 
-
-@dataclass(frozen=True)
-class StepErrors:
-    """The errors measured at the state a command was computed from (SI units).
-
-    ``rcm_angle`` [rad] between ``u_et'`` and ``u_er``; ``d_rcm`` = ``||d_rcm||`` [m];
-    ``d_pf`` = ``||d_pf||`` [m] (NaN outside); ``e_app`` = tip to incision [m];
-    ``alpha_obs`` the UCM weight; ``progress`` the arc length reached on the path [m].
-    """
-
-    rcm_angle: float
-    d_rcm: float
-    d_pf: float
-    e_app: float
-    alpha_obs: float
-    progress: float
-
-
-@dataclass(frozen=True)
-class Command:
-    """One control step's output.
-
-    Attributes:
-        velocity: the twist ``v_e = [v, omega]`` (6,) in R_e [m/s, rad/s]; never NaN,
-            and within the scenario's speed bounds.
-        phase: "outside" | "inside" | "done".
-        region: UCM region ("free" | "safe" | "critical"), "-" in RCM mode or outside.
-        stack: the task names in priority order that were solved.
-        status: the worst of "ok" < "damped" < "degraded" < "saturated" < "failed".
-        notes: what happened, one sentence per event (damping, degenerate geometry,
-            saturation, a switch to alignment-first ahead of the UCM wall).
-        errors: the errors at the state the command was computed from.
-    """
-
-    velocity: Array
-    phase: Phase
-    region: Region
-    stack: tuple[str, ...]
-    status: Status
-    notes: tuple[str, ...]
-    errors: StepErrors
+__all__ = ["BACKENDS", "Backend", "Command", "Controller", "StepErrors"]
 
 
 class Controller:
@@ -71,10 +31,15 @@ class Controller:
 
     Args:
         scenario: what to do.
-        backend: "projection" (the paper's projection-gradient hierarchy).
-        solver: QP solver of the "hqp" backend; must be None for "projection".
-        robot: None: the command is the end-effector twist.
-        projector: "exact" (successive null-space form) or "paper" (eqs 46-49 as printed).
+        backend: "projection" (the paper's projection-gradient hierarchy) or "hqp"
+            (a hierarchical QP with the limits above every task).
+        solver: the "hqp" backend's solver (see :data:`qpucm.hierarchy.hqp.SOLVERS`;
+            default "daqp-hierarchical"); None for "projection".
+        robot: None (the command is the end-effector twist), "hexapod", "panda" (placed
+            for the scenario, see :func:`qpucm.robots.place_for`) or a :class:`qpucm.robots.Robot`
+            (the command is then its joint velocities).
+        projector: "exact" (successive null-space form) or "paper" (eqs 46-49 as printed;
+            projection backend only).
     """
 
     def __init__(
@@ -82,18 +47,15 @@ class Controller:
         scenario: Scenario,
         backend: Backend = "projection",
         solver: str | None = None,
-        robot: str | None = None,
+        robot: str | Robot | None = None,
         projector: Projector = "exact",
     ) -> None:
         if not isinstance(scenario, Scenario):
             raise InvalidArgumentError("scenario", "a qpucm.Scenario", scenario)
-        self.backend = choice("backend", backend, BACKENDS)
-        if solver is not None:
-            raise InvalidArgumentError("solver", "None: the projection backend uses no QP solver", solver)
-        if robot is not None:
-            raise InvalidArgumentError("robot", "None (robot models are not available in this version)", robot)
+        self.backend = make_backend(backend, solver, projector)
         self.scenario = sc = scenario
-        self.hierarchy = ProjectionHierarchy(projector)
+        self.robot, self.q_start = _robot_for(robot, sc)
+        self._data = self.robot.data() if self.robot is not None else None
         self.rcm = RCMTask(sc.tool, sc.incision, sc.lam)
         self.ucm = UCMTask(
             sc.tool, sc.incision, sc.lam, sc.d_min, sc.d_max, sc.d_cri, sc.ucm_weight, sc.ucm_damping, 1.0 / sc.dt
@@ -101,15 +63,26 @@ class Controller:
         self.approach = ApproachTask(sc.tool, sc.incision, sc.gamma)
         self.path_following = PathFollowingTask(sc.tool, sc.incision, sc.path, sc.v_tis, sc.beta, sc.path_window)
         self.phase: Phase = "outside"
+        self._twist_box = np.r_[np.full(3, sc.max_linear_speed), np.full(3, sc.max_angular_speed)]
+
+    @property
+    def start_state(self) -> pin.SE3 | Array:
+        """The state a run starts from: ``scenario.start``, or the robot's IK configuration for it."""
+        return self.scenario.start.copy() if self.q_start is None else self.q_start.copy()
 
     def reset(self) -> None:
         """Back to the outside phase, at the start of the path."""
         self.phase = "outside"
         self.path_following.reset()
 
-    def step(self, state: pin.SE3) -> Command:
-        """The command for the end-effector pose ``state`` (``oMe``, in the world)."""
-        oMe = pose("state", state)
+    def step(self, state: pin.SE3 | ArrayLike) -> Command:
+        """The command for ``state``: the pose ``oMe`` (no robot) or the joint configuration ``q``."""
+        if self.robot is None:
+            oMe, q, J_e = pose("state", state), None, None
+        else:
+            q = vector("state", state, self.robot.model.nq)
+            oMe = self.robot.pose(q, self._data)
+            J_e = self.robot.jacobian(q, self._data)
         sc = self.scenario
         g = self.rcm.geometry(oMe)
         records: dict[str, TaskRecord] = {}
@@ -127,37 +100,51 @@ class Controller:
                 self.phase = "done"
         ucm = sc.mode == "ucm" and self.phase == "inside"
         region: Region = region_of(g.d_norm, sc.d_min, sc.d_cri) if ucm else "-"
+        records["rcm"] = self.rcm.evaluate(oMe, g) if self.phase != "done" else _EMPTY
+        if ucm:
+            records["ucm"] = self.ucm.evaluate(oMe, g)
+        if J_e is not None:  # chain every task with the robot's frame Jacobian (LOCAL)
+            records = {name: _chained(rec, J_e) for name, rec in records.items()}
+        hard = self._hard_constraints(q, records.get("ucm"))
+
         status: Status = "ok"
         notes: list[str] = []
 
         def worsen(level: Status, note: str) -> None:
             nonlocal status
-            status = max(status, level, key=_SEVERITY.index)
+            status = max(status, level, key=SEVERITY.index)
             notes.append(note)
 
+        n = 6 if J_e is None else J_e.shape[1]
         stack = task_stack(self.phase, sc.mode, region)
-        solution = self._solve(stack, records, oMe, g)
+        solution = self.backend.solve([records[name] for name in stack], n, hard)
         wall = records["ucm"].bounds if region == "safe" else None
         if wall is not None and g.d_norm + sc.dt * float(wall.G[0] @ solution.velocity) >= sc.d_cri:
             # the safe-region command would cross the wall within one period: alignment first now
             region = "critical"
             stack = task_stack(self.phase, sc.mode, region)
-            solution = self._solve(stack, records, oMe, g)
-            worsen("ok", "wall ahead: alignment first for this step")
+            solution = self.backend.solve([records[name] for name in stack], n, hard)
+            notes.append("wall ahead: alignment first for this step")
 
-        for level in solution.damped:
-            worsen("damped", f"{level.name}: damped near a singularity (sigma_min {level.sigma_min:.2g})")
+        for level in solution.levels:
+            if level.adaptive:
+                worsen("damped", f"{level.name}: damped near a singularity (sigma_min {level.sigma_min:.2g})")
         for name in stack:
             if records[name].status not in ("ok", "end of path"):
                 worsen("degraded", f"{name}: {records[name].status}")
+        if solution.problem:
+            worsen("degraded", f"{self.backend.name}: {solution.problem}")
         v = solution.velocity
         if not np.all(np.isfinite(v)):
-            v = np.zeros(6)
-            worsen("failed", "non-finite twist replaced by zero")
-        scale = min(1.0, _room(sc.max_linear_speed, v[:3]), _room(sc.max_angular_speed, v[3:]))
+            v = np.zeros(n)
+            worsen("failed", "non-finite velocity replaced by zero")
+        twist = v if J_e is None else J_e @ v
+        scale = min(1.0, _room(sc.max_linear_speed, twist[:3]), _room(sc.max_angular_speed, twist[3:]))
+        if self.robot is not None:
+            scale = min(scale, float(np.min(self.robot.v_max / np.maximum(np.abs(v), 1e-300))))
         if scale < 1.0:
-            v = v * scale
-            worsen("saturated", f"twist scaled to the speed bounds (by {scale:.3g})")
+            v, twist = v * scale, twist * scale
+            worsen("saturated", f"velocity scaled to the speed bounds (by {scale:.3g})")
         errors = StepErrors(
             g.angle,
             g.d_norm,
@@ -166,17 +153,51 @@ class Controller:
             self.ucm.weight(g.d_norm) if ucm else math.nan,
             self.path_following.tracker.s,
         )
-        return Command(v, self.phase, region, stack, status, tuple(notes), errors)
+        return Command(v, twist, oMe, self.phase, region, stack, status, tuple(notes), errors)
 
-    def _solve(
-        self, stack: tuple[str, ...], records: dict[str, TaskRecord], oMe: pin.SE3, g: IncisionGeometry
-    ) -> Solution:
-        """Evaluate the alignment tasks of ``stack`` not yet in ``records``, then solve it."""
-        if "rcm" in stack and "rcm" not in records:
-            records["rcm"] = self.rcm.evaluate(oMe, g)
-        if "ucm" in stack and "ucm" not in records:
-            records["ucm"] = self.ucm.evaluate(oMe, g)
-        return self.hierarchy.solve([records[name] for name in stack])
+    def _hard_constraints(self, q: Array | None, ucm: TaskRecord | None) -> HardConstraints:
+        """Limits above every task (used by the "hqp" backend).
+
+        Joint position limits as velocity bounds over one period and the velocity
+        limits (with a robot), or the twist bounds (without); in UCM, the wall
+        ``d/dt ||d_rcm|| <= (d_cri - ||d_rcm||) / dt``.
+        """
+        G = g_upper = None
+        if ucm is not None and ucm.bounds is not None:
+            G, g_upper = ucm.bounds.G, ucm.bounds.upper
+        if self.robot is None or q is None:
+            return HardConstraints(-self._twist_box, self._twist_box, G, g_upper)
+        dt, r = self.scenario.dt, self.robot
+        lower = np.maximum(-r.v_max, (r.q_min - q) / dt)
+        upper = np.minimum(r.v_max, (r.q_max - q) / dt)
+        stuck = lower > upper  # beyond a limit by more than one period at full speed: go back at full speed
+        back = np.where(q > r.q_max, -r.v_max, r.v_max)
+        lower, upper = np.where(stuck, back, lower), np.where(stuck, back, upper)
+        return HardConstraints(lower, upper, G, g_upper)
+
+
+_EMPTY = TaskRecord("rcm", np.zeros(0), np.zeros((0, 6)), np.zeros(0))
+
+
+def _chained(rec: TaskRecord, J_e: Array) -> TaskRecord:
+    """The record with its Jacobian (and bound rows) w.r.t. the joint velocities: ``J J_e``."""
+    bounds = None if rec.bounds is None else Bounds(rec.bounds.G @ J_e, rec.bounds.lower, rec.bounds.upper)
+    return dataclasses.replace(rec, jacobian=rec.jacobian @ J_e, bounds=bounds)
+
+
+def _robot_for(robot: str | Robot | None, scenario: Scenario) -> tuple[Robot | None, Array | None]:
+    """The placed robot and its start configuration, or (None, None) without a robot."""
+    if robot is None:
+        return None, None
+    from . import robots
+
+    if isinstance(robot, robots.Robot):
+        return robot, robots.inverse_kinematics(robot, scenario.start)
+    if not isinstance(robot, str) or robot not in robots.ROBOTS:
+        from .errors import UnknownNameError
+
+        raise UnknownNameError("robot", robot, ["None", *robots.ROBOTS])
+    return robots.place_for(robot, scenario)
 
 
 def _room(bound: float, x: Array) -> float:

@@ -8,6 +8,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 if TYPE_CHECKING:
+    from .robots import Robot
     from .sim import Trajectory
 
 #: Metric name -> the trajectory column it summarises (inside phase only).
@@ -21,15 +22,18 @@ def summary(x: np.ndarray) -> dict[str, float]:
     return {"median": float(np.median(x)), "mean": float(np.mean(x)), "std": float(np.std(x)), "max": float(np.max(x))}
 
 
-def compute_metrics(traj: Trajectory, completed: bool) -> dict[str, Any]:
+def compute_metrics(traj: Trajectory, completed: bool, robot: Robot | None = None) -> dict[str, Any]:
     """The DESIGN.md metrics: for each of ``rcm_angle_deg``, ``ucm_lateral_mm`` (``||d_rcm||``)
     and ``pf_mm`` (``||d_pf||``), median / mean / std / max over the inside phase; plus
-    ``joint_limit_violation`` (0 without a robot), ``steps``, ``inside_steps``,
-    ``completed``, ``duration_s`` and ``status_counts``.
+    ``joint_limit_violation`` (the largest excursion of a joint beyond its position limits
+    over the whole run, in the joint's unit [m or rad]; 0 without a robot), ``steps``,
+    ``inside_steps``, ``completed``, ``duration_s`` and ``status_counts``.
     """
     inside = traj.phase == "inside"
     out: dict[str, Any] = {name: summary(getattr(traj, col)[inside]) for name, col in SUMMARISED.items()}
-    out["joint_limit_violation"] = 0.0
+    out["joint_limit_violation"] = (
+        0.0 if robot is None or traj.q.size == 0 else max(robot.limit_violation(q) for q in traj.q)
+    )
     out["steps"] = len(traj)
     out["inside_steps"] = int(np.count_nonzero(inside))
     out["completed"] = bool(completed)

@@ -4,13 +4,16 @@ from __future__ import annotations
 
 from collections import Counter
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pinocchio as pin
 
 from .controller import Backend, Controller
 from .hierarchy import Projector
+
+if TYPE_CHECKING:
+    from .robots import Robot
 from .metrics import compute_metrics
 from .scenario import Scenario
 from .tasks.task import Array
@@ -25,7 +28,8 @@ class Trajectory:
     Pinocchio's XYZQUAT [m, unit quaternion x y z w]; ``tip`` (N, 3) in R_r [m];
     ``rcm_angle_deg``; ``d_rcm_mm``; ``d_pf_mm`` (NaN outside); ``e_app_mm``
     (NaN inside); ``alpha_obs`` (NaN unless UCM inside); ``progress`` [m];
-    ``twist`` (N, 6) in R_e [m/s, rad/s].
+    ``twist`` (N, 6) in R_e [m/s, rad/s]; with a robot, ``q`` (N, nq) and ``dq`` (N, nv)
+    the joint positions and velocity commands (shape (N, 0) without one).
     """
 
     t: Array
@@ -41,6 +45,8 @@ class Trajectory:
     alpha_obs: Array
     progress: Array
     twist: Array
+    q: Array
+    dq: Array
 
     def __len__(self) -> int:
         return len(self.t)
@@ -48,11 +54,17 @@ class Trajectory:
 
 @dataclass(frozen=True)
 class Result:
-    """A finished simulation: its trajectory, metrics and whether it reached the path's end."""
+    """A finished simulation: its trajectory, metrics and whether it reached the path's end.
+
+    ``robot`` is the robot model used (None without one); ``notes`` counts the kinds of
+    events the steps reported.
+    """
 
     scenario: Scenario
     backend: str
     projector: str
+    solver: str | None
+    robot: Robot | None
     trajectory: Trajectory
     metrics: dict[str, Any]
     completed: bool
@@ -62,26 +74,30 @@ class Result:
 def simulate(
     scenario: Scenario,
     backend: Backend = "projection",
-    robot: str | None = None,
+    robot: str | Robot | None = None,
     solver: str | None = None,
     projector: Projector = "exact",
 ) -> Result:
-    """Run ``scenario`` from ``scenario.start`` until the path's end or ``scenario.duration``.
+    """Run ``scenario`` from its start until the path's end or ``scenario.duration``.
 
-    Returns a :class:`Result`; ``Result.metrics`` summarises the inside phase
-    (see :func:`~qpucm.metrics.compute_metrics`).
+    Without a robot the pose is integrated as ``oMe <- oMe * exp6(v_e dt)``; with one,
+    ``q <- integrate(q, dq dt)`` from the configuration inverse kinematics finds for
+    ``scenario.start``. Returns a :class:`Result`; ``Result.metrics`` summarises the
+    inside phase (see :func:`~qpucm.metrics.compute_metrics`).
     """
     ctrl = Controller(scenario, backend=backend, solver=solver, robot=robot, projector=projector)
     dt = scenario.dt
     n_max = int(np.ceil(scenario.duration / dt)) + 1
-    oMe = scenario.start.copy()
+    state = ctrl.start_state
     rMo = scenario.incision.inverse()
+    empty = np.zeros(0)
     tip_e = scenario.tool.tip
     rows: list[tuple[Any, ...]] = []
     notes: Counter[str] = Counter()
     completed = False
     for k in range(n_max):
-        cmd = ctrl.step(oMe)
+        cmd = ctrl.step(state)
+        oMe = cmd.oMe
         e = cmd.errors
         rows.append(
             (
@@ -97,15 +113,21 @@ def simulate(
                 1e3 * e.e_app,
                 e.alpha_obs,
                 e.progress,
-                cmd.velocity,
+                cmd.twist,
+                empty if ctrl.robot is None else state,
+                empty if ctrl.robot is None else cmd.velocity,
             )
         )
         notes.update(note.split(" (")[0] for note in cmd.notes)
         if cmd.phase == "done":
             completed = True
             break
-        oMe = oMe * pin.exp6(cmd.velocity * dt)
+        if ctrl.robot is None:
+            state = oMe * pin.exp6(cmd.velocity * dt)
+        else:
+            state = pin.integrate(ctrl.robot.model, state, cmd.velocity * dt)
     cols = list(zip(*rows, strict=True))
     traj = Trajectory(*(np.array(c) for c in cols))
-    metrics = compute_metrics(traj, completed)
-    return Result(scenario, backend, projector, traj, metrics, completed, dict(notes))
+    metrics = compute_metrics(traj, completed, ctrl.robot)
+    solver = getattr(getattr(ctrl.backend, "qp", None), "solver", None)
+    return Result(scenario, backend, projector, solver, ctrl.robot, traj, metrics, completed, dict(notes))

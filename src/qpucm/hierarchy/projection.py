@@ -41,7 +41,7 @@ class Solution:
 
 
 class ProjectionHierarchy:
-    """Strict priorities by null-space projection, over the end-effector twist.
+    """Strict priorities by null-space projection, over ``n`` variables (a twist or joint velocities).
 
     ``projector="exact"`` is the successive form (DESIGN.md erratum 4)::
 
@@ -59,12 +59,15 @@ class ProjectionHierarchy:
     def __init__(self, projector: Projector = "exact", damping: Damping | None = None) -> None:
         self.projector = choice("projector", projector, PROJECTORS)
         self.damping = Damping() if damping is None else damping
-        self._identity = np.eye(6)
 
-    def solve(self, levels: Sequence[TaskRecord]) -> Solution:
-        """Twist (6,) in R_e meeting ``levels`` in priority order (first is highest)."""
-        v = np.zeros(6)
-        P = self._identity.copy()
+    def solve(self, levels: Sequence[TaskRecord], n: int = 6) -> Solution:
+        """The velocity (n,) meeting ``levels`` in priority order (first is highest).
+
+        ``n`` is the number of variables, the records' number of columns (6 for a twist in R_e).
+        """
+        v = np.zeros(n)
+        identity = np.eye(n)
+        P = identity.copy()
         reports = []
         for rec in levels:
             if rec.weight <= 0.0:
@@ -80,6 +83,6 @@ class ProjectionHierarchy:
             else:
                 inv = damped_pinv(J, self.damping, fixed)
                 v = v + P @ (inv.matrix @ rec.target)
-                P = P @ (self._identity - inv.matrix @ J)
+                P = P @ (identity - inv.matrix @ J)
             reports.append(LevelReport(rec.name, inv.rank, inv.sigma_min, inv.damping, inv.adaptive))
         return Solution(v, tuple(reports))

@@ -1,0 +1,62 @@
+"""What one control step returns."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Literal
+
+import pinocchio as pin
+
+from .hierarchy import Phase, Region
+from .tasks.task import Array
+
+#: What a step did, from best to worst; a command carries the worst that applied.
+Status = Literal["ok", "damped", "degraded", "saturated", "failed"]
+SEVERITY: tuple[Status, ...] = ("ok", "damped", "degraded", "saturated", "failed")
+
+
+@dataclass(frozen=True)
+class StepErrors:
+    """The errors measured at the state a command was computed from (SI units).
+
+    ``rcm_angle`` [rad] between ``u_et'`` and ``u_er``; ``d_rcm`` = ``||d_rcm||`` [m];
+    ``d_pf`` = ``||d_pf||`` [m] (NaN outside); ``e_app`` = tip to incision [m];
+    ``alpha_obs`` the UCM weight; ``progress`` the arc length reached on the path [m].
+    """
+
+    rcm_angle: float
+    d_rcm: float
+    d_pf: float
+    e_app: float
+    alpha_obs: float
+    progress: float
+
+
+@dataclass(frozen=True)
+class Command:
+    """One control step's output.
+
+    Attributes:
+        velocity: the command: without a robot the twist ``v_e = [v, omega]`` (6,) in R_e
+            [m/s, rad/s]; with a robot the joint velocities (nv,). Never NaN, within the
+            scenario's speed bounds (and the robot's velocity limits).
+        twist: the end-effector twist (6,) in R_e that ``velocity`` produces.
+        oMe: the end-effector pose the command was computed at (world frame).
+        phase: "outside" | "inside" | "done".
+        region: UCM region ("free" | "safe" | "critical"), "-" in RCM mode or outside.
+        stack: the task names in priority order that were solved.
+        status: the worst of "ok" < "damped" < "degraded" < "saturated" < "failed".
+        notes: what happened, one sentence per event (damping, degenerate geometry,
+            a solver's exit code, saturation, a switch to alignment-first ahead of the UCM wall).
+        errors: the errors at the state the command was computed from.
+    """
+
+    velocity: Array
+    twist: Array
+    oMe: pin.SE3
+    phase: Phase
+    region: Region
+    stack: tuple[str, ...]
+    status: Status
+    notes: tuple[str, ...]
+    errors: StepErrors

@@ -1,0 +1,90 @@
+"""The hierarchy backends behind one interface: chosen by name, checked up front."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Literal, Protocol
+
+import numpy as np
+
+from .._validate import choice
+from ..errors import InvalidArgumentError
+from ..tasks.task import Array, TaskRecord
+from .hqp import SOLVERS, HardConstraints, HierarchicalQP, Level
+from .projection import LevelReport, ProjectionHierarchy, Projector
+
+Backend = Literal["projection", "hqp"]
+BACKENDS: tuple[Backend, ...] = ("projection", "hqp")
+
+
+@dataclass(frozen=True)
+class BackendSolution:
+    """A backend's velocity (n,), its per-level reports, and what went wrong ("" if nothing)."""
+
+    velocity: Array
+    levels: tuple[LevelReport, ...]
+    problem: str = ""
+
+
+class HierarchyBackend(Protocol):
+    """Solves a stack of task records (highest priority first) over ``n`` variables."""
+
+    name: str
+
+    def solve(self, records: Sequence[TaskRecord], n: int, hard: HardConstraints) -> BackendSolution: ...
+
+
+class ProjectionBackend:
+    """The paper's projection-gradient hierarchy; it has no notion of hard constraints."""
+
+    name = "projection"
+
+    def __init__(self, projector: Projector = "exact") -> None:
+        self.hierarchy = ProjectionHierarchy(projector)
+
+    def solve(self, records: Sequence[TaskRecord], n: int, hard: HardConstraints) -> BackendSolution:
+        sol = self.hierarchy.solve(records, n)
+        return BackendSolution(sol.velocity, sol.levels)
+
+
+class HQPBackend:
+    """Strict priorities as a hierarchical QP, with the hard constraints above every level.
+
+    Each level carries the damping the projection hierarchy would give it (the
+    level's fixed damping and the adaptive one near a singularity), so that both
+    backends solve the same hierarchy; see :class:`~qpucm.hierarchy.hqp.HierarchicalQP`.
+    """
+
+    name = "hqp"
+
+    def __init__(self, solver: str = "daqp-hierarchical") -> None:
+        self.qp = HierarchicalQP(solver)
+        self._dampings = ProjectionHierarchy("exact")
+
+    def solve(self, records: Sequence[TaskRecord], n: int, hard: HardConstraints) -> BackendSolution:
+        reports = self._dampings.solve(records, n).levels
+        levels = [
+            Level(r.name, r.jacobian, r.target, r.weight, r.weight * rep.damping if r.weight > 0 else 0.0)
+            for r, rep in zip(records, reports, strict=True)
+        ]
+        res = self.qp.solve(levels, hard)
+        x = res.x if np.all(np.isfinite(res.x)) else np.zeros(n)
+        return BackendSolution(x, reports, "" if res.status == "ok" else f"{res.status}: {res.message}")
+
+
+def make_backend(backend: str, solver: str | None, projector: str) -> HierarchyBackend:
+    """The backend ``backend`` ("projection" or "hqp"), validated with its options.
+
+    ``solver`` is None for "projection"; for "hqp" one of
+    :data:`~qpucm.hierarchy.hqp.SOLVERS` (default "daqp-hierarchical").
+    ``projector`` is "exact" or "paper" for "projection", "exact" for "hqp".
+    """
+    choice("backend", backend, BACKENDS)
+    if backend == "projection":
+        if solver is not None:
+            raise InvalidArgumentError("solver", "None: the projection backend uses no QP solver", solver)
+        return ProjectionBackend(choice("projector", projector, ("exact", "paper")))  # type: ignore[arg-type]
+    if projector != "exact":
+        raise InvalidArgumentError("projector", "'exact' with the hqp backend (strict priorities)", projector)
+    return HQPBackend(choice("solver", solver or SOLVERS[0], SOLVERS))
