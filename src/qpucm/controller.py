@@ -105,7 +105,7 @@ class Controller:
             records["ucm"] = self.ucm.evaluate(oMe, g)
         if J_e is not None:  # chain every task with the robot's frame Jacobian (LOCAL)
             records = {name: _chained(rec, J_e) for name, rec in records.items()}
-        hard = self._hard_constraints(q, records.get("ucm"))
+        hard = self._hard_constraints(q, J_e, records.get("ucm"))
 
         status: Status = "ok"
         notes: list[str] = []
@@ -116,13 +116,15 @@ class Controller:
             notes.append(note)
 
         n = 6 if J_e is None else J_e.shape[1]
-        stack = task_stack(self.phase, sc.mode, region)
+        if J_e is not None:
+            records["no_spin"] = _chained(_NO_SPIN, J_e)
+        stack = self._stack(region)
         solution = self.backend.solve([records[name] for name in stack], n, hard)
         wall = records["ucm"].bounds if region == "safe" else None
         if wall is not None and g.d_norm + sc.dt * float(wall.G[0] @ solution.velocity) >= sc.d_cri:
             # the safe-region command would cross the wall within one period: alignment first now
             region = "critical"
-            stack = task_stack(self.phase, sc.mode, region)
+            stack = self._stack(region)
             solution = self.backend.solve([records[name] for name in stack], n, hard)
             notes.append("wall ahead: alignment first for this step")
 
@@ -155,28 +157,54 @@ class Controller:
         )
         return Command(v, twist, oMe, self.phase, region, stack, status, tuple(notes), errors)
 
-    def _hard_constraints(self, q: Array | None, ucm: TaskRecord | None) -> HardConstraints:
+    def _stack(self, region: Region) -> tuple[str, ...]:
+        """The task stack of :func:`task_stack`; with a robot, a last level ``no_spin``.
+
+        ``no_spin`` asks for zero angular velocity of R_e at the lowest priority: the
+        redundancy left by the tasks (for a straight tool, the spin about its own axis)
+        is then not resolved by spinning the tool when a joint limit binds.
+        """
+        stack = task_stack(self.phase, self.scenario.mode, region)
+        return (*stack, "no_spin") if self.robot is not None and stack else stack
+
+    def _hard_constraints(self, q: Array | None, J_e: Array | None, ucm: TaskRecord | None) -> HardConstraints:
         """Limits above every task (used by the "hqp" backend).
 
-        Joint position limits as velocity bounds over one period and the velocity
-        limits (with a robot), or the twist bounds (without); in UCM, the wall
+        The twist bounds ``|v_i| <= max_linear_speed / sqrt(3)``, ``|omega_i| <= max_angular_speed / sqrt(3)``
+        (so that the norms stay within the scenario's bounds);
+        with a robot, also its joint position limits as velocity bounds over one period
+        (``LIMIT_GAIN (q_max - q) / dt``) and its velocity limits; in UCM, the wall
         ``d/dt ||d_rcm|| <= (d_cri - ||d_rcm||) / dt``.
         """
-        G = g_upper = None
+        box = self._twist_box / np.sqrt(3.0)  # the largest box inside the norm bounds
+        rows, upper, lower = [], [], []
         if ucm is not None and ucm.bounds is not None:
-            G, g_upper = ucm.bounds.G, ucm.bounds.upper
-        if self.robot is None or q is None:
-            return HardConstraints(-self._twist_box, self._twist_box, G, g_upper)
+            rows.append(ucm.bounds.G)
+            upper.append(ucm.bounds.upper)
+            lower.append(ucm.bounds.lower)
+        if self.robot is None or q is None or J_e is None:
+            G = np.vstack(rows) if rows else None
+            return HardConstraints(
+                -box, box, G, np.concatenate(upper) if rows else None, np.concatenate(lower) if rows else None
+            )
+        rows.append(J_e)
+        upper.append(box)
+        lower.append(-box)
         dt, r = self.scenario.dt, self.robot
-        lower = np.maximum(-r.v_max, (r.q_min - q) / dt)
-        upper = np.minimum(r.v_max, (r.q_max - q) / dt)
-        stuck = lower > upper  # beyond a limit by more than one period at full speed: go back at full speed
+        q_lower = np.maximum(-r.v_max, LIMIT_GAIN * (r.q_min - q) / dt)
+        q_upper = np.minimum(r.v_max, LIMIT_GAIN * (r.q_max - q) / dt)
+        stuck = q_lower > q_upper  # beyond a limit by more than one period at full speed: go back at full speed
         back = np.where(q > r.q_max, -r.v_max, r.v_max)
-        lower, upper = np.where(stuck, back, lower), np.where(stuck, back, upper)
-        return HardConstraints(lower, upper, G, g_upper)
+        q_lower, q_upper = np.where(stuck, back, q_lower), np.where(stuck, back, q_upper)
+        return HardConstraints(q_lower, q_upper, np.vstack(rows), np.concatenate(upper), np.concatenate(lower))
 
+
+#: Fraction of the distance to a position limit a joint may cover in one period: below 1 the
+#: joint slows down before the limit, so the others take over its motion gradually.
+LIMIT_GAIN = 0.2
 
 _EMPTY = TaskRecord("rcm", np.zeros(0), np.zeros((0, 6)), np.zeros(0))
+_NO_SPIN = TaskRecord("no_spin", np.zeros(3), np.hstack((np.zeros((3, 3)), np.eye(3))), np.zeros(3))
 
 
 def _chained(rec: TaskRecord, J_e: Array) -> TaskRecord:

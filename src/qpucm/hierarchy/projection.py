@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Literal
@@ -51,7 +52,9 @@ class ProjectionHierarchy:
     ``projector="paper"`` is the literal ``J_1^# x_1 + (I - J_1^# J_1) J_2^# x_2`` of
     eqs 46-49 (generalised as ``v += N J_i^# x_i``, ``N <- N (I - J_i^# J_i)``).
     ``^#`` is :func:`~qpucm.hierarchy.linalg.damped_pinv` with the level's fixed
-    damping and the hierarchy's adaptive one. A level of weight ``w`` and damping
+    damping and the hierarchy's adaptive one; the projector passed down uses the
+    inverse without the adaptive damping, so a level damped near a singularity is
+    not disturbed by the levels below it (what the QP backend does too). A level of weight ``w`` and damping
     ``mu`` (``min w^2 ||J v - x||^2 + mu^2 ||v||^2``) is the unweighted level with
     damping ``mu / w``; a level of weight 0 is skipped.
     """
@@ -59,6 +62,7 @@ class ProjectionHierarchy:
     def __init__(self, projector: Projector = "exact", damping: Damping | None = None) -> None:
         self.projector = choice("projector", projector, PROJECTORS)
         self.damping = Damping() if damping is None else damping
+        self._undamped = dataclasses.replace(self.damping, threshold=0.0)
 
     def solve(self, levels: Sequence[TaskRecord], n: int = 6) -> Solution:
         """The velocity (n,) meeting ``levels`` in priority order (first is highest).
@@ -79,7 +83,9 @@ class ProjectionHierarchy:
                 A = J @ P
                 inv = damped_pinv(A, self.damping, fixed)
                 v = v + inv.matrix @ (rec.target - J @ v)
-                P = P - inv.matrix @ A
+                # the null space left below excludes what this level asked for, damped or not
+                keep = damped_pinv(A, self._undamped, fixed) if inv.adaptive else inv
+                P = P - keep.matrix @ A
             else:
                 inv = damped_pinv(J, self.damping, fixed)
                 v = v + P @ (inv.matrix @ rec.target)
