@@ -115,6 +115,9 @@ class Controller:
             status = max(status, level, key=SEVERITY.index)
             notes.append(note)
 
+        if q is not None and self.robot is not None and not self.robot.within_limits(q, tol=1e-12):
+            worsen("degraded", f"a joint is beyond its limit (by {self.robot.limit_violation(q):.3g})")
+
         n = 6 if J_e is None else J_e.shape[1]
         if J_e is not None:
             records["no_spin"] = _chained(_NO_SPIN, J_e)
