@@ -14,8 +14,9 @@ from collections.abc import Sequence
 
 from . import scenarios
 from .errors import QpucmError
-from .hierarchy import PROJECTORS
-from .report import rows_for, table
+from .hierarchy import BACKENDS, PROJECTORS, SOLVERS
+from .report import format_number, metric, rows_for, table
+from .robots import ROBOTS
 from .sim import Result, simulate
 
 # Scenario fields a user may override from the command line, with their units.
@@ -40,7 +41,11 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument(
         "scenario", nargs="?", default=scenarios.DEFAULT, help=f"scenario name (default {scenarios.DEFAULT})"
     )
-    run.add_argument("--backend", default="projection", help="hierarchy backend (default projection)")
+    run.add_argument("--backend", default="projection", choices=BACKENDS, help="hierarchy backend (default projection)")
+    run.add_argument("--solver", default=None, choices=SOLVERS, help="QP solver of the hqp backend")
+    run.add_argument(
+        "--robot", default=None, choices=ROBOTS, help="robot model (default: none, the twist is the command)"
+    )
     run.add_argument("--projector", default="exact", choices=PROJECTORS, help="projector of the projection backend")
     run.add_argument("--out", default="out", type=pathlib.Path, help="output folder (default ./out)")
     run.add_argument(
@@ -50,6 +55,9 @@ def _parser() -> argparse.ArgumentParser:
         run.add_argument(f"--{name.replace('_', '-')}", dest=name, type=float, help=text)
     tables = sub.add_parser("tables", help="print the reproduction tables (Markdown) of every paper scenario")
     tables.add_argument("--projector", action="append", choices=PROJECTORS, help="projector(s) (default both)")
+    tables.add_argument(
+        "--matrix", action="store_true", help="instead: every scenario on every robot with both backends"
+    )
     return p
 
 
@@ -68,7 +76,7 @@ def _run(args: argparse.Namespace) -> int:
     for variant in variants:
         sc = scenarios.load(args.scenario, **variant)
         t0 = time.perf_counter()
-        r = simulate(sc, backend=args.backend, projector=args.projector)
+        r = simulate(sc, backend=args.backend, solver=args.solver, robot=args.robot, projector=args.projector)
         wall = time.perf_counter() - t0
         label = ", ".join(f"{k}={v:g}" for k, v in variant.items()) or "defaults"
         print(f"{sc.name} ({label}): {r.metrics['steps']} steps in {wall:.2f} s", file=sys.stderr)
@@ -90,7 +98,36 @@ def _run(args: argparse.Namespace) -> int:
     return 0 if all(r.completed for r in results) else 1
 
 
+def _matrix() -> int:
+    """Every scenario at its defaults, on robot None / hexapod / panda, with projection and hqp (DAQP)."""
+    cols = ("rcm_angle_deg.mean", "ucm_lateral_mm.max", "pf_mm.median", "joint_limit_violation", "completed")
+    print("| scenario | robot | backend | " + " | ".join(cols) + " | paper |")
+    print("|" + "---|" * (len(cols) + 4))
+    for name in scenarios.names():
+        sc = scenarios.load(name)
+        paper = sc.paper.by_variant.get(sc.lam, sc.paper.values) if sc.paper else {}
+        ref = ", ".join(f"{k} {v:g}" for k, v in paper.items() if k.endswith(("mean", "median")))
+        for robot in (None, *ROBOTS):
+            for backend in BACKENDS:
+                r = simulate(sc, backend=backend, robot=robot)
+                m = r.metrics
+                cells = [
+                    format_number(metric(r, "rcm_angle_deg.mean")),
+                    format_number(metric(r, "ucm_lateral_mm.max")) if sc.mode == "ucm" else "-",
+                    format_number(metric(r, "pf_mm.median")),
+                    format_number(float(m["joint_limit_violation"])),
+                    "yes" if r.completed else "no",
+                ]
+                print(
+                    f"| {name} | {robot or 'none'} | {backend} | " + " | ".join(cells) + f" | {ref or '-'} |",
+                    flush=True,
+                )
+    return 0
+
+
 def _tables(args: argparse.Namespace) -> int:
+    if args.matrix:
+        return _matrix()
     for name in scenarios.names():
         sc = scenarios.load(name)
         if sc.paper is None:

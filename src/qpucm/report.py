@@ -63,7 +63,8 @@ def rows_for(results: Sequence[Result], parameter: str = "") -> list[Row]:
     return rows
 
 
-def _fmt(x: float) -> str:
+def format_number(x: float) -> str:
+    """A number for a table: 3 significant digits, '-' for NaN."""
     if math.isnan(x):
         return "-"
     if x == 0.0:
@@ -81,8 +82,8 @@ def table(rows: Sequence[Row], markdown: bool = False) -> str:
     for row in rows:
         cells = [row.label]
         for key in cols:
-            ours = _fmt(metric(row.result, key))
-            cells.append(f"{ours} / {_fmt(row.paper[key])}" if key in row.paper else ours)
+            ours = format_number(metric(row.result, key))
+            cells.append(f"{ours} / {format_number(row.paper[key])}" if key in row.paper else ours)
         cells.append("yes" if row.result.completed else "no")
         body.append(cells)
     if markdown:
@@ -90,5 +91,5 @@ def table(rows: Sequence[Row], markdown: bool = False) -> str:
         lines += ["| " + " | ".join(cells) + " |" for cells in body]
         return "\n".join(lines)
     widths = [max(len(r[i]) for r in [header, *body]) for i in range(len(header))]
-    fmt = "  ".join(f"{{:<{w}}}" for w in widths)
-    return "\n".join(fmt.format(*r) for r in [header, *body])
+    line = "  ".join(f"{{:<{w}}}" for w in widths)
+    return "\n".join(line.format(*r) for r in [header, *body])

@@ -12,7 +12,7 @@ from .._validate import choice
 from ..errors import InvalidArgumentError
 from ..tasks.task import Array, TaskRecord
 from .hqp import SOLVERS, HardConstraints, HierarchicalQP, Level
-from .projection import LevelReport, ProjectionHierarchy, Projector
+from .projection import MIN_WEIGHT, LevelReport, ProjectionHierarchy, Projector
 
 Backend = Literal["projection", "hqp"]
 BACKENDS: tuple[Backend, ...] = ("projection", "hqp")
@@ -65,7 +65,9 @@ class HQPBackend:
     def solve(self, records: Sequence[TaskRecord], n: int, hard: HardConstraints) -> BackendSolution:
         reports = self._dampings.solve(records, n).levels
         levels = [
-            Level(r.name, r.jacobian, r.target, r.weight, r.weight * rep.damping if r.weight > 0 else 0.0)
+            Level(r.name, r.jacobian, r.target, r.weight, r.weight * rep.damping)
+            if r.weight >= MIN_WEIGHT
+            else Level(r.name, r.jacobian, r.target, 0.0)
             for r, rep in zip(records, reports, strict=True)
         ]
         res = self.qp.solve(levels, hard)

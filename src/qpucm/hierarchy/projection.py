@@ -15,6 +15,8 @@ from .linalg import Array, Damping, damped_pinv
 
 Projector = Literal["exact", "paper"]
 PROJECTORS: tuple[Projector, ...] = ("exact", "paper")
+#: A level whose weight is below this is skipped (its contribution is O(weight^2 / damping^2)).
+MIN_WEIGHT = 1e-9
 
 
 @dataclass(frozen=True)
@@ -56,7 +58,7 @@ class ProjectionHierarchy:
     inverse without the adaptive damping, so a level damped near a singularity is
     not disturbed by the levels below it (what the QP backend does too). A level of weight ``w`` and damping
     ``mu`` (``min w^2 ||J v - x||^2 + mu^2 ||v||^2``) is the unweighted level with
-    damping ``mu / w``; a level of weight 0 is skipped.
+    damping ``mu / w``; a level of weight below :data:`MIN_WEIGHT` is skipped.
     """
 
     def __init__(self, projector: Projector = "exact", damping: Damping | None = None) -> None:
@@ -74,7 +76,7 @@ class ProjectionHierarchy:
         P = identity.copy()
         reports = []
         for rec in levels:
-            if rec.weight <= 0.0:
+            if rec.weight < MIN_WEIGHT:
                 reports.append(LevelReport(rec.name, 0, float("nan"), float("inf"), False))
                 continue
             fixed = rec.damping / rec.weight
