@@ -58,13 +58,21 @@ def test_panda_near_a_joint_limit(panda_runs: dict[str, qpucm.Result]) -> None:
     assert hqp.metrics["pf_mm"]["median"] <= 0.01
 
 
-@pytest.mark.parametrize("name", ["paper-ucm-murocs", "bench-ucm-spiral-straight", "bench-ucm-spiral-curved"])
-def test_hqp_keeps_the_tool_inside_the_wall(name: str) -> None:
+@pytest.mark.parametrize(
+    "name,robot",
+    [
+        ("paper-ucm-murocs", None),
+        ("bench-ucm-spiral-straight", None),
+        ("bench-ucm-spiral-curved", None),
+        ("bench-ucm-spiral-curved", "hexapod"),  # the hexapod's travel pushes the tool against the wall
+    ],
+)
+def test_hqp_keeps_the_tool_inside_the_wall(name: str, robot: str | None) -> None:
     sc = qpucm.scenarios.load(name)
-    r = qpucm.simulate(sc, backend="hqp")
+    r = qpucm.simulate(sc, backend="hqp", robot=robot)
     inside = r.trajectory.phase == "inside"
-    assert r.completed
-    assert r.trajectory.d_rcm_mm[inside].max() <= 1e3 * sc.d_cri + 1e-9
+    assert r.completed or robot is not None
+    assert r.trajectory.d_rcm_mm[inside].max() <= 1e3 * sc.d_cri
 
 
 @pytest.mark.parametrize("solver", qpucm.hierarchy.SOLVERS)

@@ -58,7 +58,7 @@ class Controller:
         self._data = self.robot.data() if self.robot is not None else None
         self.rcm = RCMTask(sc.tool, sc.incision, sc.lam)
         self.ucm = UCMTask(
-            sc.tool, sc.incision, sc.lam, sc.d_min, sc.d_max, sc.d_cri, sc.ucm_weight, sc.ucm_damping, 1.0 / sc.dt
+            sc.tool, sc.incision, sc.lam, sc.d_min, sc.d_max, sc.d_cri, sc.ucm_weight, sc.ucm_damping, WALL_GAIN / sc.dt
         )
         self.approach = ApproachTask(sc.tool, sc.incision, sc.gamma)
         self.path_following = PathFollowingTask(sc.tool, sc.incision, sc.path, sc.v_tis, sc.beta, sc.path_window)
@@ -177,7 +177,7 @@ class Controller:
         (so that the norms stay within the scenario's bounds);
         with a robot, also its joint position limits as velocity bounds over one period
         (``LIMIT_GAIN (q_max - q) / dt``) and its velocity limits; in UCM, the wall
-        ``d/dt ||d_rcm|| <= (d_cri - ||d_rcm||) / dt``.
+        ``d/dt ||d_rcm|| <= WALL_GAIN (d_cri - ||d_rcm||) / dt``.
         """
         box = self._twist_box / np.sqrt(3.0)  # the largest box inside the norm bounds
         rows, upper, lower = [], [], []
@@ -202,6 +202,9 @@ class Controller:
         return HardConstraints(q_lower, q_upper, np.vstack(rows), np.concatenate(upper), np.concatenate(lower))
 
 
+#: Fraction of the distance to the UCM wall the tool may cover in one period: below 1 the
+#: first-order bound keeps a margin for the second-order error of the step.
+WALL_GAIN = 0.5
 #: Fraction of the distance to a position limit a joint may cover in one period: below 1 the
 #: joint slows down before the limit, so the others take over its motion gradually.
 LIMIT_GAIN = 0.2

@@ -19,10 +19,12 @@ Relation with the projection hierarchy (:class:`~qpucm.hierarchy.ProjectionHiera
 space of the levels above and the step ``z = x - x_{k-1}*`` in their null space, so
 ``w^2 ||J x - t||^2 + mu^2 ||x||^2 = w^2 (||J z - b||^2 + (mu/w)^2 ||z||^2) + const``
 with ``b = t - J x_{k-1}*``: the damped step of the projection form. Both definitions
-therefore agree when damping is used (if at all) on the last level only. A damped
-level that is *not* the last one is where they part: the QP keeps that level's
-achieved ``J x`` for the levels below, whereas the projection keeps the damped
-``P - A^# A``, which is not a projector and lets the levels below change ``J x``.
+therefore agree when damping is used (if at all) on the last level only, and also for a
+level damped near a singularity above others (the projection then passes down the
+undamped projector). A level with a *fixed* damping (the weighted UCM level) that is
+not the last one is where they part: the QP keeps that level's achieved ``J x`` for
+the levels below, whereas the projection passes down ``P - A^# A``, which keeps the
+command continuous in the weight but lets the levels below change ``J x`` slightly.
 
 Two solver paths implement this definition (see :data:`SOLVERS`): DAQP's native
 hierarchical mode (:mod:`.qp_daqp`) and a cascade of one QP per level

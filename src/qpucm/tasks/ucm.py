@@ -24,7 +24,7 @@ class UCMTask(RCMTask):
     continuous in ``alpha_obs`` and the task vanishes in the free region
     (DESIGN.md pitfalls).
 
-    Bound row (for the QP backend): ``d/dt ||d_rcm|| <= bound_gain (d_cri - ||d_rcm||)``
+    Bound row (for the QP backend): ``d/dt ||d_rcm|| <= bound_gain (d_cri - margin - ||d_rcm||)``
     with ``d/dt ||d_rcm|| = n^T A v_e`` (``n = d_rcm / ||d_rcm||``; the tangential part
     of the projected point's motion is normal to ``n``).
 
@@ -35,6 +35,8 @@ class UCMTask(RCMTask):
         damping: damping of the weighted alignment level (dimensionless, > 0).
         bound_gain: rate [1/s] at which the wall bound lets ``||d_rcm||`` approach ``d_cri``;
             ``1/dt`` allows reaching the wall in one control period.
+        margin: [m] kept from the wall by the bound, for the second-order error of a step
+            (the bound is first order): a tool sliding along the wall stays within ``d_cri``.
     """
 
     name = "ucm"
@@ -50,6 +52,7 @@ class UCMTask(RCMTask):
         weight: WeightKind = "smooth",
         damping: float = 1e-2,
         bound_gain: float = 100.0,
+        margin: float = 1e-6,
         **weight_parameters: float,
     ) -> None:
         super().__init__(tool, incision_point, lam)
@@ -59,6 +62,7 @@ class UCMTask(RCMTask):
             raise InvalidArgumentError("d_cri", f"a distance >= d_max = {d_max}", d_cri)
         self.damping = positive("damping", damping)
         self.bound_gain = non_negative("bound_gain", bound_gain)
+        self.margin = non_negative("margin", margin)
 
     def distance(self, oMe: pin.SE3) -> float:
         """``||d_rcm||`` [m] at ``oMe``."""
@@ -82,6 +86,6 @@ class UCMTask(RCMTask):
         bounds = Bounds(
             self._distance_row(g)[None, :],
             np.array([-np.inf]),
-            np.array([self.bound_gain * (self.d_cri - g.d_norm)]),
+            np.array([self.bound_gain * (self.d_cri - self.margin - g.d_norm)]),
         )
         return TaskRecord(self.name, e2, J, -self.lam * e2, self.damping, alpha, bounds, g.status)
