@@ -13,6 +13,7 @@ from numpy.typing import ArrayLike
 from ._validate import pose, vector
 from .command import SEVERITY, Command, Status, StepErrors
 from .errors import InvalidArgumentError
+from .geometry.incision import IncisionGeometry
 from .hierarchy import Phase, Projector, Region, region_of, task_stack
 from .hierarchy.backend import BACKENDS, Backend, make_backend
 from .hierarchy.hqp import HardConstraints
@@ -77,50 +78,20 @@ class Controller:
 
     def step(self, state: pin.SE3 | ArrayLike) -> Command:
         """The command for ``state``: the pose ``oMe`` (no robot) or the joint configuration ``q``."""
-        if self.robot is None:
-            oMe, q, J_e = pose("state", state), None, None
-        else:
-            q = vector("state", state, self.robot.model.nq)
-            oMe = self.robot.pose(q, self._data)
-            J_e = self.robot.jacobian(q, self._data)
-        sc = self.scenario
+        oMe, q, J_e = self._read_state(state)
         g = self.rcm.geometry(oMe)
-        records: dict[str, TaskRecord] = {}
-        e_app = math.nan
-        if self.phase == "outside":
-            records["approach"] = rec = self.approach.evaluate(oMe)
-            e_app = float(np.linalg.norm(rec.error))
-            if e_app < sc.approach_tolerance and g.angle < sc.angle_tolerance:
-                self.phase = "inside"
-        d_pf = math.nan
-        if self.phase == "inside":
-            records["path_following"] = rec = self.path_following.evaluate(oMe)
-            d_pf = float(np.linalg.norm(rec.error))
-            if rec.status == "end of path":
-                self.phase = "done"
-        ucm = sc.mode == "ucm" and self.phase == "inside"
-        region: Region = region_of(g.d_norm, sc.d_min, sc.d_cri) if ucm else "-"
-        records["rcm"] = self.rcm.evaluate(oMe, g) if self.phase != "done" else _EMPTY
-        if ucm:
-            records["ucm"] = self.ucm.evaluate(oMe, g)
+        records, e_app, d_pf = self._evaluate_tasks(oMe, g)
         if J_e is not None:  # chain every task with the robot's frame Jacobian (LOCAL)
             records = {name: _chained(rec, J_e) for name, rec in records.items()}
-        hard = self._hard_constraints(q, J_e, records.get("ucm"))
-
-        status: Status = "ok"
-        notes: list[str] = []
-
-        def worsen(level: Status, note: str) -> None:
-            nonlocal status
-            status = max(status, level, key=SEVERITY.index)
-            notes.append(note)
-
+        events = _Events()
         if q is not None and self.robot is not None and not self.robot.within_limits(q, tol=1e-12):
-            worsen("degraded", f"a joint is beyond its limit (by {self.robot.limit_violation(q):.3g})")
+            events.add("degraded", f"a joint is beyond its limit (by {self.robot.limit_violation(q):.3g})")
 
+        ucm = "ucm" in records
+        sc = self.scenario
+        region: Region = region_of(g.d_norm, sc.d_min, sc.d_cri) if ucm else "-"
         n = 6 if J_e is None else J_e.shape[1]
-        if J_e is not None:
-            records["no_spin"] = _chained(_NO_SPIN, J_e)
+        hard = self._hard_constraints(q, J_e, records.get("ucm"))
         stack = self._stack(region)
         solution = self.backend.solve([records[name] for name in stack], n, hard)
         wall = records["ucm"].bounds if region == "safe" else None
@@ -129,27 +100,17 @@ class Controller:
             region = "critical"
             stack = self._stack(region)
             solution = self.backend.solve([records[name] for name in stack], n, hard)
-            notes.append("wall ahead: alignment first for this step")
+            events.notes.append("wall ahead: alignment first for this step")
 
         for level in solution.levels:
             if level.adaptive:
-                worsen("damped", f"{level.name}: damped near a singularity (sigma_min {level.sigma_min:.2g})")
+                events.add("damped", f"{level.name}: damped near a singularity (sigma_min {level.sigma_min:.2g})")
         for name in stack:
             if records[name].status not in ("ok", "end of path"):
-                worsen("degraded", f"{name}: {records[name].status}")
+                events.add("degraded", f"{name}: {records[name].status}")
         if solution.problem:
-            worsen("degraded", f"{self.backend.name}: {solution.problem}")
-        v = solution.velocity
-        if not np.all(np.isfinite(v)):
-            v = np.zeros(n)
-            worsen("failed", "non-finite velocity replaced by zero")
-        twist = v if J_e is None else J_e @ v
-        scale = min(1.0, _room(sc.max_linear_speed, twist[:3]), _room(sc.max_angular_speed, twist[3:]))
-        if self.robot is not None:
-            scale = min(scale, float(np.min(self.robot.v_max / np.maximum(np.abs(v), 1e-300))))
-        if scale < 1.0:
-            v, twist = v * scale, twist * scale
-            worsen("saturated", f"velocity scaled to the speed bounds (by {scale:.3g})")
+            events.add("degraded", f"{self.backend.name}: {solution.problem}")
+        v, twist = self._bounded(solution.velocity, J_e, events)
         errors = StepErrors(
             g.angle,
             g.d_norm,
@@ -158,7 +119,52 @@ class Controller:
             self.ucm.weight(g.d_norm) if ucm else math.nan,
             self.path_following.tracker.s,
         )
-        return Command(v, twist, oMe, self.phase, region, stack, status, tuple(notes), errors)
+        return Command(v, twist, oMe, self.phase, region, stack, events.status, tuple(events.notes), errors)
+
+    def _read_state(self, state: pin.SE3 | ArrayLike) -> tuple[pin.SE3, Array | None, Array | None]:
+        """``(oMe, q, J_e)`` from a pose (no robot: q and J_e are None) or a joint configuration."""
+        if self.robot is None:
+            return pose("state", state), None, None
+        q = vector("state", state, self.robot.model.nq)
+        return self.robot.pose(q, self._data), q, self.robot.jacobian(q, self._data)
+
+    def _evaluate_tasks(self, oMe: pin.SE3, g: IncisionGeometry) -> tuple[dict[str, TaskRecord], float, float]:
+        """Advance the phase and evaluate the tasks it needs; returns the records, ``||e_app||``, ``||d_pf||``."""
+        sc = self.scenario
+        records: dict[str, TaskRecord] = {}
+        e_app = d_pf = math.nan
+        if self.phase == "outside":
+            records["approach"] = rec = self.approach.evaluate(oMe)
+            e_app = float(np.linalg.norm(rec.error))
+            if e_app < sc.approach_tolerance and g.angle < sc.angle_tolerance:
+                self.phase = "inside"
+        if self.phase == "inside":
+            records["path_following"] = rec = self.path_following.evaluate(oMe)
+            d_pf = float(np.linalg.norm(rec.error))
+            if rec.status == "end of path":
+                self.phase = "done"
+        if self.phase != "done":
+            records["rcm"] = self.rcm.evaluate(oMe, g)
+        if sc.mode == "ucm" and self.phase == "inside":
+            records["ucm"] = self.ucm.evaluate(oMe, g)
+        if self.robot is not None:
+            records["no_spin"] = _NO_SPIN
+        return records, e_app, d_pf
+
+    def _bounded(self, v: Array, J_e: Array | None, events: _Events) -> tuple[Array, Array]:
+        """``(velocity, twist)`` finite and within the speed bounds (and the robot's velocity limits)."""
+        sc = self.scenario
+        if not np.all(np.isfinite(v)):
+            v = np.zeros_like(v)
+            events.add("failed", "non-finite velocity replaced by zero")
+        twist = v if J_e is None else J_e @ v
+        scale = min(1.0, _room(sc.max_linear_speed, twist[:3]), _room(sc.max_angular_speed, twist[3:]))
+        if self.robot is not None:
+            scale = min(scale, float(np.min(self.robot.v_max / np.maximum(np.abs(v), 1e-300))))
+        if scale < 1.0:
+            v, twist = v * scale, twist * scale
+            events.add("saturated", f"velocity scaled to the speed bounds (by {scale:.3g})")
+        return v, twist
 
     def _stack(self, region: Region) -> tuple[str, ...]:
         """The task stack of :func:`task_stack`; with a robot, a last level ``no_spin``.
@@ -209,8 +215,19 @@ WALL_GAIN = 0.5
 #: joint slows down before the limit, so the others take over its motion gradually.
 LIMIT_GAIN = 0.2
 
-_EMPTY = TaskRecord("rcm", np.zeros(0), np.zeros((0, 6)), np.zeros(0))
 _NO_SPIN = TaskRecord("no_spin", np.zeros(3), np.hstack((np.zeros((3, 3)), np.eye(3))), np.zeros(3))
+
+
+class _Events:
+    """What happened during a step: the worst status so far and one note per event."""
+
+    def __init__(self) -> None:
+        self.status: Status = "ok"
+        self.notes: list[str] = []
+
+    def add(self, level: Status, note: str) -> None:
+        self.status = max(self.status, level, key=SEVERITY.index)
+        self.notes.append(note)
 
 
 def _chained(rec: TaskRecord, J_e: Array) -> TaskRecord:
