@@ -51,12 +51,14 @@ def rows_for(results: Sequence[Result], parameter: str = "") -> list[Row]:
     for r in results:
         figures = r.scenario.paper
         paper: dict[str, float] = {}
-        label = f"{r.scenario.name} [{r.projector}]"
+        how = r.projector if r.backend == "projection" else f"hqp:{r.solver}"
+        how += f", {r.robot.name}" if r.robot is not None else ""
+        label = f"{r.scenario.name} [{how}]"
         if figures is not None:
             if figures.parameter:
                 value = float(getattr(r.scenario, figures.parameter))
                 paper = figures.by_variant.get(value, {})
-                label = f"{figures.parameter}={value:g} [{r.projector}]"
+                label = f"{figures.parameter}={value:g} [{how}]"
             else:
                 paper = figures.values
         rows.append(Row(label, r, paper))
