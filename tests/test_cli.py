@@ -42,3 +42,35 @@ def test_bad_input_is_one_line_and_exit_code_2(tmp_path: pathlib.Path) -> None:
     assert "Traceback" not in out.stderr
     out = _qpucm("run", "--beta", "2", "--single", "--out", str(tmp_path))
     assert out.returncode == 2 and "beta: expected" in out.stderr
+
+
+def test_run_on_a_robot_writes_the_time_series_and_the_joint_plot(tmp_path: pathlib.Path) -> None:
+    out = _qpucm("run", "bench-rcm-spiral", "--backend", "hqp", "--robot", "panda", "--out", str(tmp_path))
+    assert out.returncode == 0, out.stderr
+    assert "step" in out.stderr  # the progress bar
+    header = (tmp_path / "timeseries.csv").read_text().splitlines()[0].split(",")
+    for column in ("t_s", "rcm_angle_deg", "d_pf_mm", "tip_x_mm", "q0", "dq6"):
+        assert column in header
+    assert (tmp_path / "joints.png").stat().st_size > 10_000
+
+
+def test_compare_puts_backends_side_by_side(tmp_path: pathlib.Path) -> None:
+    out = _qpucm(
+        "compare", "bench-rcm-spiral", "--backends", "projection,projection:paper,hqp:quadprog", "--out", str(tmp_path)
+    )
+    assert out.returncode == 1  # the paper's projector does not reach the end of the spiral
+    for label in ("[exact]", "[paper]", "[hqp:quadprog]"):
+        assert label in out.stdout
+    assert json.loads((tmp_path / "compare.json").read_text()).keys() == {
+        "projection:exact",
+        "projection:paper",
+        "hqp:quadprog",
+    }
+    assert (tmp_path / "compare_errors.png").stat().st_size > 10_000
+
+
+def test_bad_backend_list_is_exit_code_2_and_debug_shows_the_traceback(tmp_path: pathlib.Path) -> None:
+    out = _qpucm("compare", "bench-rcm-spiral", "--backends", "magic", "--out", str(tmp_path))
+    assert out.returncode == 2 and "Traceback" not in out.stderr and "--backends: expected" in out.stderr
+    out = _qpucm("--debug", "compare", "bench-rcm-spiral", "--backends", "magic", "--out", str(tmp_path))
+    assert out.returncode == 2 and "Traceback" in out.stderr

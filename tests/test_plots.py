@@ -126,3 +126,14 @@ def test_no_pyplot_state(rcm: Result, tmp_path: pathlib.Path) -> None:
     assert matplotlib.get_backend() == backend
     if "matplotlib.pyplot" in sys.modules:  # another test may have imported it: no figure of ours is kept
         assert not sys.modules["matplotlib.pyplot"].get_fignums()
+
+
+def test_joint_plot_needs_a_robot_run() -> None:
+    r = qpucm.simulate(qpucm.scenarios.load("paper-rcm-helix", duration=1.0))
+    with pytest.raises(ValueError, match="robot"):
+        qpucm.plots.plot_joints(r)
+    on_robot = qpucm.simulate(qpucm.scenarios.load("paper-rcm-helix", duration=1.0), robot="hexapod")
+    fig = qpucm.plots.plot_joints(on_robot)
+    assert len(fig.axes) == 6
+    limits = [line.get_ydata()[0] for line in fig.axes[1].get_lines()[1:]]
+    assert limits == pytest.approx([-50.0, 50.0])  # the y travel, in mm

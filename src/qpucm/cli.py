@@ -1,6 +1,7 @@
-"""Command line: ``qpucm list``, ``qpucm run [SCENARIO]``, ``qpucm tables``.
+"""Command line: ``qpucm list | run | compare | tables``.
 
-Exit codes: 0 success, 2 bad usage or bad input, 1 a run that failed.
+Exit codes: 0 success, 2 bad usage or bad input, 1 a run that failed (did not reach
+the end of its path, or raised). Errors are one line; ``--debug`` adds the traceback.
 """
 
 from __future__ import annotations
@@ -9,14 +10,18 @@ import argparse
 import json
 import pathlib
 import sys
-import time
+import traceback
 from collections.abc import Sequence
+from typing import Any
+
+from tqdm import tqdm
 
 from . import scenarios
-from .errors import QpucmError
+from .errors import InvalidArgumentError, QpucmError
 from .hierarchy import BACKENDS, PROJECTORS, SOLVERS
 from .report import format_number, metric, rows_for, table
 from .robots import ROBOTS
+from .scenario import Scenario
 from .sim import Result, simulate
 
 # Scenario fields a user may override from the command line, with their units.
@@ -35,67 +40,136 @@ OVERRIDES = {
 
 def _parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="qpucm", description="Constrained motion (RCM/UCM) of surgical tools.")
+    p.add_argument("--debug", action="store_true", help="show the traceback of an error")
     sub = p.add_subparsers(dest="command", required=True)
     sub.add_parser("list", help="list the built-in scenarios")
-    run = sub.add_parser("run", help="simulate a scenario, print its metrics beside the paper's, write plots")
+
+    run = sub.add_parser("run", help="simulate a scenario, print its metrics beside the paper's, write files")
     run.add_argument(
-        "scenario", nargs="?", default=scenarios.DEFAULT, help=f"scenario name (default {scenarios.DEFAULT})"
+        "scenario",
+        nargs="?",
+        default=scenarios.DEFAULT,
+        help=f"a built-in scenario name or a scenario file (.toml); default {scenarios.DEFAULT}",
     )
-    run.add_argument("--backend", default="projection", choices=BACKENDS, help="hierarchy backend (default projection)")
-    run.add_argument("--solver", default=None, choices=SOLVERS, help="QP solver of the hqp backend")
-    run.add_argument(
-        "--robot", default=None, choices=ROBOTS, help="robot model (default: none, the twist is the command)"
-    )
-    run.add_argument("--projector", default="exact", choices=PROJECTORS, help="projector of the projection backend")
+    run.add_argument("--backend", choices=BACKENDS, help="hierarchy backend (default projection)")
+    run.add_argument("--solver", choices=SOLVERS, help="QP solver of the hqp backend (default daqp-hierarchical)")
+    run.add_argument("--robot", choices=("none", *ROBOTS), help="robot model (default none: the twist is the command)")
+    run.add_argument("--projector", choices=PROJECTORS, help="projector of the projection backend (default exact)")
     run.add_argument("--out", default="out", type=pathlib.Path, help="output folder (default ./out)")
-    run.add_argument(
-        "--single", action="store_true", help="run only the scenario's defaults, not the paper's sweep of it"
-    )
+    run.add_argument("--single", action="store_true", help="only the scenario's defaults, not the paper's sweep")
     for name, text in OVERRIDES.items():
         run.add_argument(f"--{name.replace('_', '-')}", dest=name, type=float, help=text)
+
+    compare = sub.add_parser("compare", help="run one scenario with several backends: one table, overlaid plots")
+    compare.add_argument("scenario", help="a built-in scenario name or a scenario file (.toml)")
+    compare.add_argument(
+        "--backends",
+        default="projection,hqp:daqp-hierarchical",
+        help="comma-separated: projection, projection:paper, hqp, hqp:SOLVER (default: %(default)s)",
+    )
+    compare.add_argument("--robot", choices=("none", *ROBOTS), help="robot model (default none)")
+    compare.add_argument("--out", default="out/compare", type=pathlib.Path, help="output folder")
+
     tables = sub.add_parser("tables", help="print the reproduction tables (Markdown) of every paper scenario")
     tables.add_argument("--projector", action="append", choices=PROJECTORS, help="projector(s) (default both)")
-    tables.add_argument(
-        "--matrix", action="store_true", help="instead: every scenario on every robot with both backends"
-    )
+    tables.add_argument("--matrix", action="store_true", help="instead: every scenario on every robot, both backends")
     return p
 
 
-def _variants(args: argparse.Namespace, overrides: dict[str, float]) -> list[dict[str, float]]:
-    """The paper's sweep of the scenario (e.g. lam = 0.1, 1, 10) unless its parameter is overridden."""
-    sc = scenarios.load(args.scenario)
-    if args.single or sc.paper is None or not sc.paper.parameter or sc.paper.parameter in overrides:
-        return [overrides]
-    return [{**overrides, sc.paper.parameter: v} for v in sc.variants[sc.paper.parameter]]
+def _load(name_or_file: str, overrides: dict[str, float]) -> tuple[Scenario, dict[str, Any]]:
+    """A built-in scenario or a scenario file, with overrides; also the file's [run] defaults."""
+    if name_or_file.endswith(".toml") or pathlib.Path(name_or_file).is_file():
+        from .scenario_file import load_file_with_run
+
+        sc, run = load_file_with_run(name_or_file)
+        defaults = {"robot": run.robot, "backend": run.backend, "solver": run.solver, "projector": run.projector}
+        return (sc.replace(**overrides) if overrides else sc), defaults
+    return scenarios.load(name_or_file, **overrides), {}
+
+
+def _simulate(sc: Scenario, label: str, **options: Any) -> Result:
+    """``simulate`` with a progress bar over the steps (on stderr)."""
+    with tqdm(desc=label, unit="step", file=sys.stderr, mininterval=0.5, leave=True) as bar:
+
+        def progress(k: int, total: int) -> None:
+            bar.total = total
+            bar.update(k - bar.n)
+
+        r = simulate(sc, progress=progress, **options)
+        bar.set_postfix_str("done" if r.completed else "not done")
+    return r
+
+
+def _write(result: Result, folder: pathlib.Path) -> list[pathlib.Path]:
+    """``metrics.json``, ``timeseries.csv`` and the plots of one run, in ``folder``."""
+    from .plots import save_plots
+
+    folder.mkdir(parents=True, exist_ok=True)
+    (folder / "metrics.json").write_text(json.dumps(result.metrics, indent=2) + "\n")
+    result.trajectory.to_csv(folder / "timeseries.csv")
+    return [folder / "metrics.json", folder / "timeseries.csv", *save_plots(result, folder)]
 
 
 def _run(args: argparse.Namespace) -> int:
     overrides = {k: getattr(args, k) for k in OVERRIDES if getattr(args, k) is not None}
-    results: list[Result] = []
-    variants = _variants(args, overrides)
-    for variant in variants:
-        sc = scenarios.load(args.scenario, **variant)
-        t0 = time.perf_counter()
-        r = simulate(sc, backend=args.backend, solver=args.solver, robot=args.robot, projector=args.projector)
-        wall = time.perf_counter() - t0
-        label = ", ".join(f"{k}={v:g}" for k, v in variant.items()) or "defaults"
-        print(f"{sc.name} ({label}): {r.metrics['steps']} steps in {wall:.2f} s", file=sys.stderr)
+    base, defaults = _load(args.scenario, overrides)
+    robot = args.robot or defaults.get("robot") or "none"
+    options = {
+        "backend": args.backend or defaults.get("backend") or "projection",
+        "solver": args.solver or defaults.get("solver"),
+        "robot": None if robot == "none" else robot,
+        "projector": args.projector or defaults.get("projector") or "exact",
+    }
+    swept = base.paper.parameter if base.paper is not None else ""
+    values = base.variants.get(swept, ()) if swept and swept not in overrides and not args.single else ()
+    runs = [(base.replace(**{swept: v}), {swept: v}) for v in values] or [(base, {})]
+    results, written = [], []
+    for sc, variant in runs:
+        label = sc.name + "".join(f" {k}={v:g}" for k, v in variant.items())
+        r = _simulate(sc, label, **options)
         results.append(r)
-    paper = results[0].scenario.paper
-    print(f"\n{results[0].scenario.name}: ours / paper ({paper.source if paper else 'no paper figures'})")
+        written += _write(r, args.out.joinpath(*(f"{k}={v:g}" for k, v in variant.items())))
+    paper = base.paper
+    print(f"\n{base.name}: ours / paper ({paper.source if paper else 'no paper figures'})")
     print(table(rows_for(results)))
-    from .plots import save_plots
-
-    written = []
-    for r, variant in zip(results, variants, strict=True):
-        # one sub-folder per swept value, e.g. out/lam=0.1/
-        swept = {k: v for k, v in variant.items() if k not in overrides}
-        folder = args.out.joinpath(*(f"{k}={v:g}" for k, v in swept.items()))
-        folder.mkdir(parents=True, exist_ok=True)
-        (folder / "metrics.json").write_text(json.dumps(r.metrics, indent=2) + "\n")
-        written += [folder / "metrics.json", *save_plots(r, folder)]
     print("\nwrote " + ", ".join(str(p) for p in written))
     return 0 if all(r.completed for r in results) else 1
+
+
+def _parse_backends(text: str) -> list[dict[str, Any]]:
+    """``"projection,hqp:proxqp"`` -> simulate options, one per entry."""
+    out: list[dict[str, Any]] = []
+    for item in filter(None, (s.strip() for s in text.split(","))):
+        backend, _, option = item.partition(":")
+        if backend == "projection":
+            out.append({"backend": "projection", "projector": option or "exact"})
+        elif backend == "hqp":
+            out.append({"backend": "hqp", "solver": option or None})
+        else:
+            raise InvalidArgumentError("--backends", "entries projection[:paper] or hqp[:SOLVER]", item)
+    if not out:
+        raise InvalidArgumentError("--backends", "at least one backend", text)
+    return out
+
+
+def _compare(args: argparse.Namespace) -> int:
+    sc, defaults = _load(args.scenario, {})
+    robot = args.robot or defaults.get("robot") or "none"
+    results: dict[str, Result] = {}
+    for options in _parse_backends(args.backends):
+        label = options["backend"] + ":" + str(options.get("solver") or options.get("projector") or "")
+        results[label.rstrip(":")] = _simulate(sc, label, robot=None if robot == "none" else robot, **options)
+    print(f"\n{sc.name}: backends side by side (ours / paper where the paper has a figure)")
+    print(table(rows_for(list(results.values()))))
+    from .plots import compare_errors
+
+    args.out.mkdir(parents=True, exist_ok=True)
+    fig = compare_errors(results)
+    fig.savefig(args.out / "compare_errors.png", dpi=120)
+    summary = {label: r.metrics for label, r in results.items()}
+    (args.out / "compare.json").write_text(json.dumps(summary, indent=2) + "\n")
+    print(f"\nwrote {args.out / 'compare_errors.png'}, {args.out / 'compare.json'}")
+    return 0 if all(r.completed for r in results.values()) else 1
 
 
 def _matrix() -> int:
@@ -110,12 +184,11 @@ def _matrix() -> int:
         for robot in (None, *ROBOTS):
             for backend in BACKENDS:
                 r = simulate(sc, backend=backend, robot=robot)
-                m = r.metrics
                 cells = [
                     format_number(metric(r, "rcm_angle_deg.mean")),
                     format_number(metric(r, "ucm_lateral_mm.max")) if sc.mode == "ucm" else "-",
                     format_number(metric(r, "pf_mm.median")),
-                    format_number(float(m["joint_limit_violation"])),
+                    format_number(float(r.metrics["joint_limit_violation"])),
                     "yes" if r.completed else "no",
                 ]
                 print(
@@ -146,17 +219,23 @@ def _tables(args: argparse.Namespace) -> int:
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``qpucm`` command."""
     args = _parser().parse_args(argv)
+    commands = {"run": _run, "compare": _compare, "tables": _tables}
     try:
         if args.command == "list":
             for name in scenarios.names():
                 print(f"{name:28s} {scenarios.load(name).description}")
             return 0
-        if args.command == "run":
-            return _run(args)
-        return _tables(args)
-    except QpucmError as exc:
+        return commands[args.command](args)
+    except QpucmError as exc:  # bad input: one line, exit code 2
+        if args.debug:
+            traceback.print_exc()
         print(f"qpucm: error: {exc}", file=sys.stderr)
         return 2
+    except Exception as exc:  # a run that failed: one line, exit code 1
+        if args.debug:
+            traceback.print_exc()
+        print(f"qpucm: run failed: {type(exc).__name__}: {exc} (--debug for the traceback)", file=sys.stderr)
+        return 1
 
 
 if __name__ == "__main__":

@@ -224,12 +224,44 @@ def compare_errors(results: dict[str, Result]) -> Figure:
     return _errors_figure(dict(results), f"{names}: errors, comparison", False)
 
 
+def plot_joints(result: Result) -> Figure:
+    """Each joint's position against time [s] with its limits (dashed), for a run on a robot.
+
+    Prismatic joints in mm, revolute ones in deg; one small axis per joint.
+    """
+    robot = result.robot
+    if robot is None:
+        raise ValueError("result: expected a run on a robot (robot='hexapod' or 'panda'), got robot=None")
+    tr = result.trajectory
+    n = robot.nq
+    fig = _figure((8.0, 1.5 * n + 0.6))
+    axes = fig.subplots(n, 1, sharex=True, squeeze=False)[:, 0]
+    for j, ax in enumerate(axes):
+        joint = robot.model.joints[j + 1]
+        prismatic = joint.shortname().startswith("JointModelP")
+        scale, unit = (MM, "mm") if prismatic else (np.degrees(1.0), "deg")
+        ax.plot(tr.t, scale * tr.q[:, j], lw=1.2, color="tab:blue")
+        for limit in (robot.q_min[j], robot.q_max[j]):
+            ax.axhline(scale * limit, color="tab:red", ls="--", lw=1.0)
+        ax.set_ylabel(f"{robot.model.names[j + 1]}\n[{unit}]", fontsize=8)
+        _shade_phases(ax, result)
+    axes[-1].set_xlabel("time [s]")
+    fig.suptitle(f"{result.scenario.name}: joint positions and limits ({robot.name}, {result.backend})")
+    return fig
+
+
 def save_plots(result: Result, out_dir: str | pathlib.Path) -> list[pathlib.Path]:
-    """Write ``path_3d.png`` and ``errors.png`` (dpi 120) in ``out_dir`` (created); return their paths."""
+    """Write ``path_3d.png``, ``errors.png`` and, on a robot, ``joints.png`` (dpi 120) in ``out_dir``.
+
+    The folder is created if needed; returns the paths written.
+    """
     out = pathlib.Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     paths = []
-    for name, make in (("path_3d.png", plot_path_3d), ("errors.png", plot_errors)):
+    plots: list[tuple[str, Any]] = [("path_3d.png", plot_path_3d), ("errors.png", plot_errors)]
+    if result.robot is not None:
+        plots.append(("joints.png", plot_joints))
+    for name, make in plots:
         fig = make(result)
         target = out / name
         fig.savefig(target, dpi=120)

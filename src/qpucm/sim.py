@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
+import csv
+import os
 from collections import Counter
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
@@ -29,7 +32,7 @@ class Trajectory:
     ``rcm_angle_deg``; ``d_rcm_mm``; ``d_pf_mm`` (NaN outside); ``e_app_mm``
     (NaN inside); ``alpha_obs`` (NaN unless UCM inside); ``progress`` [m];
     ``twist`` (N, 6) in R_e [m/s, rad/s]; with a robot, ``q`` (N, nq) and ``dq`` (N, nv)
-    the joint positions and velocity commands (shape (N, 0) without one).
+    the joint positions [m or rad] and velocity commands (shape (N, 0) without one).
     """
 
     t: Array
@@ -50,6 +53,34 @@ class Trajectory:
 
     def __len__(self) -> int:
         return len(self.t)
+
+    def to_csv(self, path: str | os.PathLike[str]) -> None:
+        """Write the trajectory as CSV, one row per step; each column's unit is in its name."""
+        cols: dict[str, np.ndarray] = {
+            "t_s": self.t,
+            "phase": self.phase,
+            "region": self.region,
+            "status": self.status,
+            "rcm_angle_deg": self.rcm_angle_deg,
+            "d_rcm_mm": self.d_rcm_mm,
+            "d_pf_mm": self.d_pf_mm,
+            "e_app_mm": self.e_app_mm,
+            "alpha_obs": self.alpha_obs,
+            "progress_mm": 1e3 * self.progress,
+        }
+        for i, axis in enumerate("xyz"):
+            cols[f"tip_{axis}_mm"] = 1e3 * self.tip[:, i]
+        for i, name in enumerate(("x_m", "y_m", "z_m", "qx", "qy", "qz", "qw")):
+            cols[f"oMe_{name}"] = self.oMe[:, i]
+        for i, name in enumerate(("vx_m_s", "vy_m_s", "vz_m_s", "wx_rad_s", "wy_rad_s", "wz_rad_s")):
+            cols[f"twist_{name}"] = self.twist[:, i]
+        for j in range(self.q.shape[1]):
+            cols[f"q{j}"] = self.q[:, j]
+            cols[f"dq{j}"] = self.dq[:, j]
+        with open(path, "w", newline="", encoding="utf-8") as f:
+            writer = csv.writer(f)
+            writer.writerow(cols)
+            writer.writerows(zip(*(c.tolist() for c in cols.values()), strict=True))
 
 
 @dataclass(frozen=True)
@@ -77,13 +108,15 @@ def simulate(
     robot: str | Robot | None = None,
     solver: str | None = None,
     projector: Projector = "exact",
+    progress: Callable[[int, int], None] | None = None,
 ) -> Result:
     """Run ``scenario`` from its start until the path's end or ``scenario.duration``.
 
     Without a robot the pose is integrated as ``oMe <- oMe * exp6(v_e dt)``; with one,
     ``q <- integrate(q, dq dt)`` from the configuration inverse kinematics finds for
     ``scenario.start``. Returns a :class:`Result`; ``Result.metrics`` summarises the
-    inside phase (see :func:`~qpucm.metrics.compute_metrics`).
+    inside phase (see :func:`~qpucm.metrics.compute_metrics`). ``progress(k, n_max)`` is
+    called after each step ``k`` (n_max: the step count at the time limit).
     """
     ctrl = Controller(scenario, backend=backend, solver=solver, robot=robot, projector=projector)
     dt = scenario.dt
@@ -119,6 +152,8 @@ def simulate(
             )
         )
         notes.update(note.split(" (")[0] for note in cmd.notes)
+        if progress is not None:
+            progress(k + 1, n_max)
         if cmd.phase == "done":
             completed = True
             break
