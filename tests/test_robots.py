@@ -232,9 +232,9 @@ def test_place_for_with_another_base_goes_through_ik() -> None:
     sc = qpucm.scenarios.load("paper-rcm-helix")
     t = np.array([0.01, -0.02, 0.003])
     nominal = base_for("hexapod", sc.start)
-    base = pin.SE3(np.eye(3), t) * nominal
+    base = nominal * pin.SE3(np.eye(3), t)  # the base shifted by t along its own axes
     robot, q = place_for("hexapod", sc, base=base)
-    np.testing.assert_allclose(q[:3], -nominal.rotation.T @ t, atol=1e-9)  # the platform makes up the shift
+    np.testing.assert_allclose(q[:3], -t, atol=1e-9)  # the platform makes up the shift
     np.testing.assert_allclose(q[3:], 0.0, atol=1e-9)
     assert pose_error(robot.pose(q), sc.start) < 1e-9
     with pytest.raises(UnreachablePoseError):

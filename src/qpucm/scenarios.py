@@ -28,7 +28,9 @@ from .scenario import PaperFigures, Scenario, aligned_start
 
 MM = 1e-3
 INSERTION = 13 * MM
-_INCISION = pin.SE3.Identity()
+# The incision frame R_r: r_y (into the body) points down, world -z, so that a robot placed for a
+# scenario stands upright above the incision.
+_INCISION = pin.SE3(pin.exp3(np.array([-np.pi / 2, 0.0, 0.0])), np.zeros(3))
 
 
 def _straight() -> Tool:
