@@ -1,0 +1,436 @@
+"""Scenario files: a :class:`~qpucm.Scenario` written in TOML, in millimetres and degrees.
+
+Keys say their unit (``length_mm``, ``rpy_deg``, ``v_tis_mm_s``); keys without a suffix are SI
+as in :class:`~qpucm.Scenario` (``lam`` [1/s], ``dt`` [s]) or plain numbers (``turns``)::
+
+    name = "my-helix"            # default: the file's stem
+    description = "..."
+    mode = "rcm"                 # "rcm" (default) | "ucm"
+    base = "paper-rcm-helix"     # optional: start from a built-in scenario, override what follows
+    [tool]                       # required without base
+    kind = "straight"            # length_mm | "curved": radius_mm, arc_length_mm | "spline": points_mm
+    length_mm = 100
+    [incision]                   # R_r in the world; default the identity
+    position_mm = [0, 0, 0]
+    rpy_deg = [-90, 0, 0]        # pin.rpy.rpyToMatrix(roll, pitch, yaw); r_y down, as the built-ins
+    [start]                      # oMe; default aligned_start(tool, incision, offset_mm = 2)
+    offset_mm = 2.0              # or: position_mm = [...], rpy_deg = [...] (O_e in the world)
+    [[path]]                     # required without base; segments in R_r, in order
+    kind = "line"
+    end_mm = [0, 13, 0]
+    [gains]                      # any numeric Scenario field, SI or with its unit suffix
+    lam = 1.0                    # e.g. v_tis_mm_s, d_min_mm, path_window_mm, max_angular_speed_deg_s
+    [ucm]                        # d_min_mm, d_max_mm, d_cri_mm (or SI), weight, damping
+    [run]                        # CLI defaults: robot ("none"), backend, solver, projector
+
+Path segments (``path[0]`` is the first ``[[path]]``). The "current end" is ``O_r = (0, 0, 0)``
+before the first segment, then the end of the previous one; a segment that does not start
+there is joined to it by straight travel (:func:`~qpucm.paths.concat`).
+
+- ``line``: ``end_mm``, from ``start_mm`` (default the current end).
+- ``helix``: ``radius_mm``, ``pitch_mm``, ``turns``; optional ``radius_end_mm`` (conical),
+  ``axis`` ("y"), ``phase_deg``, ``center_mm`` (a point of the axis; default the current end).
+- ``spiral``: ``radius_mm``, ``turns``; optional ``radius_start_mm``, ``axis``, ``phase_deg``,
+  ``center_mm`` (default the current end).
+- ``polyline``: ``points_mm`` (absolute, in R_r); optional ``corner_radius_mm``.
+- ``text``: ``word``, ``height_mm`` (cap height); optional ``center_mm`` (default the current end),
+  ``normal`` ("y"), ``up`` ("z"), ``font``.
+- ``csv``: ``file`` (relative to the TOML file) with a header row naming ``x_mm, y_mm, z_mm``
+  (other columns are ignored), one point per row, as a polyline; optional ``corner_radius_mm``.
+
+With ``base`` every table is optional and replaces the base's: ``[tool]``, ``[incision]`` and
+``[[path]]`` as a whole, gains key by key. The start is the base's unless ``[tool]``,
+``[incision]`` or ``[start]`` is given. The base's paper figures and sweep are kept only when the
+file changes nothing but ``name``, ``description`` and ``[run]``.
+
+Every error is a :class:`ScenarioFileError` (a ``ValueError``) whose message is one line,
+``<file>: <field>: expected <what>, got <value>``. The full format: ``examples/README.md``.
+"""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import math
+import os
+import re
+import sys
+from collections.abc import Iterator
+from contextlib import contextmanager
+from dataclasses import dataclass
+from pathlib import Path as FilePath
+from typing import Any
+
+import numpy as np
+import pinocchio as pin
+
+from . import scenarios
+from .errors import InvalidArgumentError
+from .geometry import CurvedTool, SplineTool, StraightTool, Tool
+from .hierarchy import BACKENDS, PROJECTORS, SOLVERS
+from .paths import Helix, Line, Path, Polyline, Spiral, concat, text
+from .robots import ROBOTS
+from .scenario import Scenario, aligned_start
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover
+    import tomli as tomllib
+
+__all__ = ["RunOptions", "ScenarioFileError", "load_file", "load_file_with_run", "loads", "loads_with_run"]
+
+MM, DEG = 1e-3, math.pi / 180.0
+_MISSING: Any = type("_Missing", (), {"__repr__": lambda self: "nothing"})()
+_SCALE = {"": 1.0, "_mm": MM, "_mm_s": MM, "_deg": DEG, "_deg_s": DEG}
+# numeric Scenario fields: the unit suffix a file may use instead of SI
+_NUMERIC = {
+    **dict.fromkeys(("lam", "gamma", "beta", "ucm_damping", "dt", "duration"), ""),
+    **dict.fromkeys(("d_min", "d_max", "d_cri", "approach_tolerance", "path_window"), "_mm"),
+    **dict.fromkeys(("v_tis", "max_linear_speed"), "_mm_s"),
+    "angle_tolerance": "_deg",
+    "max_angular_speed": "_deg_s",
+}
+_TOP = ("name", "description", "mode", "base", "tool", "incision", "start", "path", "gains", "ucm", "run")
+_TOOL_KEYS = {"straight": ("length_mm",), "curved": ("radius_mm", "arc_length_mm"), "spline": ("points_mm",)}
+_PATH_KEYS = {
+    "line": ("end_mm", "start_mm"),
+    "helix": ("radius_mm", "pitch_mm", "turns", "radius_end_mm", "axis", "phase_deg", "center_mm"),
+    "spiral": ("radius_mm", "turns", "radius_start_mm", "axis", "phase_deg", "center_mm"),
+    "polyline": ("points_mm", "corner_radius_mm"),
+    "text": ("word", "height_mm", "center_mm", "normal", "up", "font"),
+    "csv": ("file", "corner_radius_mm"),
+}
+_CSV_COLUMNS = ("x_mm", "y_mm", "z_mm")
+
+
+def _show(value: object) -> str:
+    """``repr(value)`` on one line, at most 80 characters."""
+    s = " ".join(repr(value).split())
+    return s if len(s) <= 80 else s[:77] + "..."
+
+
+class ScenarioFileError(InvalidArgumentError):
+    """A scenario file is invalid: ``file``, the dotted TOML ``field``, what was ``expected``."""
+
+    def __init__(self, file: str, field: str, expected: str, value: object) -> None:
+        super().__init__(field, expected, value)
+        self.file, self.field = file, field
+        self.args = (" ".join(f"{file}: {field}: expected {expected}, got {_show(value)}".split()),)
+
+
+@dataclass(frozen=True)
+class RunOptions:
+    """The ``[run]`` table: defaults for :func:`qpucm.simulate` on the command line."""
+
+    robot: str | None = None
+    backend: str = "projection"
+    solver: str | None = None
+    projector: str = "exact"
+
+
+class _Table:
+    """One TOML table (``field`` is its dotted name) with typed, unit-aware getters."""
+
+    def __init__(self, file: str, field: str, data: object, keys: tuple[str, ...] | None = None) -> None:
+        self.file, self.field = file, field
+        if not isinstance(data, dict):
+            raise ScenarioFileError(file, field, "a table", data)
+        self.data: dict[str, Any] = data
+        if keys is not None:
+            self.check(keys)
+
+    def check(self, keys: tuple[str, ...], what: str = "") -> None:
+        """Every key is one of ``keys``."""
+        for key in self.data:
+            if key not in keys:
+                what = what or f"a key of [{self.field}]"
+                raise ScenarioFileError(self.file, self.at(key), f"{what}, one of {', '.join(keys)}", key)
+
+    def at(self, key: str) -> str:
+        return f"{self.field}.{key}" if self.field else key
+
+    def fail(self, key: str, expected: str) -> ScenarioFileError:
+        return ScenarioFileError(self.file, self.at(key), expected, self.data.get(key, _MISSING))
+
+    def get(self, key: str, default: Any = _MISSING) -> Any:
+        if key not in self.data and default is _MISSING:
+            raise self.fail(key, "a value (required)")
+        return self.data.get(key, default)
+
+    def choice(self, key: str, valid: tuple[str, ...], default: Any = _MISSING) -> str:
+        v = self.get(key, default)
+        if v not in valid:
+            raise self.fail(key, "one of " + ", ".join(repr(x) for x in valid))
+        return str(v)
+
+    def string(self, key: str, default: Any = _MISSING) -> str:
+        v = self.get(key, default)
+        if not isinstance(v, str):
+            raise self.fail(key, "a string")
+        return v
+
+    def number(self, key: str, default: Any = _MISSING, sign: str = "") -> float:
+        """A finite number; ``sign`` ">0", ">=0" or "<0" checks it (in the file's unit)."""
+        v = self.get(key, default)
+        if not _is_number(v):
+            raise self.fail(key, "a number")
+        if (sign == ">0" and v <= 0) or (sign == ">=0" and v < 0) or (sign == "<0" and v >= 0):
+            raise self.fail(key, f"a number {sign[0]} 0" if sign != ">=0" else "a number >= 0")
+        return float(v)
+
+    def vector(self, key: str, default: Any = _MISSING, scale: float = MM) -> np.ndarray:
+        """Three numbers times ``scale``; ``default`` (already scaled) if the key is absent."""
+        if key not in self.data and default is not _MISSING:
+            return np.array(default, dtype=float)
+        v = self.get(key)
+        if not (isinstance(v, list) and len(v) == 3 and all(_is_number(x) for x in v)):
+            raise self.fail(key, "an array of 3 numbers")
+        return np.array(v, dtype=float) * scale
+
+    def points(self, key: str) -> np.ndarray:
+        v = self.get(key)
+        ok = isinstance(v, list) and len(v) >= 2
+        if not (ok and all(isinstance(p, list) and len(p) == 3 and all(map(_is_number, p)) for p in v)):
+            raise self.fail(key, "an array of at least 2 points [x, y, z]")
+        return np.array(v, dtype=float) * MM
+
+    @contextmanager
+    def blame(self) -> Iterator[None]:
+        """Re-raise a constructor's InvalidArgumentError as the key of this table it came from."""
+        try:
+            yield
+        except ScenarioFileError:
+            raise
+        except InvalidArgumentError as e:
+            for key in (e.argument, *(e.argument + suffix for suffix in _SCALE)):
+                if key in self.data:
+                    si = key != e.argument and re.search(r"\d", e.expected)
+                    expected = e.expected + (" (limits in SI: m, rad)" if si else "")
+                    raise ScenarioFileError(self.file, self.at(key), expected, self.data[key]) from None
+            raise ScenarioFileError(self.file, self.field or e.argument, e.expected, e.value) from None
+
+
+def _is_number(x: object) -> bool:
+    return isinstance(x, int | float) and not isinstance(x, bool) and math.isfinite(x)
+
+
+def _tool(t: _Table) -> Tool:
+    kind = t.choice("kind", tuple(_TOOL_KEYS))
+    t.check(("kind", *_TOOL_KEYS[kind]), f"a key of a {kind} [tool]")
+    with t.blame():
+        if kind == "straight":
+            return StraightTool(t.number("length_mm", sign=">0") * MM)
+        if kind == "curved":
+            return CurvedTool(t.number("radius_mm", sign=">0") * MM, t.number("arc_length_mm", sign=">0") * MM)
+        return SplineTool(t.points("points_mm"))
+
+
+def _pose(t: _Table) -> pin.SE3:
+    rpy = t.vector("rpy_deg", np.zeros(3), DEG)
+    return pin.SE3(pin.rpy.rpyToMatrix(*rpy), t.vector("position_mm", np.zeros(3)))
+
+
+def _csv_points(t: _Table, folder: FilePath) -> np.ndarray:
+    name = t.string("file")
+    file = folder / name
+    if not file.is_file():
+        raise t.fail("file", f"an existing CSV file (looked for {file})")
+    with file.open(newline="", encoding="utf-8-sig") as f:
+        rows = list(csv.reader(f))
+    header = [c.strip() for c in rows[0]] if rows else []
+    if not set(_CSV_COLUMNS) <= set(header):
+        expected = f"a header row naming {', '.join(_CSV_COLUMNS)} in {name}"
+        raise ScenarioFileError(t.file, t.at("file"), expected, rows[0] if rows else "an empty file")
+    cols = [header.index(c) for c in _CSV_COLUMNS]
+    pts = []
+    for line, row in enumerate(rows[1:], start=2):
+        if not any(c.strip() for c in row):
+            continue
+        try:
+            p = [float(row[c]) for c in cols]
+        except (IndexError, ValueError):
+            p = [math.nan]
+        if not all(map(math.isfinite, p)):
+            raise ScenarioFileError(
+                t.file, t.at("file"), f"3 numbers {', '.join(_CSV_COLUMNS)} at {name} line {line}", row
+            )
+        pts.append(p)
+    if len(pts) < 2:
+        raise t.fail("file", f"at least 2 points in {name}")
+    return np.array(pts) * MM
+
+
+def _segment(t: _Table, end: np.ndarray, folder: FilePath) -> Path:
+    """One ``[[path]]`` segment; ``end`` is the current end of the path [m], in R_r."""
+    kind = t.choice("kind", tuple(_PATH_KEYS))
+    t.check(("kind", *_PATH_KEYS[kind]), f"a key of a {kind} segment")
+    with t.blame():
+        if kind == "line":
+            return Line(t.vector("start_mm", end), t.vector("end_mm"))
+        if kind in ("helix", "spiral"):
+            common: dict[str, Any] = {
+                "turns": t.number("turns", sign=">0"),
+                "start": t.vector("center_mm", end),
+                "axis": t.choice("axis", ("x", "y", "z"), "y"),
+                "phase": t.number("phase_deg", 0.0) * DEG,
+            }
+            radius = t.number("radius_mm", sign=">=0" if kind == "helix" else ">0") * MM
+            if kind == "spiral":
+                return Spiral(radius, radius_start=t.number("radius_start_mm", 0.0, ">=0") * MM, **common)
+            r_end = t.number("radius_end_mm", radius / MM, ">=0") * MM
+            return Helix(radius, t.number("pitch_mm", sign=">=0") * MM, radius_end=r_end, **common)
+        if kind == "text":
+            h = t.number("height_mm", sign=">0") * MM
+            center, font = t.vector("center_mm", end), t.data.get("font")
+            up = t.choice("up", ("x", "y", "z", "-x", "-y", "-z"), "z")
+            normal = t.choice("normal", ("x", "y", "z", "-x", "-y", "-z"), "y")
+            return text(
+                t.string("word"), h, center, normal=normal, up=up, font=None if font is None else t.string("font")
+            )
+        pts = t.points("points_mm") if kind == "polyline" else _csv_points(t, folder)
+        return Polyline(pts, corner_radius=t.number("corner_radius_mm", 0.0, ">=0") * MM)
+
+
+def _path(file: str, data: object, folder: FilePath) -> Path:
+    if not (isinstance(data, list) and data and all(isinstance(d, dict) for d in data)):
+        raise ScenarioFileError(file, "path", "one or more [[path]] tables (an array of tables)", data)
+    end, parts = np.zeros(3), []
+    for i, d in enumerate(data):
+        parts.append(_segment(_Table(file, f"path[{i}]", d), end, folder))
+        end = parts[-1].end
+    return concat(*parts)
+
+
+def _gains(file: str, doc: dict[str, Any]) -> tuple[dict[str, tuple[float, str]], str | None]:
+    """[gains] and [ucm]: ``{field: (SI value, dotted TOML key)}`` and the UCM weight kind."""
+    names = {**{f: (f, "") for f in _NUMERIC}, **{f + u: (f, u) for f, u in _NUMERIC.items() if u}}
+    ucm = {k: v for k, v in names.items() if k.startswith(("d_min", "d_max", "d_cri"))}
+    ucm["damping"] = ("ucm_damping", "")
+    given: dict[str, tuple[float, str]] = {}
+    weight = None
+    for table, valid in (("gains", names), ("ucm", ucm)):
+        t = _Table(file, table, doc.get(table, {}), (*valid, *(("weight",) if table == "ucm" else ())))
+        for key in t.data:
+            if key == "weight":
+                weight = t.choice("weight", ("smooth", "paper"))
+                continue
+            name, unit = valid[key]
+            if name in given:
+                raise t.fail(key, f"{name} given once (also as {given[name][1]})")
+            value = t.number(key, sign="<0" if name == "beta" else ">0")
+            given[name] = (value * _SCALE[unit], t.at(key))
+    return given, weight
+
+
+def _check_radii(file: str, values: dict[str, float], given: dict[str, tuple[float, str]]) -> None:
+    """d_min < d_max <= d_cri, blaming the last of each pair that the file sets."""
+    for lo, hi, strict in (("d_min", "d_max", True), ("d_max", "d_cri", False)):
+        if values[hi] > values[lo] or (not strict and values[hi] == values[lo]):
+            continue
+        name, other = (hi, lo) if hi in given else (lo, hi)
+        field = given[name][1]
+        scale, unit = (MM, " mm") if field.endswith("_mm") else (1.0, " m")
+        op = (">" if strict else ">=") if name == hi else ("<" if strict else "<=")
+        expected = f"a distance {op} {other} = {values[other] / scale:g}{unit}"
+        raise ScenarioFileError(file, field, expected, values[name] / scale)
+
+
+def _start(file: str, doc: dict[str, Any], tool: Tool, incision: pin.SE3) -> pin.SE3:
+    """[start]: an explicit oMe, or the aligned start with the tip ``offset_mm`` before O_r."""
+    t = _Table(file, "start", doc.get("start", {}), ("offset_mm", "position_mm", "rpy_deg"))
+    if "offset_mm" in t.data and len(t.data) > 1:
+        raise t.fail("offset_mm", "either offset_mm or position_mm and rpy_deg, not both")
+    if t.data and "offset_mm" not in t.data:
+        return _pose(t)
+    with t.blame():
+        return aligned_start(tool, incision, t.number("offset_mm", 2.0) * MM)
+
+
+def _scenario(file: str, doc: dict[str, Any], folder: FilePath) -> tuple[Scenario, RunOptions]:
+    top = _Table(file, "", doc)
+    for key in (k for k in doc if k not in _TOP):
+        what, valid = ("a known table", _TOP[4:]) if isinstance(doc[key], dict | list) else ("a known key", _TOP[:4])
+        raise ScenarioFileError(file, key, f"{what}, one of {', '.join(valid)}", key)
+    base = scenarios.load(top.choice("base", tuple(scenarios.names()))) if "base" in doc else None
+    if base is None:
+        top.get("tool"), top.get("path")
+    tool = _tool(_Table(file, "tool", doc["tool"])) if "tool" in doc or base is None else base.tool
+    path = _path(file, doc["path"], folder) if "path" in doc or base is None else base.path
+    if "incision" in doc or base is None:
+        incision = _pose(_Table(file, "incision", doc.get("incision", {}), ("position_mm", "rpy_deg")))
+    else:
+        incision = base.incision
+    if base is not None and not {"tool", "incision", "start"} & set(doc):
+        start = base.start
+    else:
+        start = _start(file, doc, tool, incision)
+    given, weight = _gains(file, doc)
+    defaults = base or Scenario(tool=tool, incision=incision, path=path, start=start)
+    values = {f: given[f][0] if f in given else getattr(defaults, f) for f in _NUMERIC}
+    _check_radii(file, values, given)
+    stem = defaults.name if file.startswith("<") else FilePath(file).stem
+    fields: dict[str, Any] = {
+        "tool": tool,
+        "incision": incision,
+        "path": path,
+        "start": start,
+        "mode": top.choice("mode", ("rcm", "ucm"), defaults.mode),
+        "ucm_weight": weight or defaults.ucm_weight,
+        "name": top.string("name", stem),
+        "description": top.string("description", defaults.description),
+        **values,
+    }
+    if base is None or set(doc) - {"name", "description", "run", "base"}:
+        fields |= {"paper": None, "variants": {}}
+    try:
+        sc = dataclasses.replace(defaults, **fields)
+    except InvalidArgumentError as e:
+        field = given[e.argument][1] if e.argument in given else e.argument
+        raise ScenarioFileError(file, field, e.expected, e.value) from None
+    return sc, _run(_Table(file, "run", doc.get("run", {}), ("robot", "backend", "solver", "projector")))
+
+
+def _run(t: _Table) -> RunOptions:
+    robot = t.choice("robot", ("none", *ROBOTS), "none")
+    backend = t.choice("backend", BACKENDS, "projection")
+    solver = t.choice("solver", SOLVERS) if "solver" in t.data else None
+    projector = t.choice("projector", PROJECTORS, "exact")
+    if solver is not None and backend != "hqp":
+        raise t.fail("solver", "no solver unless backend = 'hqp'")
+    if backend == "hqp" and projector != "exact":
+        raise t.fail("projector", "'exact' with backend = 'hqp'")
+    return RunOptions(None if robot == "none" else robot, backend, solver, projector)
+
+
+def loads_with_run(source_text: str, source: str = "<string>") -> tuple[Scenario, RunOptions]:
+    """Parse a TOML scenario; relative CSV files are found next to ``source`` (else the cwd)."""
+    try:
+        doc = tomllib.loads(source_text)
+    except tomllib.TOMLDecodeError as e:
+        m = re.search(r"^(.*) \(at line (\d+), column (\d+)\)$", str(e))
+        if m is None:
+            raise ScenarioFileError(source, "end of file", "valid TOML", str(e)) from None
+        line = source_text.splitlines()[int(m[2]) - 1] if source_text.splitlines() else ""
+        raise ScenarioFileError(source, f"line {m[2]}", f"valid TOML ({m[1]} at column {m[3]})", line) from None
+    folder = FilePath(source).parent if not source.startswith("<") else FilePath.cwd()
+    return _scenario(source, doc, folder)
+
+
+def loads(source_text: str, source: str = "<string>") -> Scenario:
+    """A :class:`~qpucm.Scenario` from TOML text; ``source`` names it in error messages."""
+    return loads_with_run(source_text, source)[0]
+
+
+def load_file_with_run(path: str | os.PathLike[str]) -> tuple[Scenario, RunOptions]:
+    """A scenario file's :class:`~qpucm.Scenario` and its ``[run]`` options."""
+    name = os.fspath(path)
+    try:
+        source_text = FilePath(name).read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as e:
+        raise ScenarioFileError(name, "file", "a readable UTF-8 TOML file", type(e).__name__) from None
+    return loads_with_run(source_text, name)
+
+
+def load_file(path: str | os.PathLike[str]) -> Scenario:
+    """The :class:`~qpucm.Scenario` of a TOML scenario file (see the module docstring)."""
+    return load_file_with_run(path)[0]
