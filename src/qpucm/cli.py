@@ -19,6 +19,7 @@ from tqdm import tqdm
 from . import scenarios
 from .errors import InvalidArgumentError, QpucmError
 from .hierarchy import BACKENDS, PROJECTORS, SOLVERS
+from .replay import run_record
 from .report import format_number, metric, rows_for, table
 from .robots import ROBOTS
 from .scenario import Scenario
@@ -70,13 +71,18 @@ def _parser() -> argparse.ArgumentParser:
     compare.add_argument("--robot", choices=("none", *ROBOTS), help="robot model (default none)")
     compare.add_argument("--out", default="out/compare", type=pathlib.Path, help="output folder")
 
+    view = sub.add_parser("view", help="replay a run folder in 3D (Meshcat); --html exports a self-contained file")
+    view.add_argument("run_dir", type=pathlib.Path, help="a folder written by 'qpucm run'")
+    view.add_argument("--html", type=pathlib.Path, help="write the animated scene to this HTML file")
+    view.add_argument("--open", action="store_true", help="open the live viewer in a browser")
+
     tables = sub.add_parser("tables", help="print the reproduction tables (Markdown) of every paper scenario")
     tables.add_argument("--projector", action="append", choices=PROJECTORS, help="projector(s) (default both)")
     tables.add_argument("--matrix", action="store_true", help="instead: every scenario on every robot, both backends")
     return p
 
 
-def _load(name_or_file: str, overrides: dict[str, float]) -> tuple[Scenario, dict[str, Any]]:
+def load_scenario(name_or_file: str, overrides: dict[str, float]) -> tuple[Scenario, dict[str, Any]]:
     """A built-in scenario or a scenario file, with overrides; also the file's [run] defaults."""
     if name_or_file.endswith(".toml") or pathlib.Path(name_or_file).is_file():
         from .scenario_file import load_file_with_run
@@ -100,21 +106,22 @@ def _simulate(sc: Scenario, label: str, **options: Any) -> Result:
     return r
 
 
-def _write(result: Result, folder: pathlib.Path) -> list[pathlib.Path]:
-    """``metrics.json``, ``timeseries.csv`` and the plots of one run, in ``folder``."""
+def _write(result: Result, folder: pathlib.Path, run: dict[str, Any]) -> list[pathlib.Path]:
+    """``run.json`` (for ``qpucm view``), ``metrics.json``, ``timeseries.csv`` and the plots of one run."""
     from .plots import save_plots
 
     folder.mkdir(parents=True, exist_ok=True)
+    (folder / "run.json").write_text(json.dumps(run, indent=2) + "\n")
     (folder / "metrics.json").write_text(json.dumps(result.metrics, indent=2) + "\n")
     result.trajectory.to_csv(folder / "timeseries.csv")
-    return [folder / "metrics.json", folder / "timeseries.csv", *save_plots(result, folder)]
+    return [folder / "run.json", folder / "metrics.json", folder / "timeseries.csv", *save_plots(result, folder)]
 
 
 def _run(args: argparse.Namespace) -> int:
     overrides = {k: getattr(args, k) for k in OVERRIDES if getattr(args, k) is not None}
-    base, defaults = _load(args.scenario, overrides)
+    base, defaults = load_scenario(args.scenario, overrides)
     robot = args.robot or defaults.get("robot") or "none"
-    options = {
+    options: dict[str, Any] = {
         "backend": args.backend or defaults.get("backend") or "projection",
         "solver": args.solver or defaults.get("solver"),
         "robot": None if robot == "none" else robot,
@@ -128,7 +135,8 @@ def _run(args: argparse.Namespace) -> int:
         label = sc.name + "".join(f" {k}={v:g}" for k, v in variant.items())
         r = _simulate(sc, label, **options)
         results.append(r)
-        written += _write(r, args.out.joinpath(*(f"{k}={v:g}" for k, v in variant.items())))
+        record = run_record(args.scenario, {**overrides, **variant}, options["backend"], options["robot"])
+        written += _write(r, args.out.joinpath(*(f"{k}={v:g}" for k, v in variant.items())), record)
     paper = base.paper
     print(f"\n{base.name}: ours / paper ({paper.source if paper else 'no paper figures'})")
     print(table(rows_for(results)))
@@ -153,7 +161,7 @@ def _parse_backends(text: str) -> list[dict[str, Any]]:
 
 
 def _compare(args: argparse.Namespace) -> int:
-    sc, defaults = _load(args.scenario, {})
+    sc, defaults = load_scenario(args.scenario, {})
     robot = args.robot or defaults.get("robot") or "none"
     results: dict[str, Result] = {}
     for options in _parse_backends(args.backends):
@@ -170,6 +178,16 @@ def _compare(args: argparse.Namespace) -> int:
     (args.out / "compare.json").write_text(json.dumps(summary, indent=2) + "\n")
     print(f"\nwrote {args.out / 'compare_errors.png'}, {args.out / 'compare.json'}")
     return 0 if all(r.completed for r in results.values()) else 1
+
+
+def _view(args: argparse.Namespace) -> int:
+    from .replay import replay
+
+    url = replay(args.run_dir, html=args.html, open_browser=args.open)
+    print(f"replay at {url}" + (f"; wrote {args.html}" if args.html else ""))
+    if args.open and args.html is None:
+        input("press Enter to stop the viewer ")
+    return 0
 
 
 def _matrix() -> int:
@@ -219,7 +237,7 @@ def _tables(args: argparse.Namespace) -> int:
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``qpucm`` command."""
     args = _parser().parse_args(argv)
-    commands = {"run": _run, "compare": _compare, "tables": _tables}
+    commands = {"run": _run, "compare": _compare, "view": _view, "tables": _tables}
     try:
         if args.command == "list":
             for name in scenarios.names():

@@ -1,0 +1,74 @@
+"""The 3D replay: `qpucm view RUN_DIR --html FILE` exports a scene that headless Chromium renders."""
+
+from __future__ import annotations
+
+import os
+import pathlib
+import shutil
+import subprocess
+import sys
+
+import matplotlib.image as mpimg
+import numpy as np
+import pytest
+
+CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
+if CHROMIUM is None and os.environ.get("CI") != "true":  # .ci/run installs it; elsewhere it may be absent
+    pytest.skip("Debian's chromium is not installed (apt-get install chromium)", allow_module_level=True)
+
+
+def _qpucm(*args: str) -> subprocess.CompletedProcess[str]:
+    return subprocess.run([sys.executable, "-m", "qpucm", *args], capture_output=True, text=True, timeout=600)
+
+
+@pytest.mark.parametrize("robot", ["none", "panda"])
+def test_exported_replay_renders_in_headless_chromium(tmp_path: pathlib.Path, robot: str) -> None:
+    assert CHROMIUM is not None, "CI must install Debian's chromium (see .ci/run)"
+    run_dir = tmp_path / "run"
+    out = _qpucm("run", "bench-rcm-spiral", "--duration", "6", "--robot", robot, "--out", str(run_dir))
+    assert out.returncode in (0, 1), out.stderr  # a 6 s run does not reach the end of the path
+    html = tmp_path / "replay.html"
+    out = _qpucm("view", str(run_dir), "--html", str(html))
+    assert out.returncode == 0, out.stderr
+    assert html.stat().st_size > 100_000 and "animation" in html.read_text(encoding="utf-8")
+    empty = tmp_path / "empty.html"
+    empty.write_text(_empty_scene_html(), encoding="utf-8")
+    scene, baseline = _screenshot(html, tmp_path / "shot.png"), _screenshot(empty, tmp_path / "empty.png")
+    assert scene.shape[:2] == (600, 800)
+    # not blank: compared with an empty Meshcat scene (its sky and grid), the replay changes many pixels
+    changed = np.any(np.abs(scene - baseline) > 0.1, axis=-1).mean()
+    assert changed > 0.005, f"only {changed:.2%} of the pixels differ from an empty scene"
+
+
+def _empty_scene_html() -> str:
+    import meshcat
+
+    vis = meshcat.Visualizer()
+    vis.delete()
+    return str(vis.static_html())
+
+
+def _screenshot(html: pathlib.Path, png: pathlib.Path) -> np.ndarray:
+    assert CHROMIUM is not None
+    subprocess.run(
+        [
+            CHROMIUM,
+            "--headless",
+            "--no-sandbox",
+            "--disable-gpu",
+            "--disable-background-networking",
+            "--disable-quic",
+            "--no-first-run",
+            "--disable-component-update",
+            "--disable-sync",
+            f"--user-data-dir={png.parent / ('chromium-' + png.stem)}",
+            "--window-size=800,600",
+            "--virtual-time-budget=5000",
+            f"--screenshot={png}",
+            html.as_uri(),
+        ],
+        capture_output=True,
+        timeout=120,
+        check=True,
+    )
+    return np.asarray(mpimg.imread(png)[..., :3], dtype=float)
