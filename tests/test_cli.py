@@ -7,9 +7,13 @@ import pathlib
 import subprocess
 import sys
 
+# the console script installed beside this interpreter (pip install -e .), else the module
+_SCRIPT = pathlib.Path(sys.executable).with_name("qpucm")
+_COMMAND = [str(_SCRIPT)] if _SCRIPT.is_file() else [sys.executable, "-m", "qpucm"]
+
 
 def _qpucm(*args: str) -> subprocess.CompletedProcess[str]:
-    return subprocess.run([sys.executable, "-m", "qpucm", *args], capture_output=True, text=True, timeout=300)
+    return subprocess.run([*_COMMAND, *args], capture_output=True, text=True, timeout=300)
 
 
 def test_list_names_every_scenario() -> None:
@@ -74,3 +78,26 @@ def test_bad_backend_list_is_exit_code_2_and_debug_shows_the_traceback(tmp_path:
     assert out.returncode == 2 and "Traceback" not in out.stderr and "--backends: expected" in out.stderr
     out = _qpucm("--debug", "compare", "bench-rcm-spiral", "--backends", "magic", "--out", str(tmp_path))
     assert out.returncode == 2 and "Traceback" in out.stderr
+
+
+def test_every_command_has_help() -> None:
+    for command in ([], ["list"], ["run"], ["compare"], ["view"], ["tables"]):
+        out = _qpucm(*command, "--help")
+        assert out.returncode == 0 and "usage: qpucm" in out.stdout
+
+
+def test_tables_prints_markdown_beside_the_paper() -> None:
+    out = _qpucm("tables", "--scenario", "bench-rcm-spiral", "--projector", "exact")
+    assert out.returncode == 0, out.stderr
+    assert "| bench-rcm-spiral [exact] |" in out.stdout and "Section 7.2" in out.stdout
+
+
+def test_a_scenario_file_with_a_wrong_field_is_one_line_and_exit_code_2(tmp_path: pathlib.Path) -> None:
+    bad = tmp_path / "bad.toml"
+    bad.write_text(
+        'name = "bad"\n[tool]\nkind = "straight"\nlength_mm = -5\n[[path]]\nkind = "line"\nend_mm = [0, 5, 0]\n'
+    )
+    out = _qpucm("run", str(bad), "--out", str(tmp_path / "out"))
+    assert out.returncode == 2
+    lines = out.stderr.strip().splitlines()
+    assert len(lines) == 1 and "bad.toml" in lines[0] and "length_mm" in lines[0] and "expected" in lines[0]

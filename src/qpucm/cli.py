@@ -79,6 +79,7 @@ def _parser() -> argparse.ArgumentParser:
     tables = sub.add_parser("tables", help="print the reproduction tables (Markdown) of every paper scenario")
     tables.add_argument("--projector", action="append", choices=PROJECTORS, help="projector(s) (default both)")
     tables.add_argument("--matrix", action="store_true", help="instead: every scenario on every robot, both backends")
+    tables.add_argument("--scenario", action="append", choices=scenarios.names(), help="only these scenario(s)")
     return p
 
 
@@ -190,12 +191,12 @@ def _view(args: argparse.Namespace) -> int:
     return 0
 
 
-def _matrix() -> int:
+def _matrix(names: Sequence[str]) -> int:
     """Every scenario at its defaults, on robot None / hexapod / panda, with projection and hqp (DAQP)."""
     cols = ("rcm_angle_deg.mean", "ucm_lateral_mm.max", "pf_mm.median", "joint_limit_violation", "completed")
     print("| scenario | robot | backend | " + " | ".join(cols) + " | paper |")
     print("|" + "---|" * (len(cols) + 4))
-    for name in scenarios.names():
+    for name in names:
         sc = scenarios.load(name)
         paper = sc.paper.by_variant.get(sc.lam, sc.paper.values) if sc.paper else {}
         ref = ", ".join(f"{k} {v:g}" for k, v in paper.items() if k.endswith(("mean", "median")))
@@ -217,9 +218,10 @@ def _matrix() -> int:
 
 
 def _tables(args: argparse.Namespace) -> int:
+    names = args.scenario or scenarios.names()
     if args.matrix:
-        return _matrix()
-    for name in scenarios.names():
+        return _matrix(names)
+    for name in names:
         sc = scenarios.load(name)
         if sc.paper is None:
             continue
