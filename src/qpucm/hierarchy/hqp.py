@@ -44,7 +44,7 @@ from typing import Literal, Protocol
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .._validate import choice
+from .._validate import choice, finite_float
 from ..errors import InvalidArgumentError
 
 Array = NDArray[np.float64]
@@ -84,8 +84,8 @@ class Level:
     def __post_init__(self) -> None:
         J = _finite_matrix(f"level {self.name!r}: J", self.J)
         target = _finite_vector(f"level {self.name!r}: target", self.target, J.shape[0])
-        weight = _finite_scalar(f"level {self.name!r}: weight", self.weight)
-        damping = _finite_scalar(f"level {self.name!r}: damping", self.damping)
+        weight = finite_float(f"level {self.name!r}: weight", self.weight)
+        damping = finite_float(f"level {self.name!r}: damping", self.damping)
         if not 0.0 <= weight <= 1.0:
             raise InvalidArgumentError(f"level {self.name!r}: weight", "a number in [0, 1]", self.weight)
         if damping < 0.0:
@@ -374,16 +374,6 @@ def infeasibility(problem: HQPProblem, x: Array) -> str:
 
 def _finite_or_zero(x: Array) -> Array:
     return x if np.all(np.isfinite(x)) else np.zeros_like(x)
-
-
-def _finite_scalar(name: str, value: object) -> float:
-    try:
-        v = float(value)  # type: ignore[arg-type]
-    except (TypeError, ValueError):
-        raise InvalidArgumentError(name, "a finite number", value) from None
-    if not np.isfinite(v):
-        raise InvalidArgumentError(name, "a finite number", value)
-    return v
 
 
 def _finite_matrix(name: str, value: ArrayLike) -> Array:
