@@ -93,13 +93,13 @@ class Controller:
         n = 6 if J_e is None else J_e.shape[1]
         hard = self._hard_constraints(q, J_e, records.get("ucm"))
         stack = self._stack(region)
-        solution = self.backend.solve([records[name] for name in stack], n, hard)
+        solution = self.backend.solve(self._records(stack, records, oMe, g, J_e), n, hard)
         wall = records["ucm"].bounds if region == "safe" else None
         if wall is not None and g.d_norm + sc.dt * float(wall.G[0] @ solution.velocity) >= sc.d_cri:
             # the safe-region command would cross the wall within one period: alignment first now
             region = "critical"
             stack = self._stack(region)
-            solution = self.backend.solve([records[name] for name in stack], n, hard)
+            solution = self.backend.solve(self._records(stack, records, oMe, g, J_e), n, hard)
             events.notes.append("wall ahead: alignment first for this step")
 
         for level in solution.levels:
@@ -129,7 +129,10 @@ class Controller:
         return self.robot.pose(q, self._data), q, self.robot.jacobian(q, self._data)
 
     def _evaluate_tasks(self, oMe: pin.SE3, g: IncisionGeometry) -> tuple[dict[str, TaskRecord], float, float]:
-        """Advance the phase and evaluate the tasks it needs; returns the records, ``||e_app||``, ``||d_pf||``."""
+        """Advance the phase and evaluate its tasks (but the alignment, see :meth:`_records`).
+
+        Returns the records, ``||e_app||`` and ``||d_pf||``.
+        """
         sc = self.scenario
         records: dict[str, TaskRecord] = {}
         e_app = d_pf = math.nan
@@ -143,13 +146,25 @@ class Controller:
             d_pf = float(np.linalg.norm(rec.error))
             if rec.status == "end of path":
                 self.phase = "done"
-        if self.phase != "done":
-            records["rcm"] = self.rcm.evaluate(oMe, g)
         if sc.mode == "ucm" and self.phase == "inside":
             records["ucm"] = self.ucm.evaluate(oMe, g)
         if self.robot is not None:
             records["no_spin"] = _NO_SPIN
         return records, e_app, d_pf
+
+    def _records(
+        self,
+        stack: tuple[str, ...],
+        records: dict[str, TaskRecord],
+        oMe: pin.SE3,
+        g: IncisionGeometry,
+        J_e: Array | None,
+    ) -> list[TaskRecord]:
+        """The records of ``stack``; the alignment one is evaluated (and chained) only when a stack needs it."""
+        if "rcm" in stack and "rcm" not in records:
+            rec = self.rcm.evaluate(oMe, g)
+            records["rcm"] = rec if J_e is None else _chained(rec, J_e)
+        return [records[name] for name in stack]
 
     def _bounded(self, v: Array, J_e: Array | None, events: _Events) -> tuple[Array, Array]:
         """``(velocity, twist)`` finite and within the speed bounds (and the robot's velocity limits)."""
