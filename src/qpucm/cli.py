@@ -23,6 +23,7 @@ from .replay import run_record
 from .report import format_number, metric, rows_for, table
 from .robots import ROBOTS
 from .scenario import Scenario
+from .scenario_file import load_any
 from .sim import Result, simulate
 
 # Scenario fields a user may override from the command line, with their units.
@@ -83,17 +84,6 @@ def _parser() -> argparse.ArgumentParser:
     return p
 
 
-def load_scenario(name_or_file: str, overrides: dict[str, float]) -> tuple[Scenario, dict[str, Any]]:
-    """A built-in scenario or a scenario file, with overrides; also the file's [run] defaults."""
-    if name_or_file.endswith(".toml") or pathlib.Path(name_or_file).is_file():
-        from .scenario_file import load_file_with_run
-
-        sc, run = load_file_with_run(name_or_file)
-        defaults = {"robot": run.robot, "backend": run.backend, "solver": run.solver, "projector": run.projector}
-        return (sc.replace(**overrides) if overrides else sc), defaults
-    return scenarios.load(name_or_file, **overrides), {}
-
-
 def _simulate(sc: Scenario, label: str, **options: Any) -> Result:
     """``simulate`` with a progress bar over the steps (on stderr)."""
     with tqdm(desc=label, unit="step", file=sys.stderr, mininterval=0.5, leave=True) as bar:
@@ -120,13 +110,13 @@ def _write(result: Result, folder: pathlib.Path, run: dict[str, Any]) -> list[pa
 
 def _run(args: argparse.Namespace) -> int:
     overrides = {k: getattr(args, k) for k in OVERRIDES if getattr(args, k) is not None}
-    base, defaults = load_scenario(args.scenario, overrides)
-    robot = args.robot or defaults.get("robot") or "none"
+    base, defaults = load_any(args.scenario, overrides)
+    robot = args.robot or defaults.robot or "none"
     options: dict[str, Any] = {
-        "backend": args.backend or defaults.get("backend") or "projection",
-        "solver": args.solver or defaults.get("solver"),
+        "backend": args.backend or defaults.backend,
+        "solver": args.solver or defaults.solver,
         "robot": None if robot == "none" else robot,
-        "projector": args.projector or defaults.get("projector") or "exact",
+        "projector": args.projector or defaults.projector,
     }
     swept = base.paper.parameter if base.paper is not None else ""
     values = base.variants.get(swept, ()) if swept and swept not in overrides and not args.single else ()
@@ -162,8 +152,8 @@ def _parse_backends(text: str) -> list[dict[str, Any]]:
 
 
 def _compare(args: argparse.Namespace) -> int:
-    sc, defaults = load_scenario(args.scenario, {})
-    robot = args.robot or defaults.get("robot") or "none"
+    sc, defaults = load_any(args.scenario)
+    robot = args.robot or defaults.robot or "none"
     results: dict[str, Result] = {}
     for options in _parse_backends(args.backends):
         label = options["backend"] + ":" + str(options.get("solver") or options.get("projector") or "")

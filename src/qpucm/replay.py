@@ -19,6 +19,7 @@ import pinocchio as pin
 from .errors import InvalidArgumentError
 from .robots import Robot, place_for
 from .scenario import Scenario
+from .scenario_file import load_any
 
 FPS = 25  # animation frames per second of simulated time
 
@@ -30,14 +31,12 @@ def run_record(scenario: str, overrides: dict[str, float], backend: str, robot: 
 
 def _read_run(folder: pathlib.Path) -> tuple[Scenario, Robot | None, np.ndarray, np.ndarray, np.ndarray]:
     """The scenario, the robot, and per step: time [s], oMe as XYZQUAT (N, 7), q (N, nq)."""
-    from .cli import load_scenario
-
     run_file, series = folder / "run.json", folder / "timeseries.csv"
     for needed in (run_file, series):
         if not needed.is_file():
             raise InvalidArgumentError("run_dir", f"a folder written by 'qpucm run' (with {needed.name})", str(folder))
     run = json.loads(run_file.read_text())
-    sc, _ = load_scenario(run["scenario"], run.get("overrides", {}))
+    sc, _ = load_any(run["scenario"], run.get("overrides", {}))
     robot = place_for(run["robot"], sc)[0] if run.get("robot") else None
     with open(series, newline="", encoding="utf-8") as f:
         rows = list(csv.reader(f))

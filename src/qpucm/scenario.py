@@ -9,7 +9,7 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
-from ._validate import choice, finite_float, negative, non_negative, pose, positive
+from ._validate import choice, finite_float, negative, pose, positive
 from .errors import InvalidArgumentError
 from .geometry.tool import Tool
 from .hierarchy.phases import Mode
@@ -104,7 +104,6 @@ class Scenario:
         UCMWeight(self.d_min, self.d_max, self.ucm_weight)  # validates d_min < d_max and the kind
         if positive("d_cri", self.d_cri) < self.d_max:
             raise InvalidArgumentError("d_cri", f"a distance >= d_max = {self.d_max}", self.d_cri)
-        non_negative("duration", self.duration)
 
     def replace(self, **overrides: Any) -> Scenario:
         """A copy with some fields changed; an unknown field name is an error naming it."""

@@ -53,6 +53,7 @@ import csv
 import dataclasses
 import math
 import os
+import pathlib
 import re
 import sys
 from collections.abc import Iterator
@@ -434,3 +435,15 @@ def load_file_with_run(path: str | os.PathLike[str]) -> tuple[Scenario, RunOptio
 def load_file(path: str | os.PathLike[str]) -> Scenario:
     """The :class:`~qpucm.Scenario` of a TOML scenario file (see the module docstring)."""
     return load_file_with_run(path)[0]
+
+
+def load_any(name_or_file: str, overrides: dict[str, float] | None = None) -> tuple[Scenario, RunOptions]:
+    """A built-in scenario by name, or a scenario file (``.toml``), with fields overridden.
+
+    Returns the scenario and the file's ``[run]`` defaults (the plain defaults for a built-in).
+    """
+    overrides = overrides or {}
+    if name_or_file.endswith(".toml") or pathlib.Path(name_or_file).is_file():
+        sc, run = load_file_with_run(name_or_file)
+        return (sc.replace(**overrides) if overrides else sc), run
+    return scenarios.load(name_or_file, **overrides), RunOptions()
