@@ -6,12 +6,15 @@ and UCM tasks (paper eqs 6-39, with DESIGN.md errata 1, 2 and 7).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 import pinocchio as pin
 from numpy.typing import NDArray
 
+from . import vec3
 from .tool import Tool, ToolPoint, Vec3
 
 #: below this distance [m] a point is taken to coincide with O_e.
@@ -36,8 +39,8 @@ class IncisionGeometry:
         u_et: unit vector ``u_et'`` from ``O_e`` toward ``p_t'``.
         p_norm: ``||V_et'||`` [m].
         denominator: ``1 - d_rcm . kappa = 1 - d_rcm C_t`` of eqs 34/38, clamped.
-        A: ``-(I, -[V_er]x)`` (3x6): ``d/dt V_er = A v_e`` (erratum 1, eqs 8-9).
         status: "ok" or a description of a degenerate configuration.
+        angle: angle between ``u_et'`` and ``u_er`` [rad] (0 when the tool passes through O_r).
     """
 
     r: Vec3
@@ -49,38 +52,40 @@ class IncisionGeometry:
     u_et: Vec3
     p_norm: float
     denominator: float
-    A: NDArray[np.float64]
     status: str
+    angle: float
 
-    @property
-    def angle(self) -> float:
-        """Angle between ``u_et'`` and ``u_er`` [rad] (0 when the tool passes through O_r)."""
-        return float(np.arctan2(np.linalg.norm(np.cross(self.u_et, self.u_er)), self.u_et @ self.u_er))
+    @cached_property
+    def A(self) -> NDArray[np.float64]:
+        """``-(I, -[V_er]x)`` (3x6): ``d/dt V_er = A v_e`` (erratum 1, eqs 8-9)."""
+        return np.hstack((-np.eye(3), pin.skew(self.r)))
 
 
 def incision_geometry(tool: Tool, oMe: pin.SE3, incision_world: Vec3) -> IncisionGeometry:
     """Evaluate the incision geometry for the pose ``oMe`` (incision point in the world [m])."""
     r = oMe.actInv(incision_world)
-    r_norm = float(np.linalg.norm(r))
+    rv = vec3.of(r)
+    r_norm = vec3.norm(rv)
     notes = []
     if r_norm < COINCIDENT:
-        u_er = np.zeros(3)
+        u = (0.0, 0.0, 0.0)
         notes.append("undefined: the incision point coincides with O_e")
     else:
-        u_er = r / r_norm
+        u = vec3.scaled(rv, 1.0 / r_norm)
     proj = tool.project(r)
-    d = r - proj.point
-    p_norm = float(np.linalg.norm(proj.point))
-    if p_norm < COINCIDENT:
-        u_et = proj.tangent  # limit of p(s)/|p(s)| as s -> 0
-    else:
-        u_et = proj.point / p_norm
+    pv = vec3.of(proj.point)
+    d = vec3.sub(rv, pv)
+    p_norm = vec3.norm(pv)
+    # the limit of p(s)/|p(s)| as s -> 0 is the tangent
+    up = vec3.of(proj.tangent) if p_norm < COINCIDENT else vec3.scaled(pv, 1.0 / p_norm)
     if proj.s < 0.0:
         notes.append("the incision projects behind O_e on the tool line")
-    den = 1.0 - float(d @ proj.curvature)
+    den = 1.0 - vec3.dot(d, vec3.of(proj.curvature))
     if den < NEAR_SINGULAR:
         notes.append(f"near-singular: incision near the tool's axis of curvature (1 - d_rcm C_t = {den:.3g})")
     den = max(den, MIN_DENOMINATOR)
-    A = np.hstack((-np.eye(3), pin.skew(r)))
     status = "; ".join(notes) if notes else "ok"
-    return IncisionGeometry(r, r_norm, u_er, proj, d, float(np.linalg.norm(d)), u_et, p_norm, den, A, status)
+    angle = math.atan2(vec3.norm(vec3.cross(up, u)), vec3.dot(up, u))
+    return IncisionGeometry(
+        r, r_norm, np.array(u), proj, np.array(d), vec3.norm(d), np.array(up), p_norm, den, status, angle
+    )

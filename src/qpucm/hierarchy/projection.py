@@ -11,7 +11,7 @@ import numpy as np
 
 from .._validate import choice
 from ..tasks.task import TaskRecord
-from .linalg import Array, Damping, damped_pinv
+from .linalg import Array, Damping, damped_pinv, smallest_singular_value
 
 Projector = Literal["exact", "paper"]
 PROJECTORS: tuple[Projector, ...] = ("exact", "paper")
@@ -21,13 +21,21 @@ MIN_WEIGHT = 1e-9
 
 @dataclass(frozen=True)
 class LevelReport:
-    """What one priority level did: its name, rank, smallest singular value and damping."""
+    """What one priority level did: its name, rank, smallest singular value and damping.
+
+    ``sigma`` is as in :class:`~qpucm.hierarchy.linalg.Inverse` (read :attr:`sigma_min`).
+    """
 
     name: str
     rank: int
-    sigma_min: float
+    sigma: float | Array
     damping: float
     adaptive: bool
+
+    @property
+    def sigma_min(self) -> float:
+        """The smallest kept singular value of the level's (projected) Jacobian."""
+        return smallest_singular_value(self.sigma)
 
 
 @dataclass(frozen=True)
@@ -92,5 +100,5 @@ class ProjectionHierarchy:
                 inv = damped_pinv(J, self.damping, fixed)
                 v = v + P @ (inv.matrix @ rec.target)
                 P = P @ (identity - inv.matrix @ J)
-            reports.append(LevelReport(rec.name, inv.rank, inv.sigma_min, inv.damping, inv.adaptive))
+            reports.append(LevelReport(rec.name, inv.rank, inv.sigma, inv.damping, inv.adaptive))
         return Solution(v, tuple(reports))

@@ -155,7 +155,8 @@ class PathTracker:
             raise InvalidArgumentError("path", "a qpucm.paths.Path", path)
         self.path = path
         self.window = positive("window", window)
-        self._s = 0.0
+        self._arc_list: list[float] = path._arc.tolist()
+        self.reset()
 
     @property
     def s(self) -> float:
@@ -165,32 +166,50 @@ class PathTracker:
     def reset(self) -> None:
         """Put the progress back to the start of the path."""
         self._s = 0.0
+        self._i0 = self._i1 = 0  # segments holding s and s + window (they only move forward)
+
+    def _advance(self, i: int, s: float) -> int:
+        """The segment holding ``s``, searched forward from segment ``i`` (as ``Path._segment``)."""
+        arc, last = self._arc_list, len(self._arc_list) - 2
+        while i < last and arc[i + 1] <= s:
+            i += 1
+        return i
 
     def project(self, p: ArrayLike) -> PathPoint:
         """Project ``p`` (3,) [m], in R_r, onto the window ahead; advance and return the progress."""
-        q = vector("p", p, 3)
+        return self._project(vector("p", p, 3))
+
+    def _project(self, q: NDArray[np.float64]) -> PathPoint:
+        """:meth:`project` of a validated point."""
         path = self.path
         arc, lens, dirs, pts = path._arc, path._lens, path._dirs, path._points
         nseg = len(lens)
         s0 = self._s
-        s1 = min(s0 + self.window, path.length)
-        i0 = path._segment(s0)
-        i1 = path._segment(s1) + 1
-        a, d, sa = pts[i0:i1], dirs[i0:i1], arc[i0:i1]
-        # distance along each segment of the projection, clamped to the segment and the window
-        u = np.einsum("ij,ij->i", q - a, d)
-        u = np.clip(u, np.maximum(s0 - sa, 0.0), np.minimum(s1 - sa, lens[i0:i1]))
-        dist = np.linalg.norm(q - a - u[:, None] * d, axis=1)
-        k = int(np.flatnonzero(dist <= dist.min() + 1e-12)[-1])
+        s1 = min(s0 + self.window, float(arc[-1]))
+        self._i0 = i0 = self._advance(self._i0, s0)
+        self._i1 = i1 = self._advance(max(self._i1, i0), s1)
+        i1 += 1
+        a, d = pts[i0:i1], dirs[i0:i1]
+        w = q - a
+        # distance along each segment of the projection, clamped to the segment and, on the
+        # first and last segments, to the window
+        t = np.einsum("ij,ij->i", w, d)
+        u = np.minimum(np.maximum(t, 0.0), lens[i0:i1])
+        u[0] = max(u[0], s0 - self._arc_list[i0])
+        u[-1] = min(u[-1], s1 - self._arc_list[i1 - 1])
+        # squared distance |w - u d|^2 = |w|^2 + u (u - 2 t), d being unit
+        dist2 = np.einsum("ij,ij->i", w, w) + u * (u - 2.0 * t)
+        k = len(u) - 1 - int(np.argmin(dist2[::-1]))  # ties go to the furthest along
         seg = i0 + k
-        if u[k] >= lens[seg] - _DUPLICATE_TOL:  # clamped at the segment's end vertex
-            s = float(arc[seg + 1])
+        uk = float(u[k])
+        if uk >= float(lens[seg]) - _DUPLICATE_TOL:  # clamped at the segment's end vertex
+            s = self._arc_list[seg + 1]
             point = pts[seg + 1].copy()
             if seg + 1 < nseg:
                 seg += 1
         else:
-            s = float(sa[k] + u[k])
-            point = a[k] + u[k] * d[k]
+            s = self._arc_list[seg] + uk
+            point = a[k] + uk * d[k]
         s = max(s, s0)
         self._s = s
         at_end = s >= path.length - _END_TOL

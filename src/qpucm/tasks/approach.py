@@ -9,7 +9,7 @@ from .._validate import positive
 from ..geometry.tool import Tool
 from .incision_point import as_incision_frame
 from .task import Task, TaskRecord
-from .tip import tip_in_frame, tip_jacobian
+from .tip import TipKinematics
 
 
 class ApproachTask(Task):
@@ -31,7 +31,8 @@ class ApproachTask(Task):
         self.tool = tool
         self.incision = as_incision_frame("incision_point", incision_point)
         self.gamma = positive("gamma", gamma)
+        self._tip = TipKinematics(tool, self.incision)
 
     def evaluate(self, oMe: pin.SE3) -> TaskRecord:
-        e = tip_in_frame(self.tool, oMe, self.incision)
-        return TaskRecord(self.name, e, tip_jacobian(self.tool, oMe, self.incision), -self.gamma * e)
+        e = self._tip.position(oMe)
+        return TaskRecord(self.name, e, self._tip.jacobian(oMe), -self.gamma * e)

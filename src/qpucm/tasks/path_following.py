@@ -10,11 +10,12 @@ import pinocchio as pin
 from numpy.typing import ArrayLike
 
 from .._validate import negative, positive
+from ..geometry import vec3
 from ..geometry.tool import Tool
 from ..paths import Path, PathPoint, PathTracker
 from .incision_point import as_incision_frame
 from .task import Array, Task, TaskRecord
-from .tip import tip_in_frame, tip_jacobian
+from .tip import TipKinematics
 
 
 def tip_velocity(d_pf: Array, k_p: Array, v_tis: float, beta: float) -> Array:
@@ -24,11 +25,11 @@ def tip_velocity(d_pf: Array, k_p: Array, v_tis: float, beta: float) -> Array:
     exceeds ``v_tis``, ``alpha = 0`` and the return velocity is scaled down to
     ``v_tis`` so that the tissue speed is never exceeded. Units: [m], [m/s].
     """
-    v_ret = beta * d_pf
-    n2 = float(v_ret @ v_ret)
+    v_ret = vec3.scaled(vec3.of(d_pf), beta)
+    n2 = vec3.dot(v_ret, v_ret)
     if n2 < v_tis * v_tis:
-        return math.sqrt(v_tis * v_tis - n2) * k_p + v_ret
-    return v_ret * (v_tis / math.sqrt(n2))
+        return np.array(vec3.axpy(math.sqrt(v_tis * v_tis - n2), vec3.of(k_p), v_ret))
+    return np.array(vec3.scaled(v_ret, v_tis / math.sqrt(n2)))
 
 
 class PathFollowingTask(Task):
@@ -66,6 +67,7 @@ class PathFollowingTask(Task):
         self.v_tis = positive("v_tis", v_tis)
         self.beta = negative("beta", beta)
         self.tracker: PathTracker = path.tracker(positive("window", window))
+        self._tip = TipKinematics(tool, self.incision)
         self.last: PathPoint | None = None
 
     def reset(self) -> None:
@@ -74,12 +76,12 @@ class PathFollowingTask(Task):
         self.last = None
 
     def _project(self, oMe: pin.SE3, tracker: PathTracker) -> tuple[Array, PathPoint]:
-        tip = tip_in_frame(self.tool, oMe, self.incision)
-        return tip, tracker.project(tip)
+        tip = self._tip.position(oMe)
+        return tip, tracker._project(tip)
 
     def feature(self, oMe: pin.SE3) -> Array:
         """The tool tip ``O_t`` in R_r [m]."""
-        return tip_in_frame(self.tool, oMe, self.incision)
+        return self._tip.position(oMe)
 
     def error(self, oMe: pin.SE3) -> Array:
         """``d_pf`` in R_r [m], without advancing the progress."""
@@ -87,7 +89,7 @@ class PathFollowingTask(Task):
         return tip - pp.point
 
     def jacobian(self, oMe: pin.SE3) -> Array:
-        return tip_jacobian(self.tool, oMe, self.incision)
+        return self._tip.jacobian(oMe)
 
     def evaluate(self, oMe: pin.SE3) -> TaskRecord:
         tip, pp = self._project(oMe, self.tracker)
@@ -95,4 +97,4 @@ class PathFollowingTask(Task):
         d_pf = tip - pp.point
         v_t = np.zeros(3) if pp.at_end else tip_velocity(d_pf, pp.tangent, self.v_tis, self.beta)
         status = "end of path" if pp.at_end else "ok"
-        return TaskRecord(self.name, d_pf, tip_jacobian(self.tool, oMe, self.incision), v_t, status=status)
+        return TaskRecord(self.name, d_pf, self._tip.jacobian(oMe), v_t, status=status)

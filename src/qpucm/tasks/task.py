@@ -19,6 +19,8 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import NDArray
 
+from ..geometry import vec3
+
 Array = NDArray[np.float64]
 
 
@@ -92,4 +94,4 @@ def orthonormal_complement(u: Array) -> Array:
     a[int(np.argmin(np.abs(u)))] = 1.0
     b1 = a - (a @ u) * u
     b1 /= np.linalg.norm(b1)
-    return np.column_stack((b1, np.cross(u, b1)))
+    return np.column_stack((b1, vec3.cross_array(u, b1)))

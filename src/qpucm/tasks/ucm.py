@@ -10,7 +10,7 @@ from .._validate import non_negative, positive
 from ..errors import InvalidArgumentError
 from ..geometry.incision import COINCIDENT, IncisionGeometry
 from ..geometry.tool import Tool
-from .rcm import RCMTask, alignment_jacobian, reduced_alignment
+from .rcm import RCMTask, reduced_alignment_record
 from .task import Array, Bounds, TaskRecord
 from .ucm_weight import UCMWeight, WeightKind
 
@@ -81,8 +81,7 @@ class UCMTask(RCMTask):
     def evaluate(self, oMe: pin.SE3, geometry: IncisionGeometry | None = None) -> TaskRecord:
         g = self.geometry(oMe) if geometry is None else geometry
         alpha = self.weight(g.d_norm)
-        e = np.cross(g.u_et, g.u_er)
-        J, e2 = reduced_alignment(g, alignment_jacobian(g), e)
+        J, e2 = reduced_alignment_record(g)
         bounds = Bounds(
             self._distance_row(g)[None, :],
             np.array([-np.inf]),
