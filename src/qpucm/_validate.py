@@ -76,7 +76,7 @@ def points(name: str, value: ArrayLike, min_distinct: int = 2) -> NDArray[np.flo
 
 
 def pose(name: str, value: object) -> pin.SE3:
-    """Return ``value`` as a ``pinocchio.SE3`` with a finite, proper rotation."""
+    """Return ``value`` as a ``pinocchio.SE3`` with a finite, proper rotation (a copy)."""
     if isinstance(value, pin.SE3):
         M = value
     else:
@@ -87,10 +87,21 @@ def pose(name: str, value: object) -> pin.SE3:
         if H.shape != (4, 4):
             raise InvalidArgumentError(name, "a pinocchio.SE3 or a 4x4 homogeneous matrix", value)
         M = pin.SE3(H)
-    R, p = M.rotation, M.translation
-    if not (np.all(np.isfinite(R)) and np.all(np.isfinite(p))):
+    # in plain floats: this check runs at every control step
+    (a, b, c), (d, e, f), (g, h, i) = M.rotation.tolist()
+    x, y, z = M.translation.tolist()
+    if not math.isfinite(a + b + c + d + e + f + g + h + i + x + y + z):
         raise InvalidArgumentError(name, "a pose with finite entries (no NaN or inf)", value)
-    if np.abs(R.T @ R - np.eye(3)).max() > 1e-6 or np.linalg.det(R) < 0.0:
+    gram = (  # R^T R - I, entry by entry (columns (a d g), (b e h), (c f i))
+        a * a + d * d + g * g - 1.0,
+        b * b + e * e + h * h - 1.0,
+        c * c + f * f + i * i - 1.0,
+        a * b + d * e + g * h,
+        a * c + d * f + g * i,
+        b * c + e * f + h * i,
+    )
+    det = a * (e * i - f * h) - b * (d * i - f * g) + c * (d * h - e * g)
+    if max(abs(v) for v in gram) > 1e-6 or det < 0.0:
         raise InvalidArgumentError(name, "a pose whose rotation is orthonormal with det +1", value)
     return M.copy()
 

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from typing import TYPE_CHECKING
 
@@ -91,7 +90,7 @@ class Controller:
         sc = self.scenario
         region: Region = region_of(g.d_norm, sc.d_min, sc.d_cri) if ucm else "-"
         n = 6 if J_e is None else J_e.shape[1]
-        hard = self._hard_constraints(q, J_e, records.get("ucm"))
+        hard = self._hard_constraints(q, J_e, records.get("ucm")) if self.backend.enforces_limits else _NO_LIMITS
         stack = self._stack(region)
         solution = self.backend.solve(self._records(stack, records, oMe, g, J_e), n, hard)
         wall = records["ucm"].bounds if region == "safe" else None
@@ -169,11 +168,12 @@ class Controller:
     def _bounded(self, v: Array, J_e: Array | None, events: _Events) -> tuple[Array, Array]:
         """``(velocity, twist)`` finite and within the speed bounds (and the robot's velocity limits)."""
         sc = self.scenario
-        if not np.all(np.isfinite(v)):
+        if not math.isfinite(sum(v.tolist())):
             v = np.zeros_like(v)
             events.add("failed", "non-finite velocity replaced by zero")
         twist = v if J_e is None else J_e @ v
-        scale = min(1.0, _room(sc.max_linear_speed, twist[:3]), _room(sc.max_angular_speed, twist[3:]))
+        vx, vy, vz, wx, wy, wz = twist.tolist()
+        scale = min(1.0, _room(sc.max_linear_speed, math.hypot(vx, vy, vz)), _room(sc.max_angular_speed, math.hypot(wx, wy, wz)))
         if self.robot is not None:
             scale = min(scale, float(np.min(self.robot.v_max / np.maximum(np.abs(v), 1e-300))))
         if scale < 1.0:
@@ -230,6 +230,8 @@ WALL_GAIN = 0.5
 #: joint slows down before the limit, so the others take over its motion gradually.
 LIMIT_GAIN = 0.2
 
+_NO_LIMITS = HardConstraints()
+
 _NO_SPIN = TaskRecord("no_spin", np.zeros(3), np.hstack((np.zeros((3, 3)), np.eye(3))), np.zeros(3))
 
 
@@ -248,7 +250,7 @@ class _Events:
 def _chained(rec: TaskRecord, J_e: Array) -> TaskRecord:
     """The record with its Jacobian (and bound rows) w.r.t. the joint velocities: ``J J_e``."""
     bounds = None if rec.bounds is None else Bounds(rec.bounds.G @ J_e, rec.bounds.lower, rec.bounds.upper)
-    return dataclasses.replace(rec, jacobian=rec.jacobian @ J_e, bounds=bounds)
+    return TaskRecord(rec.name, rec.error, rec.jacobian @ J_e, rec.target, rec.damping, rec.weight, bounds, rec.status)
 
 
 def _robot_for(robot: str | Robot | None, scenario: Scenario) -> tuple[Robot | None, Array | None]:
@@ -266,7 +268,6 @@ def _robot_for(robot: str | Robot | None, scenario: Scenario) -> tuple[Robot | N
     return robots.place_for(robot, scenario)
 
 
-def _room(bound: float, x: Array) -> float:
-    """``bound / ||x||``: the largest scale that keeps ``x`` within ``bound`` (inf for x = 0)."""
-    n = float(np.linalg.norm(x))
-    return bound / n if n > 0.0 else math.inf
+def _room(bound: float, norm: float) -> float:
+    """``bound / norm``: the largest scale that keeps a vector of this norm within ``bound`` (inf for 0)."""
+    return bound / norm if norm > 0.0 else math.inf

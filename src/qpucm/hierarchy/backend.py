@@ -31,6 +31,8 @@ class HierarchyBackend(Protocol):
     """Solves a stack of task records (highest priority first) over ``n`` variables."""
 
     name: str
+    #: whether :meth:`solve` reads ``hard`` (the controller builds it only then)
+    enforces_limits: bool
 
     def solve(self, records: Sequence[TaskRecord], n: int, hard: HardConstraints) -> BackendSolution: ...
 
@@ -39,6 +41,7 @@ class ProjectionBackend:
     """The paper's projection-gradient hierarchy; it has no notion of hard constraints."""
 
     name = "projection"
+    enforces_limits = False
 
     def __init__(self, projector: Projector = "exact") -> None:
         self.hierarchy = ProjectionHierarchy(projector)
@@ -57,6 +60,7 @@ class HQPBackend:
     """
 
     name = "hqp"
+    enforces_limits = True
 
     def __init__(self, solver: str = "daqp-hierarchical") -> None:
         self.qp = HierarchicalQP(solver)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Literal
@@ -73,32 +74,49 @@ class ProjectionHierarchy:
         self.projector = choice("projector", projector, PROJECTORS)
         self.damping = Damping() if damping is None else damping
         self._undamped = dataclasses.replace(self.damping, threshold=0.0)
+        self._identities: dict[int, Array] = {}
 
     def solve(self, levels: Sequence[TaskRecord], n: int = 6) -> Solution:
         """The velocity (n,) meeting ``levels`` in priority order (first is highest).
 
         ``n`` is the number of variables, the records' number of columns (6 for a twist in R_e).
         """
-        v = np.zeros(n)
-        identity = np.eye(n)
-        P = identity.copy()
+        identity = self._identity(n)
+        v: Array | None = None  # zero
+        P: Array | None = None  # the identity: no level above
         reports = []
-        for rec in levels:
+        last = len(levels) - 1
+        for i, rec in enumerate(levels):
             if rec.weight < MIN_WEIGHT:
-                reports.append(LevelReport(rec.name, 0, float("nan"), float("inf"), False))
+                reports.append(LevelReport(rec.name, 0, math.nan, math.inf, False))
                 continue
             fixed = rec.damping / rec.weight
             J = rec.jacobian
             if self.projector == "exact":
-                A = J @ P
+                A = J if P is None else J @ P
                 inv = damped_pinv(A, self.damping, fixed)
-                v = v + inv.matrix @ (rec.target - J @ v)
-                # the null space left below excludes what this level asked for, damped or not
-                keep = damped_pinv(A, self._undamped, fixed) if inv.adaptive else inv
-                P = P - keep.matrix @ A
+                step = inv.matrix @ (rec.target if v is None else rec.target - J @ v)
+                v = step if v is None else v + step
+                if i < last:
+                    # the null space left below excludes what this level asked for, damped or not
+                    keep = damped_pinv(A, self._undamped, fixed) if inv.adaptive else inv
+                    P = (identity if P is None else P) - keep.matrix @ A
             else:
                 inv = damped_pinv(J, self.damping, fixed)
-                v = v + P @ (inv.matrix @ rec.target)
-                P = P @ (identity - inv.matrix @ J)
+                step = inv.matrix @ rec.target
+                if P is not None:
+                    step = P @ step
+                v = step if v is None else v + step
+                if i < last:
+                    N = identity - inv.matrix @ J
+                    P = N if P is None else P @ N
             reports.append(LevelReport(rec.name, inv.rank, inv.sigma, inv.damping, inv.adaptive))
-        return Solution(v, tuple(reports))
+        return Solution(np.zeros(n) if v is None else v, tuple(reports))
+
+    def _identity(self, n: int) -> Array:
+        """``I_n``, built once per size (read-only)."""
+        eye = self._identities.get(n)
+        if eye is None:
+            eye = self._identities[n] = np.eye(n)
+            eye.setflags(write=False)
+        return eye
