@@ -63,7 +63,10 @@ class Controller:
         self.approach = ApproachTask(sc.tool, sc.incision, sc.gamma)
         self.path_following = PathFollowingTask(sc.tool, sc.incision, sc.path, sc.v_tis, sc.beta, sc.path_window)
         self.phase: Phase = "outside"
-        self._twist_box = np.r_[np.full(3, sc.max_linear_speed), np.full(3, sc.max_angular_speed)]
+        # the largest box inside the norm bounds of the twist
+        self._box = np.r_[np.full(3, sc.max_linear_speed), np.full(3, sc.max_angular_speed)] / np.sqrt(3.0)
+        self._neg_box = -self._box
+        self._neg_v_max = None if self.robot is None else -self.robot.v_max
 
     @property
     def start_state(self) -> pin.SE3 | Array:
@@ -83,8 +86,10 @@ class Controller:
         if J_e is not None:  # chain every task with the robot's frame Jacobian (LOCAL)
             records = {name: _chained(rec, J_e) for name, rec in records.items()}
         events = _Events()
-        if q is not None and self.robot is not None and not self.robot.within_limits(q, tol=1e-12):
-            events.add("degraded", f"a joint is beyond its limit (by {self.robot.limit_violation(q):.3g})")
+        if q is not None and self.robot is not None:
+            beyond = max(float(np.max(self.robot.q_min - q)), float(np.max(q - self.robot.q_max)))
+            if beyond > 1e-12:
+                events.add("degraded", f"a joint is beyond its limit (by {beyond:.3g})")
 
         ucm = "ucm" in records
         sc = self.scenario
@@ -125,7 +130,8 @@ class Controller:
         if self.robot is None:
             return pose("state", state), None, None
         q = vector("state", state, self.robot.model.nq)
-        return self.robot.pose(q, self._data), q, self.robot.jacobian(q, self._data)
+        oMe, J_e = self.robot.kinematics(q, self._data)
+        return oMe, q, J_e
 
     def _evaluate_tasks(self, oMe: pin.SE3, g: IncisionGeometry) -> tuple[dict[str, TaskRecord], float, float]:
         """Advance the phase and evaluate its tasks (but the alignment, see :meth:`_records`).
@@ -200,27 +206,25 @@ class Controller:
         (``LIMIT_GAIN (q_max - q) / dt``) and its velocity limits; in UCM, the wall
         ``d/dt ||d_rcm|| <= WALL_GAIN (d_cri - ||d_rcm||) / dt``.
         """
-        box = self._twist_box / np.sqrt(3.0)  # the largest box inside the norm bounds
-        rows, upper, lower = [], [], []
-        if ucm is not None and ucm.bounds is not None:
-            rows.append(ucm.bounds.G)
-            upper.append(ucm.bounds.upper)
-            lower.append(ucm.bounds.lower)
+        box, neg_box = self._box, self._neg_box
+        wall = None if ucm is None else ucm.bounds
         if self.robot is None or q is None or J_e is None:
-            G = np.vstack(rows) if rows else None
-            return HardConstraints(
-                -box, box, G, np.concatenate(upper) if rows else None, np.concatenate(lower) if rows else None
-            )
-        rows.append(J_e)
-        upper.append(box)
-        lower.append(-box)
-        dt, r = self.scenario.dt, self.robot
-        q_lower = np.maximum(-r.v_max, LIMIT_GAIN * (r.q_min - q) / dt)
-        q_upper = np.minimum(r.v_max, LIMIT_GAIN * (r.q_max - q) / dt)
+            if wall is None:
+                return HardConstraints.checked_by_caller(neg_box, box, None, None, None)
+            return HardConstraints.checked_by_caller(neg_box, box, wall.G, wall.upper, wall.lower)
+        if wall is None:
+            G, upper, lower = J_e, box, neg_box
+        else:
+            G = np.vstack((wall.G, J_e))
+            upper, lower = np.concatenate((wall.upper, box)), np.concatenate((wall.lower, neg_box))
+        r, gain = self.robot, LIMIT_GAIN / self.scenario.dt
+        q_lower = np.maximum(self._neg_v_max, gain * (r.q_min - q))
+        q_upper = np.minimum(r.v_max, gain * (r.q_max - q))
         stuck = q_lower > q_upper  # beyond a limit by more than one period at full speed: go back at full speed
-        back = np.where(q > r.q_max, -r.v_max, r.v_max)
-        q_lower, q_upper = np.where(stuck, back, q_lower), np.where(stuck, back, q_upper)
-        return HardConstraints(q_lower, q_upper, np.vstack(rows), np.concatenate(upper), np.concatenate(lower))
+        if stuck.any():
+            back = np.where(q > r.q_max, -r.v_max, r.v_max)
+            q_lower, q_upper = np.where(stuck, back, q_lower), np.where(stuck, back, q_upper)
+        return HardConstraints.checked_by_caller(q_lower, q_upper, G, upper, lower)
 
 
 #: Fraction of the distance to the UCM wall the tool may cover in one period: below 1 the

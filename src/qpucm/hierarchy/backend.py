@@ -67,11 +67,11 @@ class HQPBackend:
         self._dampings = ProjectionHierarchy("exact")
 
     def solve(self, records: Sequence[TaskRecord], n: int, hard: HardConstraints) -> BackendSolution:
-        reports = self._dampings.solve(records, n).levels
-        levels = [
-            Level(r.name, r.jacobian, r.target, r.weight, r.weight * rep.damping)
+        reports = self._dampings.solve(records, n, velocity=False).levels
+        levels = [  # the records are the controller's own, already checked
+            Level.checked_by_caller(r.name, r.jacobian, r.target, r.weight, r.weight * rep.damping)
             if r.weight >= MIN_WEIGHT
-            else Level(r.name, r.jacobian, r.target, 0.0)
+            else Level.checked_by_caller(r.name, r.jacobian, r.target, 0.0, 0.0)
             for r, rep in zip(records, reports, strict=True)
         ]
         res = self.qp.solve(levels, hard)

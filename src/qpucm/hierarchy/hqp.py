@@ -35,6 +35,7 @@ failing level gives the last solved level's ``x`` and a status saying why.
 from __future__ import annotations
 
 import importlib
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import cached_property
@@ -95,6 +96,16 @@ class Level:
         object.__setattr__(self, "weight", weight)
         object.__setattr__(self, "damping", damping)
 
+    @classmethod
+    def checked_by_caller(cls, name: str, J: Array, target: Array, weight: float, damping: float) -> Level:
+        """A level from values the caller produced and checked itself (the controller's own
+        task records, at every step): float arrays of matching shapes, finite, weight in [0, 1],
+        damping >= 0. Skips the copies and checks of the constructor."""
+        level = object.__new__(cls)
+        for key, value in (("name", name), ("J", J), ("target", target), ("weight", weight), ("damping", damping)):
+            object.__setattr__(level, key, value)
+        return level
+
     @property
     def skipped(self) -> bool:
         """True if the level has weight 0 or no rows: it does not take part."""
@@ -129,6 +140,17 @@ class HardConstraints:
             object.__setattr__(self, "G", _finite_matrix("G", self.G))
         elif self.g_upper is not None or self.g_lower is not None:
             raise InvalidArgumentError("G", "a (k, n) matrix when g_upper or g_lower is given", None)
+
+    @classmethod
+    def checked_by_caller(
+        cls, lower: Array, upper: Array, G: Array | None, g_upper: Array | None, g_lower: Array | None
+    ) -> HardConstraints:
+        """Constraints from float arrays the caller produced and checked itself (no NaN, ``G``
+        finite; the controller's own, at every step). Skips the copies and checks of the constructor."""
+        hard = object.__new__(cls)
+        for key, value in (("lower", lower), ("upper", upper), ("G", G), ("g_upper", g_upper), ("g_lower", g_lower)):
+            object.__setattr__(hard, key, value)
+        return hard
 
     def size(self) -> int | None:
         """The number of variables the constraints imply (None if they imply none)."""
@@ -219,9 +241,13 @@ class HQPProblem:
 
     def violation(self, x: Array) -> float:
         """Largest violation of the hard constraints at ``x``, relative to ``1 + |bound|`` (0 if feasible)."""
+        gx = self.G @ x
+        box = np.maximum(self.lower - x, x - self.upper)
+        rows = np.maximum(self.g_lower - gx, gx - self.g_upper)
+        if max(float(box.max()), float(rows.max(initial=-np.inf))) <= 0.0:
+            return 0.0  # the common case, without the scaled comparison below
         lo, up, scale = self._bounds
-        v = np.concatenate([x, self.G @ x])
-        return max(0.0, float(np.max(np.maximum(lo - v, v - up) / scale)))
+        return max(0.0, float(np.max(np.concatenate([box, rows]) / scale)))
 
     @cached_property
     def _bounds(self) -> tuple[Array, Array, Array]:
@@ -331,16 +357,25 @@ def column_scale(problem: HQPProblem) -> Array:
     and minimum-norm terms are all written in ``y``.
     """
     n = problem.n
-    rows = [lv.J / max(float(np.sqrt(np.sum(lv.J * lv.J))), 1e-300) for _, lv in problem.active]
-    if not rows:
+    active = [lv.J for _, lv in problem.active]
+    if not active:
         return np.ones(n)
-    norms = np.linalg.norm(np.vstack(rows), axis=0)
+    J = np.vstack(active)
+    J2 = J * J
+    # each row weighted by 1 / (its level's squared Frobenius norm): the levels normalised
+    row_sums = J2.sum(axis=1).tolist()
+    weights, start = [], 0
+    for rows in (a.shape[0] for a in active):
+        level = sum(row_sums[start : start + rows])
+        weights += [1.0 / max(level, 1e-300)] * rows
+        start += rows
+    norms = np.sqrt(np.array(weights) @ J2)
     top = float(norms.max())
     if top == 0.0:
         return np.ones(n)
     norms = np.maximum(norms, SCALE_SPREAD * top)  # columns the levels barely use: bounded
     S = 1.0 / norms
-    return np.asarray(S / np.exp(np.mean(np.log(S))))
+    return np.asarray(S * math.exp(-float(np.log(S).sum()) / n))  # geometric mean 1
 
 
 def _make_backend(solver: str) -> Backend:

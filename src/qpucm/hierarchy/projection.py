@@ -76,10 +76,11 @@ class ProjectionHierarchy:
         self._undamped = dataclasses.replace(self.damping, threshold=0.0)
         self._identities: dict[int, Array] = {}
 
-    def solve(self, levels: Sequence[TaskRecord], n: int = 6) -> Solution:
+    def solve(self, levels: Sequence[TaskRecord], n: int = 6, velocity: bool = True) -> Solution:
         """The velocity (n,) meeting ``levels`` in priority order (first is highest).
 
         ``n`` is the number of variables, the records' number of columns (6 for a twist in R_e).
+        With ``velocity=False`` only the level reports are computed (the velocity returned is zero).
         """
         identity = self._identity(n)
         v: Array | None = None  # zero
@@ -95,8 +96,9 @@ class ProjectionHierarchy:
             if self.projector == "exact":
                 A = J if P is None else J @ P
                 inv = damped_pinv(A, self.damping, fixed)
-                step = inv.matrix @ (rec.target if v is None else rec.target - J @ v)
-                v = step if v is None else v + step
+                if velocity:
+                    step = inv.matrix @ (rec.target if v is None else rec.target - J @ v)
+                    v = step if v is None else v + step
                 if i < last:
                     # the null space left below excludes what this level asked for, damped or not
                     keep = damped_pinv(A, self._undamped, fixed) if inv.adaptive else inv

@@ -51,6 +51,7 @@ What the hierarchical mode turned out to do, checked on DAQP 0.11:
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Any
 
@@ -118,6 +119,7 @@ class Stack:
     blower: Array
     break_points: Array
     S: Array
+    shape: tuple[tuple[int, ...], tuple[int, ...]]
 
     @staticmethod
     def of(problem: HQPProblem, segment: Segment, C: Array, d: Array) -> Stack:
@@ -128,10 +130,14 @@ class Stack:
         """
         n = problem.n
         S = column_scale(problem)
-        rows = [problem.G * S, C * S]
-        upper = [problem.upper / S, problem.g_upper, d]
-        lower = [problem.lower / S, problem.g_lower, d]
-        ends = [n + problem.G.shape[0] + C.shape[0]]
+        rows = [problem.G * S]
+        upper = [problem.g_upper]
+        lower = [problem.g_lower]
+        if C.shape[0]:
+            rows.append(C * S)
+            upper.append(d)
+            lower.append(d)
+        ends = [n + sum(r.shape[0] for r in rows)]
         for _, level in segment.levels:
             r, b = _level_rows(level, S)
             rows.append(r)
@@ -143,25 +149,31 @@ class Stack:
             upper.append(np.zeros(n))
             lower.append(np.zeros(n))
             ends.append(ends[-1] + n)
-        A, bu, bl = with_rows(np.vstack(rows), np.concatenate(upper), np.concatenate(lower))
+        # the box is given as DAQP's simple bounds: the first n entries of the bound vectors
+        A = np.vstack(rows)
+        bu = np.concatenate([problem.upper / S, *upper])
+        bl = np.concatenate([problem.lower / S, *lower])
+        A, bu, bl = with_rows(A, bu, bl)
         ends[0] += A.shape[0] - sum(r.shape[0] for r in rows)  # the free row, if one was added
-        return Stack(A, bu, bl, np.array(ends, dtype=np.int32), S)
+        return Stack(A, bu, bl, np.array(ends, dtype=np.int32), S, (A.shape, tuple(ends)))
 
     @property
     def signature(self) -> tuple[tuple[int, ...], tuple[int, ...]]:
         """What must match for a workspace to be updated rather than set up again."""
-        return self.A.shape, tuple(int(b) for b in self.break_points)
+        return self.shape
 
 
 def _level_rows(level: Level, S: Array) -> tuple[Array, Array]:
     """``w J x = w t`` and, if damped, ``mu I x = 0`` (the slack norm is the level's
-    objective), in ``y = x / S`` and divided by the rows' norm."""
-    rows, rhs = level.weight * level.J * S, level.weight * level.target
+    objective), in ``y = x / S`` and divided by the rows' norm (undamped, the weight cancels)."""
+    JS = level.J * S
     if level.damping > 0.0:
-        rows = np.vstack([rows, level.damping * np.diag(S)])
-        rhs = np.concatenate([rhs, np.zeros(S.shape[0])])
-    c = 1.0 / max(float(np.sqrt(np.sum(rows * rows))), 1e-300)
-    return c * rows, c * rhs
+        rows = np.vstack([level.weight * JS, level.damping * np.diag(S)])
+        rhs = np.concatenate([level.weight * level.target, np.zeros(S.shape[0])])
+        c = 1.0 / max(math.sqrt(float(np.vdot(rows, rows))), 1e-300)
+        return c * rows, c * rhs
+    c = 1.0 / max(math.sqrt(float(np.vdot(JS, JS))), 1e-300)
+    return c * JS, c * level.target
 
 
 class Workspace:

@@ -104,6 +104,16 @@ class Robot:
         J = pin.computeFrameJacobian(self.model, data, self._q(q), self.frame_id, pin.LOCAL)
         return np.array(J)
 
+    def kinematics(self, q: Array, data: pin.Data) -> tuple[pin.SE3, Array]:
+        """``(oMe, J)`` of :meth:`pose` and :meth:`jacobian` in one pass, for a checked ``q`` (nq,).
+
+        One forward pass (``computeJointJacobians``) serves both; ``q`` is not validated
+        (the control loop validates it once per step).
+        """
+        pin.computeJointJacobians(self.model, data, q)
+        oMe = pin.updateFramePlacement(self.model, data, self.frame_id).copy()
+        return oMe, pin.getFrameJacobian(self.model, data, self.frame_id, pin.LOCAL)
+
     def placed(self, base: pin.SE3) -> Robot:
         """A copy of this robot with its base at ``base`` in the world (this one is unchanged).
 
