@@ -179,7 +179,9 @@ class Controller:
             events.add("failed", "non-finite velocity replaced by zero")
         twist = v if J_e is None else J_e @ v
         vx, vy, vz, wx, wy, wz = twist.tolist()
-        scale = min(1.0, _room(sc.max_linear_speed, math.hypot(vx, vy, vz)), _room(sc.max_angular_speed, math.hypot(wx, wy, wz)))
+        scale = min(
+            1.0, _room(sc.max_linear_speed, math.hypot(vx, vy, vz)), _room(sc.max_angular_speed, math.hypot(wx, wy, wz))
+        )
         if self.robot is not None:
             scale = min(scale, float(np.min(self.robot.v_max / np.maximum(np.abs(v), 1e-300))))
         if scale < 1.0:

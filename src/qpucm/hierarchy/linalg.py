@@ -2,11 +2,12 @@
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
+
+from .._jit import kernel
 
 Array = NDArray[np.float64]
 
@@ -33,29 +34,13 @@ class Damping:
 
 @dataclass(frozen=True)
 class Inverse:
-    """A level's regularised inverse ``A^#`` (n x m) and what was done to get it.
-
-    ``sigma``: the smallest kept singular value, or the Gram matrix ``A A^T`` it is
-    computed from on first use of :attr:`sigma_min` (the fast path needs no SVD).
-    """
+    """A level's regularised inverse ``A^#`` (n x m) and what was done to get it."""
 
     matrix: Array
-    sigma: float | Array
+    sigma_min: float
     rank: int
     damping: float
     adaptive: bool
-
-    @property
-    def sigma_min(self) -> float:
-        """The smallest kept singular value of ``A``."""
-        return smallest_singular_value(self.sigma)
-
-
-def smallest_singular_value(sigma: float | Array) -> float:
-    """``sigma`` itself, or the smallest singular value of ``A`` from its Gram matrix ``A A^T``."""
-    if isinstance(sigma, float):
-        return sigma
-    return math.sqrt(max(float(np.linalg.eigvalsh(sigma)[0]), 0.0))
 
 
 def damped_pinv(A: Array, damping: Damping, fixed: float = 0.0) -> Inverse:
@@ -64,91 +49,107 @@ def damped_pinv(A: Array, damping: Damping, fixed: float = 0.0) -> Inverse:
     ``mu^2 = fixed^2 + mu_adaptive^2``; ``mu_adaptive`` is as described in :class:`Damping`.
     A zero or empty ``A`` gives a zero inverse.
     """
+    A = np.ascontiguousarray(A, dtype=float)
+    inv, sigma_min, rank, mu, adaptive = damped_pinv_kernel(
+        A, fixed, damping.rcond, damping.atol, damping.threshold, damping.max_damping
+    )
+    return Inverse(inv, sigma_min, rank, mu, adaptive)
+
+
+@kernel
+def damped_pinv_kernel(
+    A: Array, fixed: float, rcond: float, atol: float, threshold: float, max_damping: float
+) -> tuple[Array, float, int, float, bool]:
+    """:func:`damped_pinv` compiled: ``(A^#, sigma_min, rank, mu, adaptive)``.
+
+    The singular values come from a one-sided Jacobi SVD of ``A^T`` (n x m, m small): plane
+    rotations ``B <- B R`` make the columns of ``B = A^T U`` orthogonal, so ``A = U S W^T`` with
+    ``B = W S``; it is as accurate as LAPACK's SVD (relative accuracy of the small singular values)
+    and, at the sizes of a task level, much cheaper to call. Then
+    ``A^# = W diag(s / (s^2 + mu^2)) U^T = B diag(1 / (s^2 + mu^2)) U^T`` over the kept ``s``.
+    """
     m, n = A.shape
     if m == 0:
-        return Inverse(np.zeros((n, 0)), math.inf, 0, fixed, False)
-    if m <= 3:
-        fast = _well_conditioned_pinv(A, damping, fixed)
-        if fast is not None:
-            return fast
-    U, s, Vt = np.linalg.svd(A, full_matrices=False)
-    keep = s > max(damping.rcond * (s[0] if s.size else 0.0), damping.atol)
-    k = int(np.count_nonzero(keep))
+        return np.zeros((n, 0)), np.inf, 0, fixed, False
+    B = A.T.copy()
+    U = np.eye(m)
+    for _sweep in range(60):
+        rotated = False
+        for p in range(m - 1):
+            for q in range(p + 1, m):
+                alpha = beta = gamma = 0.0
+                for i in range(n):
+                    alpha += B[i, p] * B[i, p]
+                    beta += B[i, q] * B[i, q]
+                    gamma += B[i, p] * B[i, q]
+                if gamma == 0.0 or abs(gamma) <= 1e-15 * np.sqrt(alpha * beta):
+                    continue
+                rotated = True
+                zeta = (beta - alpha) / (2.0 * gamma)
+                t = (1.0 if zeta >= 0.0 else -1.0) / (abs(zeta) + np.sqrt(1.0 + zeta * zeta))
+                c = 1.0 / np.sqrt(1.0 + t * t)
+                sn = c * t
+                for i in range(n):
+                    bp, bq = B[i, p], B[i, q]
+                    B[i, p], B[i, q] = c * bp - sn * bq, sn * bp + c * bq
+                for i in range(m):
+                    up, uq = U[i, p], U[i, q]
+                    U[i, p], U[i, q] = c * up - sn * uq, sn * up + c * uq
+        if not rotated:
+            break
+    s = np.zeros(m)
+    for j in range(m):
+        acc = 0.0
+        for i in range(n):
+            acc += B[i, j] * B[i, j]
+        s[j] = np.sqrt(acc)
+    floor = max(rcond * s.max(), atol)
+    k = 0
+    sigma_min = np.inf
+    for j in range(m):
+        if s[j] > floor:
+            k += 1
+            sigma_min = min(sigma_min, s[j])
     if k == 0:
-        return Inverse(np.zeros((n, m)), 0.0, 0, fixed, False)
-    s_k = s[:k]
-    sigma_min = float(s_k[-1])
+        return np.zeros((n, m)), 0.0, 0, fixed, False
     mu2 = fixed * fixed
-    adaptive = sigma_min < damping.threshold
+    adaptive = sigma_min < threshold
     if adaptive:
-        mu2 += damping.max_damping**2 * (1.0 - (sigma_min / damping.threshold) ** 2)
-    inv = (Vt[:k].T * (s_k / (s_k * s_k + mu2))) @ U[:, :k].T
-    return Inverse(inv, sigma_min, k, float(np.sqrt(mu2)), adaptive)
+        mu2 += max_damping * max_damping * (1.0 - (sigma_min / threshold) ** 2)
+    inv = np.zeros((n, m))
+    for j in range(m):
+        if s[j] > floor:
+            c = 1.0 / (s[j] * s[j] + mu2)
+            for a in range(n):
+                ba = B[a, j] * c
+                for b in range(m):
+                    inv[a, b] += ba * U[b, j]
+    return inv, sigma_min, k, np.sqrt(mu2), adaptive
 
 
-#: The fast path of :func:`damped_pinv` is taken only when ``cond(A A^T) <= 1 / GRAM_RCOND``:
-#: solving with the Gram matrix then loses at most ``eps / GRAM_RCOND`` (about 2e-10) relative.
-GRAM_RCOND = 1e-6
+@kernel
+def matmul(A: Array, B: Array) -> Array:
+    """``A @ B`` by loops: at a task level's sizes cheaper than a BLAS call from compiled code."""
+    m, k = A.shape
+    n = B.shape[1]
+    C = np.zeros((m, n))
+    for i in range(m):
+        for p in range(k):
+            a = A[i, p]
+            if a != 0.0:
+                for j in range(n):
+                    C[i, j] += a * B[p, j]
+    return C
 
 
-def _well_conditioned_pinv(A: Array, damping: Damping, fixed: float) -> Inverse | None:
-    """:func:`damped_pinv` of a short ``A`` (m <= 3 rows) far from singular, without an SVD.
-
-    When ``A A^T - tau I`` is positive definite (a Cholesky factorisation succeeds) with
-    ``tau = max(threshold^2, GRAM_RCOND trace(A A^T))``, every singular value is above the
-    adaptive threshold and within ``1 / rcond`` of the largest: nothing is dropped or damped
-    adaptively, and ``A^# = A^T (A A^T + fixed^2 I)^-1``. Otherwise returns None (the caller
-    takes the SVD). The Gram matrix (at most 3x3) is factorised in plain floats, unrolled:
-    cheaper than any LAPACK call at this size.
-    """
-    G = A @ A.T
-    g = G.tolist()
-    m = len(g)
-    trace = sum(g[i][i] for i in range(m))
-    tau = max(damping.threshold * damping.threshold, GRAM_RCOND * trace, damping.rcond**2 * trace)
-    if _cholesky_inverse(g, -tau) is None:
-        return None
-    inverse = _cholesky_inverse(g, fixed * fixed)
-    if inverse is None:  # cannot happen once the shifted one succeeded; stay on the safe side
-        return None
-    return Inverse(A.T @ np.array(inverse), G, m, fixed, False)
-
-
-def _cholesky_inverse(g: list[list[float]], shift: float) -> list[list[float]] | None:
-    """``(g + shift I)^-1`` for a symmetric ``g`` of size 1 to 3, None unless positive definite.
-
-    Through the Cholesky factor ``L`` (``g + shift I = L L^T``): ``L^-T L^-1``.
-    """
-    m = len(g)
-    a00 = g[0][0] + shift
-    if not a00 > 0.0:
-        return None
-    if m == 1:
-        return [[1.0 / a00]]
-    l00 = math.sqrt(a00)
-    l10 = g[1][0] / l00
-    d1 = g[1][1] + shift - l10 * l10
-    if not d1 > 0.0:
-        return None
-    l11 = math.sqrt(d1)
-    i00, i11 = 1.0 / l00, 1.0 / l11
-    i10 = -l10 * i00 * i11
-    if m == 2:
-        m01 = i10 * i11
-        return [[i00 * i00 + i10 * i10, m01], [m01, i11 * i11]]
-    l20 = g[2][0] / l00
-    l21 = (g[2][1] - l20 * l10) / l11
-    d2 = g[2][2] + shift - l20 * l20 - l21 * l21
-    if not d2 > 0.0:
-        return None
-    i22 = 1.0 / math.sqrt(d2)
-    i21 = -l21 * i11 * i22
-    i20 = -(l20 * i00 + l21 * i10) * i22
-    m01 = i10 * i11 + i20 * i21
-    m02 = i20 * i22
-    m12 = i21 * i22
-    return [
-        [i00 * i00 + i10 * i10 + i20 * i20, m01, m02],
-        [m01, i11 * i11 + i21 * i21, m12],
-        [m02, m12, i22 * i22],
-    ]
+@kernel
+def matvec(A: Array, x: Array) -> Array:
+    """``A @ x`` by loops (see :func:`matmul`)."""
+    m, k = A.shape
+    y = np.zeros(m)
+    for i in range(m):
+        acc = 0.0
+        for p in range(k):
+            acc += A[i, p] * x[p]
+        y[i] = acc
+    return y

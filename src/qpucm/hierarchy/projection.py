@@ -3,16 +3,17 @@
 from __future__ import annotations
 
 import dataclasses
-import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Literal
 
 import numpy as np
+from numpy.typing import NDArray
 
+from .._jit import kernel
 from .._validate import choice
 from ..tasks.task import TaskRecord
-from .linalg import Array, Damping, damped_pinv, smallest_singular_value
+from .linalg import Array, Damping, damped_pinv_kernel, matmul, matvec
 
 Projector = Literal["exact", "paper"]
 PROJECTORS: tuple[Projector, ...] = ("exact", "paper")
@@ -22,21 +23,13 @@ MIN_WEIGHT = 1e-9
 
 @dataclass(frozen=True)
 class LevelReport:
-    """What one priority level did: its name, rank, smallest singular value and damping.
-
-    ``sigma`` is as in :class:`~qpucm.hierarchy.linalg.Inverse` (read :attr:`sigma_min`).
-    """
+    """What one priority level did: its name, rank, smallest singular value and damping."""
 
     name: str
     rank: int
-    sigma: float | Array
+    sigma_min: float
     damping: float
     adaptive: bool
-
-    @property
-    def sigma_min(self) -> float:
-        """The smallest kept singular value of the level's (projected) Jacobian."""
-        return smallest_singular_value(self.sigma)
 
 
 @dataclass(frozen=True)
@@ -74,7 +67,6 @@ class ProjectionHierarchy:
         self.projector = choice("projector", projector, PROJECTORS)
         self.damping = Damping() if damping is None else damping
         self._undamped = dataclasses.replace(self.damping, threshold=0.0)
-        self._identities: dict[int, Array] = {}
 
     def solve(self, levels: Sequence[TaskRecord], n: int = 6, velocity: bool = True) -> Solution:
         """The velocity (n,) meeting ``levels`` in priority order (first is highest).
@@ -82,43 +74,84 @@ class ProjectionHierarchy:
         ``n`` is the number of variables, the records' number of columns (6 for a twist in R_e).
         With ``velocity=False`` only the level reports are computed (the velocity returned is zero).
         """
-        identity = self._identity(n)
-        v: Array | None = None  # zero
-        P: Array | None = None  # the identity: no level above
-        reports = []
-        last = len(levels) - 1
-        for i, rec in enumerate(levels):
-            if rec.weight < MIN_WEIGHT:
-                reports.append(LevelReport(rec.name, 0, math.nan, math.inf, False))
-                continue
-            fixed = rec.damping / rec.weight
-            J = rec.jacobian
-            if self.projector == "exact":
-                A = J if P is None else J @ P
-                inv = damped_pinv(A, self.damping, fixed)
-                if velocity:
-                    step = inv.matrix @ (rec.target if v is None else rec.target - J @ v)
-                    v = step if v is None else v + step
-                if i < last:
-                    # the null space left below excludes what this level asked for, damped or not
-                    keep = damped_pinv(A, self._undamped, fixed) if inv.adaptive else inv
-                    P = (identity if P is None else P) - keep.matrix @ A
-            else:
-                inv = damped_pinv(J, self.damping, fixed)
-                step = inv.matrix @ rec.target
-                if P is not None:
-                    step = P @ step
-                v = step if v is None else v + step
-                if i < last:
-                    N = identity - inv.matrix @ J
-                    P = N if P is None else P @ N
-            reports.append(LevelReport(rec.name, inv.rank, inv.sigma, inv.damping, inv.adaptive))
-        return Solution(np.zeros(n) if v is None else v, tuple(reports))
+        if not levels:
+            return Solution(np.zeros(n), ())
+        J = np.vstack([rec.jacobian for rec in levels]) if len(levels) > 1 else levels[0].jacobian
+        targets = np.concatenate([rec.target for rec in levels]) if len(levels) > 1 else levels[0].target
+        starts = [0]
+        fixed = []
+        for rec in levels:
+            starts.append(starts[-1] + rec.rows)
+            fixed.append(rec.damping / rec.weight if rec.weight >= MIN_WEIGHT else -1.0)  # -1: skipped
+        d = self.damping
+        v, ranks, sigmas, mus, adaptive = _hierarchy_kernel(
+            np.ascontiguousarray(J, dtype=float),
+            np.asarray(targets, dtype=float),
+            np.array(starts),
+            np.array(fixed),
+            self.projector == "exact",
+            velocity,
+            d.rcond,
+            d.atol,
+            d.threshold,
+            d.max_damping,
+        )
+        reports = tuple(
+            LevelReport(rec.name, r, s, mu, a)
+            for rec, r, s, mu, a in zip(
+                levels, ranks.tolist(), sigmas.tolist(), mus.tolist(), adaptive.tolist(), strict=True
+            )
+        )
+        return Solution(v, reports)
 
-    def _identity(self, n: int) -> Array:
-        """``I_n``, built once per size (read-only)."""
-        eye = self._identities.get(n)
-        if eye is None:
-            eye = self._identities[n] = np.eye(n)
-            eye.setflags(write=False)
-        return eye
+
+@kernel
+def _hierarchy_kernel(
+    J: Array,
+    targets: Array,
+    starts: NDArray[np.int64],
+    fixed: Array,
+    exact: bool,
+    velocity: bool,
+    rcond: float,
+    atol: float,
+    threshold: float,
+    max_damping: float,
+) -> tuple[Array, NDArray[np.int64], Array, Array, NDArray[np.bool_]]:
+    """:meth:`ProjectionHierarchy.solve` compiled, over the stacked rows ``J`` (level ``l``: rows
+    ``starts[l]:starts[l + 1]``; ``fixed[l] < 0``: skipped). Returns the velocity and, per level,
+    rank, smallest kept singular value, damping and whether the adaptive damping was on."""
+    levels, n = starts.shape[0] - 1, J.shape[1]
+    v = np.zeros(n)
+    P = np.eye(n)
+    ranks = np.zeros(levels, np.int64)
+    sigmas = np.full(levels, np.nan)
+    mus = np.full(levels, np.inf)
+    adaptive = np.zeros(levels, np.bool_)
+    for lv in range(levels):
+        if fixed[lv] < 0.0:  # weight below MIN_WEIGHT
+            continue
+        Jl = J[starts[lv] : starts[lv + 1]]
+        x = targets[starts[lv] : starts[lv + 1]]
+        if Jl.shape[0] == 0:
+            sigmas[lv], mus[lv] = np.inf, fixed[lv]
+            continue
+        if exact:
+            A = matmul(Jl, P)
+            inv, sigmas[lv], ranks[lv], mus[lv], adaptive[lv] = damped_pinv_kernel(
+                A, fixed[lv], rcond, atol, threshold, max_damping
+            )
+            if velocity:
+                v += matvec(inv, x - matvec(Jl, v))
+            # the null space left below excludes what this level asked for, damped or not
+            keep = inv
+            if adaptive[lv]:
+                keep = damped_pinv_kernel(A, fixed[lv], rcond, atol, 0.0, max_damping)[0]
+            P -= matmul(keep, A)
+        else:
+            inv, sigmas[lv], ranks[lv], mus[lv], adaptive[lv] = damped_pinv_kernel(
+                Jl, fixed[lv], rcond, atol, threshold, max_damping
+            )
+            v += matvec(P, matvec(inv, x))
+            P = matmul(P, np.eye(n) - matmul(inv, Jl))
+    return v, ranks, sigmas, mus, adaptive

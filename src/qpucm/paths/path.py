@@ -8,6 +8,7 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import ArrayLike, NDArray
 
+from .._jit import kernel
 from .._validate import finite_float, pose, positive, vector
 from .._validate import points as _points
 from ..errors import InvalidArgumentError
@@ -189,19 +190,7 @@ class PathTracker:
         self._i0 = i0 = self._advance(self._i0, s0)
         self._i1 = i1 = self._advance(max(self._i1, i0), s1)
         i1 += 1
-        a, d = pts[i0:i1], dirs[i0:i1]
-        w = q - a
-        # distance along each segment of the projection, clamped to the segment and, on the
-        # first and last segments, to the window
-        t = np.einsum("ij,ij->i", w, d)
-        u = np.minimum(np.maximum(t, 0.0), lens[i0:i1])
-        u[0] = max(u[0], s0 - self._arc_list[i0])
-        u[-1] = min(u[-1], s1 - self._arc_list[i1 - 1])
-        # squared distance |w - u d|^2 = |w|^2 + u (u - 2 t), d being unit
-        dist2 = np.einsum("ij,ij->i", w, w) + u * (u - 2.0 * t)
-        k = len(u) - 1 - int(np.argmin(dist2[::-1]))  # ties go to the furthest along
-        seg = i0 + k
-        uk = float(u[k])
+        seg, uk = _nearest_in_window(q, pts, dirs, lens, i0, i1, s0 - self._arc_list[i0], s1 - self._arc_list[i1 - 1])
         if uk >= float(lens[seg]) - _DUPLICATE_TOL:  # clamped at the segment's end vertex
             s = self._arc_list[seg + 1]
             point = pts[seg + 1].copy()
@@ -209,11 +198,41 @@ class PathTracker:
                 seg += 1
         else:
             s = self._arc_list[seg] + uk
-            point = a[k] + uk * d[k]
+            point = pts[seg] + uk * dirs[seg]
         s = max(s, s0)
         self._s = s
         at_end = s >= path.length - _END_TOL
         return PathPoint(s=s, point=point, tangent=dirs[seg].copy(), segment=seg, at_end=at_end)
+
+
+@kernel
+def _nearest_in_window(
+    q: NDArray[np.float64],
+    pts: NDArray[np.float64],
+    dirs: NDArray[np.float64],
+    lens: NDArray[np.float64],
+    i0: int,
+    i1: int,
+    first_from: float,
+    last_to: float,
+) -> tuple[int, float]:
+    """The segment of ``i0 .. i1 - 1`` nearest to ``q`` and the distance ``u`` along it of the
+    nearest point; the first segment is searched from ``first_from`` on, the last one up to
+    ``last_to`` (the window). Ties go to the furthest-along segment."""
+    best, seg, u_best = np.inf, i0, 0.0
+    for i in range(i0, i1):
+        wx, wy, wz = q[0] - pts[i, 0], q[1] - pts[i, 1], q[2] - pts[i, 2]
+        u = wx * dirs[i, 0] + wy * dirs[i, 1] + wz * dirs[i, 2]
+        u = min(max(u, 0.0), lens[i])
+        if i == i0:
+            u = max(u, first_from)
+        if i == i1 - 1:
+            u = min(u, last_to)
+        ex, ey, ez = wx - u * dirs[i, 0], wy - u * dirs[i, 1], wz - u * dirs[i, 2]
+        dist = ex * ex + ey * ey + ez * ez
+        if dist <= best:
+            best, seg, u_best = dist, i, u
+    return seg, u_best
 
 
 __all__ = ["Path", "PathPoint", "PathTracker"]

@@ -6,16 +6,15 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import ArrayLike
 
+from .._jit import kernel
 from .._validate import positive
 from ..geometry import vec3
 from ..geometry.incision import COINCIDENT, IncisionGeometry, incision_geometry
 from ..geometry.tool import Tool
-from ..geometry.vec3 import Vec
 from .incision_point import as_incision_frame
 from .task import Array, Task, TaskRecord, orthonormal_complement
 
-
-_AXES: tuple[Vec, ...] = ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0))
+_AXES = np.eye(3)
 
 
 def alignment_jacobian(g: IncisionGeometry) -> Array:
@@ -31,8 +30,27 @@ def alignment_jacobian(g: IncisionGeometry) -> Array:
     return alignment_rows(g, _AXES)
 
 
-def alignment_rows(g: IncisionGeometry, basis: tuple[Vec, ...]) -> Array:
-    """``b^T L_ercm`` for each unit row ``b`` of ``basis`` (len(basis) x 6), in closed form.
+def alignment_rows(g: IncisionGeometry, basis: Array) -> Array:
+    """``b^T L_ercm`` for each unit row ``b`` of ``basis`` (k x 3), k x 6 (see :func:`_alignment_rows`)."""
+    if g.r_norm < COINCIDENT:
+        return np.zeros((len(basis), 6))
+    return _alignment_rows(*_inputs(g), np.ascontiguousarray(basis, dtype=float))
+
+
+def _inputs(g: IncisionGeometry) -> tuple[Array, Array, Array, Array, Array, float, float, float]:
+    return g.u_er, g.u_et, g.r, g.proj.tangent, g.proj.curvature, g.r_norm, g.p_norm, g.denominator
+
+
+@kernel
+def _cross(a: Array, b: Array) -> Array:
+    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
+
+
+@kernel
+def _alignment_rows(
+    u: Array, up: Array, r: Array, k: Array, kappa: Array, r_norm: float, p_norm: float, den: float, basis: Array
+) -> Array:
+    """Rows ``b^T L_ercm`` in closed form.
 
     With ``A = -(I, -[V_er]x)`` and ``V_er = ||V_er|| u_er``, ``L_uer = (-(I - u_er u_er^T) / ||V_er||, [u_er]x)``
     and ``k_t^T A = (-k_t, k_t x V_er)``; writing ``L_uet' = w (k_t^T A) / (1 - d . kappa)``
@@ -41,25 +59,37 @@ def alignment_rows(g: IncisionGeometry, basis: tuple[Vec, ...]) -> Array:
 
         ( -(c - (c . u_er) u_er) / ||V_er|| + g k_t ,   c x u_er - g k_t x V_er )
     """
-    if g.r_norm < COINCIDENT:
-        return np.zeros((len(basis), 6))
-    u, up, r = vec3.of(g.u_er), vec3.of(g.u_et), vec3.of(g.r)
-    k = vec3.of(g.proj.tangent)
-    if g.p_norm < COINCIDENT:
-        w = vec3.scaled(vec3.of(g.proj.curvature), 0.5)
+    if p_norm < COINCIDENT:
+        w = 0.5 * kappa
     else:
-        w = vec3.scaled(vec3.axpy(-vec3.dot(up, k), up, k), 1.0 / g.p_norm)
-    m = vec3.scaled(vec3.cross(u, w), 1.0 / g.denominator)
-    kr = vec3.cross(k, r)
-    inv_r = 1.0 / g.r_norm
-    rows = []
-    for b in basis:
-        c = vec3.cross(b, up)
-        gb = vec3.dot(b, m)
-        lin = vec3.axpy(gb, k, vec3.scaled(vec3.axpy(-vec3.dot(c, u), u, c), -inv_r))
-        ang = vec3.axpy(-gb, kr, vec3.cross(c, u))
-        rows.append(lin + ang)
-    return np.array(rows)
+        w = (k - np.dot(up, k) * up) / p_norm
+    m = _cross(u, w) / den
+    kr = _cross(k, r)
+    rows = np.zeros((basis.shape[0], 6))
+    for i in range(basis.shape[0]):
+        b = basis[i]
+        c = _cross(b, up)
+        gb = np.dot(b, m)
+        rows[i, :3] = gb * k - (c - np.dot(c, u) * u) / r_norm
+        rows[i, 3:] = _cross(c, u) - gb * kr
+    return rows
+
+
+@kernel
+def _reduced_record(
+    u: Array, up: Array, r: Array, k: Array, kappa: Array, r_norm: float, p_norm: float, den: float
+) -> tuple[Array, Array]:
+    """``(B^T L_ercm, B^T e_rcm)`` with ``B = (b1, b2 = u x b1)`` normal to ``u_er``; ``b1`` is the
+    coordinate axis least aligned with ``u_er``, made normal to it (as :func:`orthonormal_complement`)."""
+    i = int(np.argmin(np.abs(u)))
+    b1 = -u[i] * u
+    b1[i] += 1.0
+    b1 /= np.sqrt(np.dot(b1, b1))
+    basis = np.empty((2, 3))
+    basis[0] = b1
+    basis[1] = _cross(u, b1)
+    e = _cross(up, u)
+    return _alignment_rows(u, up, r, k, kappa, r_norm, p_norm, den, basis), basis @ e
 
 
 def reduced_alignment(g: IncisionGeometry, L: Array, e: Array) -> tuple[Array, Array]:
@@ -80,9 +110,7 @@ def reduced_alignment_record(g: IncisionGeometry) -> tuple[Array, Array]:
     """``(B^T L_ercm, B^T e_rcm)`` of :func:`reduced_alignment`, computed directly (2 rows)."""
     if g.r_norm < COINCIDENT:
         return np.zeros((0, 6)), np.zeros(0)
-    basis = vec3.complement(vec3.of(g.u_er))
-    e = vec3.cross(vec3.of(g.u_et), vec3.of(g.u_er))
-    return alignment_rows(g, basis), np.array([vec3.dot(b, e) for b in basis])
+    return _reduced_record(*_inputs(g))
 
 
 class RCMTask(Task):

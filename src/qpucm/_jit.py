@@ -1,0 +1,25 @@
+"""Compiled kernels for the per-step numerics (Numba).
+
+A control step evaluates a handful of 3x6 matrices: numpy's per-call overhead (about a
+microsecond per operation on this project's reference machine) would then be the whole cost.
+The few loops that run at every step (the path's nearest point, the alignment rows, the
+projection hierarchy, the HQP's stacked problem) are therefore compiled with Numba: plain
+Python over numpy arrays, typed and compiled on first use and cached on disk (``__pycache__``),
+so only the very first run of a fresh install pays the compilation (a few seconds).
+
+Set ``NUMBA_DISABLE_JIT=1`` to run them as ordinary Python (slow, for debugging).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any, TypeVar
+
+import numba
+
+F = TypeVar("F", bound=Callable[..., Any])
+
+
+def kernel(function: F) -> F:
+    """Compile ``function`` in nopython mode, cached on disk."""
+    return numba.njit(cache=True, nogil=True)(function)  # type: ignore[no-any-return]
