@@ -2,8 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-from typing import Literal
+from typing import Literal, NamedTuple
 
 import pinocchio as pin
 
@@ -15,8 +14,7 @@ Status = Literal["ok", "damped", "degraded", "saturated", "failed"]
 SEVERITY: tuple[Status, ...] = ("ok", "damped", "degraded", "saturated", "failed")
 
 
-@dataclass(frozen=True)
-class StepErrors:
+class StepErrors(NamedTuple):
     """The errors measured at the state a command was computed from (SI units).
 
     ``rcm_angle`` [rad] between ``u_et'`` and ``u_er``; ``d_rcm`` = ``||d_rcm||`` [m];
@@ -32,8 +30,7 @@ class StepErrors:
     progress: float
 
 
-@dataclass(frozen=True)
-class Command:
+class Command(NamedTuple):
     """One control step's output.
 
     Attributes:

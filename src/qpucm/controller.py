@@ -66,7 +66,7 @@ class Controller:
         # the largest box inside the norm bounds of the twist
         self._box = np.r_[np.full(3, sc.max_linear_speed), np.full(3, sc.max_angular_speed)] / np.sqrt(3.0)
         self._neg_box = -self._box
-        self._neg_v_max = None if self.robot is None else -self.robot.v_max
+        self._neg_v_max = np.zeros(0) if self.robot is None else -self.robot.v_max
 
     @property
     def start_state(self) -> pin.SE3 | Array:

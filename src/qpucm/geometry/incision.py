@@ -7,8 +7,7 @@ and UCM tasks (paper eqs 6-39, with DESIGN.md errata 1, 2 and 7).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
-from functools import cached_property
+from typing import NamedTuple
 
 import numpy as np
 import pinocchio as pin
@@ -25,8 +24,7 @@ NEAR_SINGULAR = 0.05
 MIN_DENOMINATOR = 1e-6
 
 
-@dataclass(frozen=True)
-class IncisionGeometry:
+class IncisionGeometry(NamedTuple):
     """Incision point and its projection on the tool, all in R_e.
 
     Attributes:
@@ -55,7 +53,7 @@ class IncisionGeometry:
     status: str
     angle: float
 
-    @cached_property
+    @property
     def A(self) -> NDArray[np.float64]:
         """``-(I, -[V_er]x)`` (3x6): ``d/dt V_er = A v_e`` (erratum 1, eqs 8-9)."""
         return np.hstack((-np.eye(3), pin.skew(self.r)))

@@ -15,7 +15,7 @@ projection lies within ``[0, length]``.
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
-from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
@@ -23,8 +23,7 @@ from numpy.typing import NDArray
 Vec3 = NDArray[np.float64]
 
 
-@dataclass(frozen=True)
-class ToolPoint:
+class ToolPoint(NamedTuple):
     """A point of the tool centre line, in R_e.
 
     Attributes:

@@ -3,8 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
-from typing import Literal, Protocol
+from typing import Literal, NamedTuple, Protocol
 
 import numpy as np
 
@@ -18,8 +17,7 @@ Backend = Literal["projection", "hqp"]
 BACKENDS: tuple[Backend, ...] = ("projection", "hqp")
 
 
-@dataclass(frozen=True)
-class BackendSolution:
+class BackendSolution(NamedTuple):
     """A backend's velocity (n,), its per-level reports, and what went wrong ("" if nothing)."""
 
     velocity: Array

@@ -35,7 +35,6 @@ failing level gives the last solved level's ``x`` and a status saying why.
 from __future__ import annotations
 
 import importlib
-import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import cached_property
@@ -45,6 +44,7 @@ from typing import Literal, Protocol
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from .._jit import kernel
 from .._validate import choice, finite_float
 from ..errors import InvalidArgumentError
 
@@ -241,23 +241,17 @@ class HQPProblem:
 
     def violation(self, x: Array) -> float:
         """Largest violation of the hard constraints at ``x``, relative to ``1 + |bound|`` (0 if feasible)."""
-        gx = self.G @ x
-        box = np.maximum(self.lower - x, x - self.upper)
-        rows = np.maximum(self.g_lower - gx, gx - self.g_upper)
-        if max(float(box.max()), float(rows.max(initial=-np.inf))) <= 0.0:
-            return 0.0  # the common case, without the scaled comparison below
-        lo, up, scale = self._bounds
-        return max(0.0, float(np.max(np.concatenate([box, rows]) / scale)))
+        return float(_violation_kernel(x, self.lower, self.upper, self.G, self.g_lower, self.g_upper))
 
     @cached_property
-    def _bounds(self) -> tuple[Array, Array, Array]:
-        """All lower and upper bounds of ``[x; G x]``, and ``1 + |finite bound|`` (per side's worst)."""
-        lo = np.concatenate([self.lower, self.g_lower])
-        up = np.concatenate([self.upper, self.g_upper])
-        finite = np.minimum(
-            np.where(np.isfinite(lo), np.abs(lo), np.inf), np.where(np.isfinite(up), np.abs(up), np.inf)
-        )
-        return lo, up, 1.0 + np.where(np.isfinite(finite), finite, 0.0)
+    def scale(self) -> Array:
+        """:func:`column_scale` of this problem (computed once)."""
+        active = [lv.J for _, lv in self.active]
+        if not active:
+            return np.ones(self.n)
+        starts = np.cumsum([0] + [J.shape[0] for J in active])
+        J = np.ascontiguousarray(np.vstack(active) if len(active) > 1 else active[0], dtype=float)
+        return np.asarray(_column_scale_kernel(J, starts, SCALE_SPREAD))
 
 
 class Backend(Protocol):
@@ -356,26 +350,55 @@ def column_scale(problem: HQPProblem) -> Array:
     changes none of the definition: bounds, rows, and the ``||x||^2`` of the damping
     and minimum-norm terms are all written in ``y``.
     """
-    n = problem.n
-    active = [lv.J for _, lv in problem.active]
-    if not active:
-        return np.ones(n)
-    J = np.vstack(active)
-    J2 = J * J
-    # each row weighted by 1 / (its level's squared Frobenius norm): the levels normalised
-    row_sums = J2.sum(axis=1).tolist()
-    weights, start = [], 0
-    for rows in (a.shape[0] for a in active):
-        level = sum(row_sums[start : start + rows])
-        weights += [1.0 / max(level, 1e-300)] * rows
-        start += rows
-    norms = np.sqrt(np.array(weights) @ J2)
-    top = float(norms.max())
+    return problem.scale
+
+
+@kernel
+def _column_scale_kernel(J: Array, starts: NDArray[np.int64], spread: float) -> Array:
+    """:func:`column_scale` of the stacked active levels ``J`` (level ``l``: rows ``starts[l]:starts[l + 1]``)."""
+    n = J.shape[1]
+    sq = np.zeros(n)
+    for lv in range(starts.shape[0] - 1):
+        total = 0.0
+        for i in range(starts[lv], starts[lv + 1]):
+            for j in range(n):
+                total += J[i, j] * J[i, j]
+        w = 1.0 / max(total, 1e-300)
+        for i in range(starts[lv], starts[lv + 1]):
+            for j in range(n):
+                sq[j] += w * J[i, j] * J[i, j]
+    norms = np.sqrt(sq)
+    top = norms.max() if n else 0.0
     if top == 0.0:
         return np.ones(n)
-    norms = np.maximum(norms, SCALE_SPREAD * top)  # columns the levels barely use: bounded
+    norms = np.maximum(norms, spread * top)  # columns the levels barely use: bounded
     S = 1.0 / norms
-    return np.asarray(S * math.exp(-float(np.log(S).sum()) / n))  # geometric mean 1
+    return S * np.exp(-np.log(S).sum() / n)  # geometric mean 1
+
+
+@kernel
+def _violation_kernel(x: Array, lower: Array, upper: Array, G: Array, g_lower: Array, g_upper: Array) -> float:
+    """:meth:`HQPProblem.violation`: the worst of ``max(lo - v, v - up) / (1 + |finite bound|)`` over
+    ``v = [x; G x]`` (the smaller finite bound's magnitude of each row), or 0."""
+    worst = 0.0
+    for i in range(x.shape[0] + G.shape[0]):
+        if i < x.shape[0]:
+            v, lo, up = x[i], lower[i], upper[i]
+        else:
+            r = i - x.shape[0]
+            v = 0.0
+            for j in range(x.shape[0]):
+                v += G[r, j] * x[j]
+            lo, up = g_lower[r], g_upper[r]
+        gap = max(lo - v, v - up)
+        if gap > 0.0:
+            bound = np.inf
+            if np.isfinite(lo):
+                bound = abs(lo)
+            if np.isfinite(up):
+                bound = min(bound, abs(up))
+            worst = max(worst, gap / (1.0 + (bound if np.isfinite(bound) else 0.0)))
+    return worst
 
 
 def _make_backend(solver: str) -> Backend:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
@@ -32,8 +33,7 @@ class Damping:
     max_damping: float = 1e-3
 
 
-@dataclass(frozen=True)
-class Inverse:
+class Inverse(NamedTuple):
     """A level's regularised inverse ``A^#`` (n x m) and what was done to get it."""
 
     matrix: Array

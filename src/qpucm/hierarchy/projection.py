@@ -4,8 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 from collections.abc import Sequence
-from dataclasses import dataclass
-from typing import Literal
+from typing import Literal, NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
@@ -21,8 +20,7 @@ PROJECTORS: tuple[Projector, ...] = ("exact", "paper")
 MIN_WEIGHT = 1e-9
 
 
-@dataclass(frozen=True)
-class LevelReport:
+class LevelReport(NamedTuple):
     """What one priority level did: its name, rank, smallest singular value and damping."""
 
     name: str
@@ -32,8 +30,7 @@ class LevelReport:
     adaptive: bool
 
 
-@dataclass(frozen=True)
-class Solution:
+class Solution(NamedTuple):
     """A hierarchy's answer: the twist ``v_e`` (6,) in R_e and one report per level."""
 
     velocity: Array

@@ -51,12 +51,13 @@ What the hierarchical mode turned out to do, checked on DAQP 0.11:
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+from numpy.typing import NDArray
 
+from .._jit import kernel
 from .hqp import (
     Array,
     HQPProblem,
@@ -70,7 +71,7 @@ from .hqp import (
     level_label,
     require,
 )
-from .qp_cascade import daqp_code, with_rows
+from .qp_cascade import daqp_code
 
 RHO_SOFT = 1e-6
 """DAQP's soft-constraint weight ``rho`` in the hierarchical mode (see the module docstring)."""
@@ -117,7 +118,7 @@ class Stack:
     A: Array
     bupper: Array
     blower: Array
-    break_points: Array
+    break_points: NDArray[np.int32]
     S: Array
     shape: tuple[tuple[int, ...], tuple[int, ...]]
 
@@ -128,34 +129,21 @@ class Stack:
         In the variables ``y = x / S`` (see :func:`column_scale`); each task level is
         divided by its norm, which changes none of its minimisers.
         """
-        n = problem.n
         S = column_scale(problem)
-        rows = [problem.G * S]
-        upper = [problem.g_upper]
-        lower = [problem.g_lower]
-        if C.shape[0]:
-            rows.append(C * S)
-            upper.append(d)
-            lower.append(d)
-        ends = [n + sum(r.shape[0] for r in rows)]
-        for _, level in segment.levels:
-            r, b = _level_rows(level, S)
-            rows.append(r)
-            upper.append(b)
-            lower.append(b)
-            ends.append(ends[-1] + b.shape[0])
-        if segment.min_norm:
-            rows.append(np.diag(S))
-            upper.append(np.zeros(n))
-            lower.append(np.zeros(n))
-            ends.append(ends[-1] + n)
-        # the box is given as DAQP's simple bounds: the first n entries of the bound vectors
-        A = np.vstack(rows)
-        bu = np.concatenate([problem.upper / S, *upper])
-        bl = np.concatenate([problem.lower / S, *lower])
-        A, bu, bl = with_rows(A, bu, bl)
-        ends[0] += A.shape[0] - sum(r.shape[0] for r in rows)  # the free row, if one was added
-        return Stack(A, bu, bl, np.array(ends, dtype=np.int32), S, (A.shape, tuple(ends)))
+        levels = [level for _, level in segment.levels]
+        if levels:
+            J = np.ascontiguousarray(np.vstack([lv.J for lv in levels]) if len(levels) > 1 else levels[0].J)
+            t = np.concatenate([lv.target for lv in levels]) if len(levels) > 1 else levels[0].target
+        else:
+            J, t = np.zeros((0, problem.n)), np.zeros(0)
+        starts = np.cumsum([0] + [lv.J.shape[0] for lv in levels])
+        weights = np.array([lv.weight for lv in levels])
+        dampings = np.array([lv.damping for lv in levels])
+        A, bu, bl, ends = _assemble(
+            problem.G, problem.g_upper, problem.g_lower, C, d, J, t, starts, weights, dampings,
+            problem.lower, problem.upper, S, segment.min_norm,
+        )  # fmt: skip
+        return Stack(A, bu, bl, ends, S, (A.shape, tuple(ends.tolist())))
 
     @property
     def signature(self) -> tuple[tuple[int, ...], tuple[int, ...]]:
@@ -163,17 +151,84 @@ class Stack:
         return self.shape
 
 
-def _level_rows(level: Level, S: Array) -> tuple[Array, Array]:
-    """``w J x = w t`` and, if damped, ``mu I x = 0`` (the slack norm is the level's
-    objective), in ``y = x / S`` and divided by the rows' norm (undamped, the weight cancels)."""
-    JS = level.J * S
-    if level.damping > 0.0:
-        rows = np.vstack([level.weight * JS, level.damping * np.diag(S)])
-        rhs = np.concatenate([level.weight * level.target, np.zeros(S.shape[0])])
-        c = 1.0 / max(math.sqrt(float(np.vdot(rows, rows))), 1e-300)
-        return c * rows, c * rhs
-    c = 1.0 / max(math.sqrt(float(np.vdot(JS, JS))), 1e-300)
-    return c * JS, c * level.target
+@kernel
+def _assemble(
+    G: Array,
+    g_upper: Array,
+    g_lower: Array,
+    C: Array,
+    d: Array,
+    J: Array,
+    t: Array,
+    starts: NDArray[np.int64],
+    weights: Array,
+    dampings: Array,
+    lower: Array,
+    upper: Array,
+    S: Array,
+    min_norm: bool,
+) -> tuple[Array, Array, Array, NDArray[np.int32]]:
+    """The rows and bounds of :meth:`Stack.of` in ``y = x / S``, and DAQP's break points.
+
+    Level 0: the box as simple bounds (the first ``n`` bounds), then ``G`` and ``C x = d``;
+    each level ``w J x = w t`` and, if damped, ``mu I x = 0`` (the slack norm is the level's
+    objective), divided by the rows' norm (undamped, the weight cancels); then ``I x = 0`` if
+    ``min_norm``. An empty ``A`` gets one free row (DAQP's setup needs one).
+    """
+    n, levels = S.shape[0], starts.shape[0] - 1
+    count = G.shape[0] + C.shape[0]
+    for lv in range(levels):
+        count += starts[lv + 1] - starts[lv] + (n if dampings[lv] > 0.0 else 0)
+    if min_norm:
+        count += n
+    free = count == 0
+    rows = max(count, 1)
+    A = np.zeros((rows, n))
+    bu = np.zeros(n + rows)
+    bl = np.zeros(n + rows)
+    ends = np.zeros(levels + 1 + (1 if min_norm else 0), np.int32)
+    bu[:n] = upper / S
+    bl[:n] = lower / S
+    r = 0
+    for i in range(G.shape[0]):
+        A[r] = G[i] * S
+        bu[n + r], bl[n + r] = g_upper[i], g_lower[i]
+        r += 1
+    for i in range(C.shape[0]):
+        A[r] = C[i] * S
+        bu[n + r] = bl[n + r] = d[i]
+        r += 1
+    if free:
+        A[0, 0] = 1.0
+        bu[n], bl[n] = np.inf, -np.inf
+        r = 1
+    ends[0] = n + r
+    for lv in range(levels):
+        a, b = starts[lv], starts[lv + 1]
+        JS = J[a:b] * S
+        if dampings[lv] > 0.0:
+            w, mu = weights[lv], dampings[lv]
+            c = 1.0 / max(np.sqrt(w * w * np.sum(JS * JS) + mu * mu * np.sum(S * S)), 1e-300)
+            for i in range(b - a):
+                A[r] = c * w * JS[i]
+                bu[n + r] = bl[n + r] = c * w * t[a + i]
+                r += 1
+            for j in range(n):
+                A[r, j] = c * mu * S[j]  # bounds stay 0
+                r += 1
+        else:
+            c = 1.0 / max(np.sqrt(np.sum(JS * JS)), 1e-300)
+            for i in range(b - a):
+                A[r] = c * JS[i]
+                bu[n + r] = bl[n + r] = c * t[a + i]
+                r += 1
+        ends[lv + 1] = n + r
+    if min_norm:
+        for j in range(n):
+            A[r, j] = S[j]
+            r += 1
+        ends[levels + 1] = n + r
+    return A, bu, bl, ends
 
 
 class Workspace:

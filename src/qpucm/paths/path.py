@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 import pinocchio as pin
@@ -123,8 +123,7 @@ class Path:
         return f"{type(self).__name__}(vertices={len(self._points)}, length={self.length:.6g} m)"
 
 
-@dataclass(frozen=True, eq=False)
-class PathPoint:
+class PathPoint(NamedTuple):
     """Projection of a point onto a path.
 
     Attributes:

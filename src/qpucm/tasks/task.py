@@ -13,7 +13,7 @@ backend: a hierarchy stacks their records.
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
-from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 import pinocchio as pin
@@ -24,8 +24,7 @@ from ..geometry import vec3
 Array = NDArray[np.float64]
 
 
-@dataclass(frozen=True)
-class Bounds:
+class Bounds(NamedTuple):
     """Inequality rows ``lower <= G v_e <= upper`` (``G``: k x 6; entries may be +-inf)."""
 
     G: Array
@@ -33,8 +32,7 @@ class Bounds:
     upper: Array
 
 
-@dataclass(frozen=True)
-class TaskRecord:
+class TaskRecord(NamedTuple):
     """One task evaluated at one state: all a backend reads.
 
     Attributes:

@@ -8,6 +8,7 @@ from numpy.typing import ArrayLike
 
 from .._validate import non_negative, positive
 from ..errors import InvalidArgumentError
+from ..geometry import vec3
 from ..geometry.incision import COINCIDENT, IncisionGeometry
 from ..geometry.tool import Tool
 from .rcm import RCMTask, reduced_alignment_record
@@ -76,7 +77,8 @@ class UCMTask(RCMTask):
     def _distance_row(g: IncisionGeometry) -> Array:
         if g.d_norm < COINCIDENT:
             return np.zeros(6)  # the norm is not differentiable on the centre line
-        return (g.d / g.d_norm) @ g.A
+        n = vec3.scaled(vec3.of(g.d), 1.0 / g.d_norm)
+        return np.array((-n[0], -n[1], -n[2], *vec3.cross(n, vec3.of(g.r))))  # n^T A, A = (-I, [V_er]x)
 
     def evaluate(self, oMe: pin.SE3, geometry: IncisionGeometry | None = None) -> TaskRecord:
         g = self.geometry(oMe) if geometry is None else geometry
