@@ -92,3 +92,34 @@ def test_curved_tool_beyond_its_radius_is_still_exact() -> None:
         g = task.geometry(oMe)
         assert g.d_norm > tool.radius
         assert relative_error(task.jacobian(oMe), numeric_jacobian(task.error, oMe)) <= TOLERANCE
+
+
+def test_records_export_the_checked_jacobians(tool: qpucm.Tool) -> None:
+    """What a backend reads (``evaluate``, computed by the compiled kernels) is what the
+    finite differences above check: the full rows, or the alignment rows in the basis
+    ``B`` normal to ``u_er`` (numpy reference :func:`orthonormal_complement`)."""
+    from qpucm.tasks.task import orthonormal_complement
+
+    rng = np.random.default_rng(11)
+    rcm = qpucm.RCMTask(tool, INCISION.translation)
+    ucm = qpucm.UCMTask(tool, INCISION)
+    approach = qpucm.ApproachTask(tool, INCISION)
+    for _ in range(STATES):
+        oMe = pose_near_incision(tool, rng)
+        B = orthonormal_complement(rcm.geometry(oMe).u_er)
+        for task in (rcm, ucm):
+            rec = task.evaluate(oMe)
+            np.testing.assert_allclose(
+                rec.jacobian, B.T @ task.jacobian(oMe), rtol=0, atol=1e-12 * (1 + abs(rec.jacobian).max())
+            )
+            np.testing.assert_allclose(rec.error, B.T @ task.error(oMe), rtol=0, atol=1e-15)
+        assert ucm.evaluate(oMe).bounds is not None
+        np.testing.assert_allclose(ucm.evaluate(oMe).bounds.G[0], ucm.distance_jacobian(oMe), atol=1e-12)
+        np.testing.assert_allclose(approach.evaluate(oMe).jacobian, approach.jacobian(oMe), atol=1e-15)
+        # the path task's record, on a path through the tip's neighbourhood
+        tip = INCISION.actInv(oMe.act(tool.tip))
+        pf = qpucm.PathFollowingTask(tool, INCISION, Line(tip - [0, 1e-3, 0], tip + [0, 0.02, 0]))
+        d_pf = pf.error(oMe)
+        rec = pf.evaluate(oMe)
+        np.testing.assert_allclose(rec.jacobian, pf.jacobian(oMe), atol=1e-15)
+        np.testing.assert_allclose(rec.error, d_pf, atol=1e-15)

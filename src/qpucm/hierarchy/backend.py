@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from typing import Literal, NamedTuple, Protocol
 
@@ -73,7 +74,7 @@ class HQPBackend:
             for r, rep in zip(records, reports, strict=True)
         ]
         res = self.qp.solve(levels, hard)
-        x = res.x if np.all(np.isfinite(res.x)) else np.zeros(n)
+        x = res.x if math.isfinite(float(res.x.sum())) else np.zeros(n)
         return BackendSolution(x, reports, "" if res.status == "ok" else f"{res.status}: {res.message}")
 
 

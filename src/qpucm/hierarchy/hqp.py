@@ -35,6 +35,7 @@ failing level gives the last solved level's ``x`` and a status saying why.
 from __future__ import annotations
 
 import importlib
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import cached_property
@@ -414,7 +415,7 @@ def _make_backend(solver: str) -> Backend:
 def _checked(result: HQPResult, problem: HQPProblem, solver: str) -> HQPResult:
     """Guard the contract: a finite x of the right shape, feasible when "ok"."""
     x = result.x
-    if x.shape != (problem.n,) or not np.all(np.isfinite(x)):
+    if x.shape != (problem.n,) or not math.isfinite(float(x.sum())):
         return HQPResult(np.zeros(problem.n), "failed", f"{solver}: returned a non-finite point", 0)
     why = infeasibility(problem, x) if result.ok else ""
     if why:
@@ -424,7 +425,7 @@ def _checked(result: HQPResult, problem: HQPProblem, solver: str) -> HQPResult:
 
 def infeasibility(problem: HQPProblem, x: Array) -> str:
     """Why a solver's ``x`` is not acceptable ("" if it is finite and feasible)."""
-    if not np.all(np.isfinite(x)):
+    if not math.isfinite(float(x.sum())):
         return "returned a non-finite point"
     gap = problem.violation(x)
     return f"returned a point violating the hard constraints by {gap:.2e}" if gap > FEASIBILITY_TOL else ""

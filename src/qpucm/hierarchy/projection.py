@@ -7,7 +7,6 @@ from collections.abc import Sequence
 from typing import Literal, NamedTuple
 
 import numpy as np
-from numpy.typing import NDArray
 
 from .._jit import kernel
 from .._validate import choice
@@ -73,82 +72,67 @@ class ProjectionHierarchy:
         """
         if not levels:
             return Solution(np.zeros(n), ())
-        J = np.vstack([rec.jacobian for rec in levels]) if len(levels) > 1 else levels[0].jacobian
-        targets = np.concatenate([rec.target for rec in levels]) if len(levels) > 1 else levels[0].target
-        starts = [0]
-        fixed = []
-        for rec in levels:
-            starts.append(starts[-1] + rec.rows)
-            fixed.append(rec.damping / rec.weight if rec.weight >= MIN_WEIGHT else -1.0)  # -1: skipped
+        # one compiled call; level l's rank, sigma_min, damping and adaptive flag land in info[l]
+        v = np.zeros(n)
+        info = np.empty((len(levels), 4))
         d = self.damping
-        v, ranks, sigmas, mus, adaptive = _hierarchy_kernel(
-            np.ascontiguousarray(J, dtype=float),
-            np.asarray(targets, dtype=float),
-            np.array(starts),
-            np.array(fixed),
+        _hierarchy_kernel(
+            tuple(np.ascontiguousarray(rec.jacobian) for rec in levels),
+            tuple(rec.target for rec in levels),
+            tuple(rec.damping / rec.weight if rec.weight >= MIN_WEIGHT else -1.0 for rec in levels),  # -1: skipped
             self.projector == "exact",
             velocity,
             d.rcond,
             d.atol,
             d.threshold,
             d.max_damping,
+            v,
+            info,
         )
         reports = tuple(
-            LevelReport(rec.name, r, s, mu, a)
-            for rec, r, s, mu, a in zip(
-                levels, ranks.tolist(), sigmas.tolist(), mus.tolist(), adaptive.tolist(), strict=True
-            )
+            LevelReport(rec.name, int(rank), sigma, mu, adaptive > 0.0)
+            for rec, (rank, sigma, mu, adaptive) in zip(levels, info.tolist(), strict=True)
         )
         return Solution(v, reports)
 
 
 @kernel
 def _hierarchy_kernel(
-    J: Array,
-    targets: Array,
-    starts: NDArray[np.int64],
-    fixed: Array,
+    Js: tuple[Array, ...],
+    targets: tuple[Array, ...],
+    fixed: tuple[float, ...],
     exact: bool,
     velocity: bool,
     rcond: float,
     atol: float,
     threshold: float,
     max_damping: float,
-) -> tuple[Array, NDArray[np.int64], Array, Array, NDArray[np.bool_]]:
-    """:meth:`ProjectionHierarchy.solve` compiled, over the stacked rows ``J`` (level ``l``: rows
-    ``starts[l]:starts[l + 1]``; ``fixed[l] < 0``: skipped). Returns the velocity and, per level,
-    rank, smallest kept singular value, damping and whether the adaptive damping was on."""
-    levels, n = starts.shape[0] - 1, J.shape[1]
-    v = np.zeros(n)
+    v: Array,
+    info: Array,
+) -> None:
+    """:meth:`ProjectionHierarchy.solve` compiled: adds the velocity to ``v`` (zeros on entry) and
+    writes, per level, ``(rank, sigma_min, damping, adaptive)`` to ``info``; ``fixed[l] < 0``: skipped."""
+    n = v.shape[0]
     P = np.eye(n)
-    ranks = np.zeros(levels, np.int64)
-    sigmas = np.full(levels, np.nan)
-    mus = np.full(levels, np.inf)
-    adaptive = np.zeros(levels, np.bool_)
-    for lv in range(levels):
+    for lv in range(len(Js)):
+        Jl, x = Js[lv], targets[lv]
+        info[lv, 0], info[lv, 1], info[lv, 2], info[lv, 3] = 0.0, np.nan, np.inf, 0.0
         if fixed[lv] < 0.0:  # weight below MIN_WEIGHT
             continue
-        Jl = J[starts[lv] : starts[lv + 1]]
-        x = targets[starts[lv] : starts[lv + 1]]
         if Jl.shape[0] == 0:
-            sigmas[lv], mus[lv] = np.inf, fixed[lv]
+            info[lv, 1], info[lv, 2] = np.inf, fixed[lv]
             continue
+        A = matmul(Jl, P) if exact else Jl
+        inv, sigma, rank, mu, adaptive = damped_pinv_kernel(A, fixed[lv], rcond, atol, threshold, max_damping)
+        info[lv, 0], info[lv, 1], info[lv, 2], info[lv, 3] = rank, sigma, mu, 1.0 if adaptive else 0.0
         if exact:
-            A = matmul(Jl, P)
-            inv, sigmas[lv], ranks[lv], mus[lv], adaptive[lv] = damped_pinv_kernel(
-                A, fixed[lv], rcond, atol, threshold, max_damping
-            )
             if velocity:
                 v += matvec(inv, x - matvec(Jl, v))
             # the null space left below excludes what this level asked for, damped or not
             keep = inv
-            if adaptive[lv]:
+            if adaptive:
                 keep = damped_pinv_kernel(A, fixed[lv], rcond, atol, 0.0, max_damping)[0]
             P -= matmul(keep, A)
         else:
-            inv, sigmas[lv], ranks[lv], mus[lv], adaptive[lv] = damped_pinv_kernel(
-                Jl, fixed[lv], rcond, atol, threshold, max_damping
-            )
             v += matvec(P, matvec(inv, x))
             P = matmul(P, np.eye(n) - matmul(inv, Jl))
-    return v, ranks, sigmas, mus, adaptive

@@ -136,14 +136,17 @@ class Stack:
             t = np.concatenate([lv.target for lv in levels]) if len(levels) > 1 else levels[0].target
         else:
             J, t = np.zeros((0, problem.n)), np.zeros(0)
-        starts = np.cumsum([0] + [lv.J.shape[0] for lv in levels])
+        ends = [0]
+        for lv in levels:
+            ends.append(ends[-1] + lv.J.shape[0])
+        starts = np.array(ends)
         weights = np.array([lv.weight for lv in levels])
         dampings = np.array([lv.damping for lv in levels])
-        A, bu, bl, ends = _assemble(
+        A, bu, bl, breaks = _assemble(
             problem.G, problem.g_upper, problem.g_lower, C, d, J, t, starts, weights, dampings,
             problem.lower, problem.upper, S, segment.min_norm,
         )  # fmt: skip
-        return Stack(A, bu, bl, ends, S, (A.shape, tuple(ends.tolist())))
+        return Stack(A, bu, bl, breaks, S, (A.shape, tuple(breaks.tolist())))
 
     @property
     def signature(self) -> tuple[tuple[int, ...], tuple[int, ...]]:

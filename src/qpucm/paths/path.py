@@ -155,25 +155,24 @@ class PathTracker:
             raise InvalidArgumentError("path", "a qpucm.paths.Path", path)
         self.path = path
         self.window = positive("window", window)
-        self._arc_list: list[float] = path._arc.tolist()
-        self.reset()
+        self._progress = np.zeros(1)  # s, in an array the compiled step updates in place
+        self._cursor = np.zeros(2, dtype=np.int64)  # segments holding s and s + window (only move forward)
+
+    def __copy__(self) -> PathTracker:
+        other = PathTracker.__new__(PathTracker)
+        other.path, other.window = self.path, self.window
+        other._progress, other._cursor = self._progress.copy(), self._cursor.copy()
+        return other
 
     @property
     def s(self) -> float:
         """Current progress along the path [m]."""
-        return self._s
+        return float(self._progress[0])
 
     def reset(self) -> None:
         """Put the progress back to the start of the path."""
-        self._s = 0.0
-        self._i0 = self._i1 = 0  # segments holding s and s + window (they only move forward)
-
-    def _advance(self, i: int, s: float) -> int:
-        """The segment holding ``s``, searched forward from segment ``i`` (as ``Path._segment``)."""
-        arc, last = self._arc_list, len(self._arc_list) - 2
-        while i < last and arc[i + 1] <= s:
-            i += 1
-        return i
+        self._progress[0] = 0.0
+        self._cursor[:] = 0
 
     def project(self, p: ArrayLike) -> PathPoint:
         """Project ``p`` (3,) [m], in R_r, onto the window ahead; advance and return the progress."""
@@ -182,26 +181,55 @@ class PathTracker:
     def _project(self, q: NDArray[np.float64]) -> PathPoint:
         """:meth:`project` of a validated point."""
         path = self.path
-        arc, lens, dirs, pts = path._arc, path._lens, path._dirs, path._points
-        nseg = len(lens)
-        s0 = self._s
-        s1 = min(s0 + self.window, float(arc[-1]))
-        self._i0 = i0 = self._advance(self._i0, s0)
-        self._i1 = i1 = self._advance(max(self._i1, i0), s1)
+        out = np.empty(8)
+        track(q, path._points, path._dirs, path._lens, path._arc, self.window, self._progress, self._cursor, out)
+        s, seg, at_end = out[0], int(out[1]), out[2] > 0.0
+        return PathPoint(s=s, point=out[3:6], tangent=path._dirs[seg].copy(), segment=seg, at_end=at_end)
+
+
+@kernel
+def track(
+    q: NDArray[np.float64],
+    pts: NDArray[np.float64],
+    dirs: NDArray[np.float64],
+    lens: NDArray[np.float64],
+    arc: NDArray[np.float64],
+    window: float,
+    progress: NDArray[np.float64],
+    cursor: NDArray[np.int64],
+    out: NDArray[np.float64],
+) -> None:
+    """:meth:`PathTracker.project` compiled. Updates ``progress[0]`` (s) and ``cursor`` (the
+    segments holding s and s + window) in place; writes ``(s, segment, at_end, point)`` to ``out``.
+
+    The nearest point of the window ``[s, s + window]`` wins (:func:`_nearest_in_window`); a
+    projection clamped at a segment's end vertex is handed to the next segment (same point, the
+    next tangent), so a tip does not stall at a sharp corner; progress never decreases.
+    """
+    nseg = lens.shape[0]
+    length = arc[nseg]
+    s0 = progress[0]
+    s1 = min(s0 + window, length)
+    i0 = cursor[0]
+    while i0 < nseg - 1 and arc[i0 + 1] <= s0:
+        i0 += 1
+    i1 = max(cursor[1], i0)
+    while i1 < nseg - 1 and arc[i1 + 1] <= s1:
         i1 += 1
-        seg, uk = _nearest_in_window(q, pts, dirs, lens, i0, i1, s0 - self._arc_list[i0], s1 - self._arc_list[i1 - 1])
-        if uk >= float(lens[seg]) - _DUPLICATE_TOL:  # clamped at the segment's end vertex
-            s = self._arc_list[seg + 1]
-            point = pts[seg + 1].copy()
-            if seg + 1 < nseg:
-                seg += 1
-        else:
-            s = self._arc_list[seg] + uk
-            point = pts[seg] + uk * dirs[seg]
-        s = max(s, s0)
-        self._s = s
-        at_end = s >= path.length - _END_TOL
-        return PathPoint(s=s, point=point, tangent=dirs[seg].copy(), segment=seg, at_end=at_end)
+    cursor[0], cursor[1] = i0, i1
+    seg, u = _nearest_in_window(q, pts, dirs, lens, i0, i1 + 1, s0 - arc[i0], s1 - arc[i1])
+    if u >= lens[seg] - _DUPLICATE_TOL:  # clamped at the segment's end vertex
+        s = arc[seg + 1]
+        point = pts[seg + 1].copy()
+        if seg + 1 < nseg:
+            seg += 1
+    else:
+        s = arc[seg] + u
+        point = pts[seg] + u * dirs[seg]
+    s = max(s, s0)
+    progress[0] = s
+    out[0], out[1], out[2] = s, seg, 1.0 if s >= length - _END_TOL else 0.0
+    out[3:6] = point
 
 
 @kernel

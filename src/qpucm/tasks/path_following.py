@@ -3,16 +3,16 @@
 from __future__ import annotations
 
 import copy
-import math
 
 import numpy as np
 import pinocchio as pin
-from numpy.typing import ArrayLike
+from numpy.typing import ArrayLike, NDArray
 
+from .._jit import kernel
 from .._validate import negative, positive
-from ..geometry import vec3
 from ..geometry.tool import Tool
 from ..paths import Path, PathPoint, PathTracker
+from ..paths.path import track
 from .incision_point import as_incision_frame
 from .task import Array, Task, TaskRecord
 from .tip import TipKinematics
@@ -25,11 +25,52 @@ def tip_velocity(d_pf: Array, k_p: Array, v_tis: float, beta: float) -> Array:
     exceeds ``v_tis``, ``alpha = 0`` and the return velocity is scaled down to
     ``v_tis`` so that the tissue speed is never exceeded. Units: [m], [m/s].
     """
-    v_ret = vec3.scaled(vec3.of(d_pf), beta)
-    n2 = vec3.dot(v_ret, v_ret)
+    return _tip_velocity(np.asarray(d_pf, dtype=float), np.asarray(k_p, dtype=float), float(v_tis), float(beta))
+
+
+@kernel
+def _tip_velocity(d_pf: Array, k_p: Array, v_tis: float, beta: float) -> Array:
+    v_ret = beta * d_pf
+    n2 = np.dot(v_ret, v_ret)
     if n2 < v_tis * v_tis:
-        return np.array(vec3.axpy(math.sqrt(v_tis * v_tis - n2), vec3.of(k_p), v_ret))
-    return np.array(vec3.scaled(v_ret, v_tis / math.sqrt(n2)))
+        return np.sqrt(v_tis * v_tis - n2) * k_p + v_ret
+    return v_ret * (v_tis / np.sqrt(n2))
+
+
+@kernel
+def _path_following_step(
+    R: Array,
+    p: Array,
+    rRo: Array,
+    r_p: Array,
+    tip: Array,
+    pts: Array,
+    dirs: Array,
+    lens: Array,
+    arc: Array,
+    window: float,
+    progress: Array,
+    cursor: NDArray[np.int64],
+    v_tis: float,
+    beta: float,
+    out: Array,
+) -> None:
+    """:meth:`PathFollowingTask.evaluate` compiled, for the pose ``(R, p)`` of R_e and the incision
+    frame ``(rRo^T, r_p)``: advances the tracker (``progress``, ``cursor``) and writes to ``out``
+    ``d_pf`` [0:3], ``v_t`` [3:6], the Jacobian ``rRe (I, -[V_et]x)`` [6:24] (row-major) and the
+    tracker's ``(s, segment, at_end, point)`` [24:30]."""
+    q = rRo @ (R @ tip + p - r_p)
+    track(q, pts, dirs, lens, arc, window, progress, cursor, out[24:30])
+    d_pf = q - out[27:30]
+    out[0:3] = d_pf
+    if out[26] > 0.0:  # at the end: stop
+        out[3:6] = 0.0
+    else:
+        out[3:6] = _tip_velocity(d_pf, dirs[int(out[25])], v_tis, beta)
+    rRe = rRo @ R
+    J = out[6:24].reshape((3, 6))
+    J[:, :3] = rRe
+    J[:, 3:] = -rRe @ np.array([[0.0, -tip[2], tip[1]], [tip[2], 0.0, -tip[0]], [-tip[1], tip[0], 0.0]])
 
 
 class PathFollowingTask(Task):
@@ -68,6 +109,7 @@ class PathFollowingTask(Task):
         self.beta = negative("beta", beta)
         self.tracker: PathTracker = path.tracker(positive("window", window))
         self._tip = TipKinematics(tool, self.incision)
+        self._rRo = np.ascontiguousarray(self.incision.rotation.T)
         self.last: PathPoint | None = None
 
     def reset(self) -> None:
@@ -92,9 +134,14 @@ class PathFollowingTask(Task):
         return self._tip.jacobian(oMe)
 
     def evaluate(self, oMe: pin.SE3) -> TaskRecord:
-        tip, pp = self._project(oMe, self.tracker)
-        self.last = pp
-        d_pf = tip - pp.point
-        v_t = np.zeros(3) if pp.at_end else tip_velocity(d_pf, pp.tangent, self.v_tis, self.beta)
-        status = "end of path" if pp.at_end else "ok"
-        return TaskRecord(self.name, d_pf, self._tip.jacobian(oMe), v_t, status=status)
+        tr, path, inc = self.tracker, self.path, self.incision
+        out = np.empty(30)
+        _path_following_step(
+            oMe.rotation, oMe.translation, self._rRo, inc.translation, self._tip.tip,
+            path._points, path._dirs, path._lens, path._arc, tr.window, tr._progress, tr._cursor,
+            self.v_tis, self.beta, out,
+        )  # fmt: skip
+        seg, at_end = int(out[25]), out[26] > 0.0
+        self.last = PathPoint(s=float(out[24]), point=out[27:30], tangent=path._dirs[seg], segment=seg, at_end=at_end)
+        status = "end of path" if at_end else "ok"
+        return TaskRecord(self.name, out[0:3], out[6:24].reshape(3, 6), out[3:6], status=status)
