@@ -57,9 +57,15 @@ def vector(name: str, value: ArrayLike, size: int) -> NDArray[np.float64]:
         a = np.array(value, dtype=float).reshape(-1)
     except (TypeError, ValueError):
         raise InvalidArgumentError(name, f"a finite array of shape ({size},)", value) from None
-    if a.shape != (size,) or not np.all(np.isfinite(a)):
+    if a.shape != (size,) or not all_finite(a):
         raise InvalidArgumentError(name, f"a finite array of shape ({size},)", value)
     return a
+
+
+def all_finite(a: NDArray[np.float64]) -> bool:
+    """True if no entry of ``a`` is NaN or infinite (the sum of finite entries is finite, or the
+    entries are checked one by one: a sum can overflow)."""
+    return math.isfinite(float(a.sum())) or bool(np.isfinite(a).all())
 
 
 def points(name: str, value: ArrayLike, min_distinct: int = 2) -> NDArray[np.float64]:

@@ -67,6 +67,7 @@ class Controller:
         self._box = np.r_[np.full(3, sc.max_linear_speed), np.full(3, sc.max_angular_speed)] / np.sqrt(3.0)
         self._neg_box = -self._box
         self._neg_v_max = np.zeros(0) if self.robot is None else -self.robot.v_max
+        self._v_max: list[float] = [] if self.robot is None else self.robot.v_max.tolist()
 
     @property
     def start_state(self) -> pin.SE3 | Array:
@@ -183,7 +184,9 @@ class Controller:
             1.0, _room(sc.max_linear_speed, math.hypot(vx, vy, vz)), _room(sc.max_angular_speed, math.hypot(wx, wy, wz))
         )
         if self.robot is not None:
-            scale = min(scale, float(np.min(self.robot.v_max / np.maximum(np.abs(v), 1e-300))))
+            for vi, limit in zip(v.tolist(), self._v_max, strict=True):
+                if abs(vi) * scale > limit:
+                    scale = limit / abs(vi)
         if scale < 1.0:
             v, twist = v * scale, twist * scale
             events.add("saturated", f"velocity scaled to the speed bounds (by {scale:.3g})")

@@ -40,7 +40,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import cached_property
 from types import ModuleType
-from typing import Literal, Protocol
+from typing import Literal, NamedTuple, Protocol
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -103,8 +103,7 @@ class Level:
         task records, at every step): float arrays of matching shapes, finite, weight in [0, 1],
         damping >= 0. Skips the copies and checks of the constructor."""
         level = object.__new__(cls)
-        for key, value in (("name", name), ("J", J), ("target", target), ("weight", weight), ("damping", damping)):
-            object.__setattr__(level, key, value)
+        level.__dict__.update(name=name, J=J, target=target, weight=weight, damping=damping)  # frozen: no setattr
         return level
 
     @property
@@ -149,8 +148,7 @@ class HardConstraints:
         """Constraints from float arrays the caller produced and checked itself (no NaN, ``G``
         finite; the controller's own, at every step). Skips the copies and checks of the constructor."""
         hard = object.__new__(cls)
-        for key, value in (("lower", lower), ("upper", upper), ("G", G), ("g_upper", g_upper), ("g_lower", g_lower)):
-            object.__setattr__(hard, key, value)
+        hard.__dict__.update(lower=lower, upper=upper, G=G, g_upper=g_upper, g_lower=g_lower)  # frozen: no setattr
         return hard
 
     def size(self) -> int | None:
@@ -161,8 +159,7 @@ class HardConstraints:
         return None if self.G is None else int(self.G.shape[1])
 
 
-@dataclass(frozen=True, eq=False)
-class HQPResult:
+class HQPResult(NamedTuple):
     """What :meth:`HierarchicalQP.solve` returns.
 
     Attributes:
@@ -247,12 +244,14 @@ class HQPProblem:
     @cached_property
     def scale(self) -> Array:
         """:func:`column_scale` of this problem (computed once)."""
-        active = [lv.J for _, lv in self.active]
+        active = [lv.J for lv in self.levels if not lv.skipped]
         if not active:
             return np.ones(self.n)
-        starts = np.cumsum([0] + [J.shape[0] for J in active])
+        ends = [0]
+        for J in active:
+            ends.append(ends[-1] + J.shape[0])
         J = np.ascontiguousarray(np.vstack(active) if len(active) > 1 else active[0], dtype=float)
-        return np.asarray(_column_scale_kernel(J, starts, SCALE_SPREAD))
+        return np.asarray(_column_scale_kernel(J, np.array(ends), SCALE_SPREAD))
 
 
 class Backend(Protocol):

@@ -51,8 +51,7 @@ What the hierarchical mode turned out to do, checked on DAQP 0.11:
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
@@ -84,8 +83,7 @@ LEVEL_FAILED = 3
 OK_FLAGS = (1, 2)
 
 
-@dataclass(frozen=True, eq=False)
-class Segment:
+class Segment(NamedTuple):
     """Consecutive levels solved in one hierarchical call; only the last may be damped."""
 
     levels: tuple[tuple[int, Level], ...]
@@ -111,8 +109,7 @@ def segments(problem: HQPProblem) -> list[Segment]:
     return parts
 
 
-@dataclass(frozen=True, eq=False)
-class Stack:
+class Stack(NamedTuple):
     """One DAQP problem over ``y = x / S``: ``blower <= [y; A y] <= bupper`` split by ``break_points``."""
 
     A: Array
