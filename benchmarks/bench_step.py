@@ -299,8 +299,12 @@ def main(argv: list[str] | None = None) -> int:
             for label, backend, solver, projector in _backends():
                 if backend == "projection" and projector == "paper" and robot != "none":
                     continue  # the literal projector is a twist-level reference
-                t = time_controller(scenario, backend, solver, projector, None if robot == "none" else robot, steps, warmup)
-                integ = float(np.median(t.integration)) if t.integration is not None and t.integration.size else math.nan
+                t = time_controller(
+                    scenario, backend, solver, projector, None if robot == "none" else robot, steps, warmup
+                )
+                integ = (
+                    float(np.median(t.integration)) if t.integration is not None and t.integration.size else math.nan
+                )
                 note = f" ({t.note})" if t.note else ""
                 print(
                     f"| {mode} | {robot} | {label}{note} | {t.median:.1f} | {t.p99:.1f} | "

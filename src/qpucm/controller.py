@@ -63,6 +63,7 @@ class Controller:
         self.approach = ApproachTask(sc.tool, sc.incision, sc.gamma)
         self.path_following = PathFollowingTask(sc.tool, sc.incision, sc.path, sc.v_tis, sc.beta, sc.path_window)
         self.phase: Phase = "outside"
+        self._stacks: dict[tuple[Phase, Region], tuple[str, ...]] = {}
         # the largest box inside the norm bounds of the twist
         self._box = np.r_[np.full(3, sc.max_linear_speed), np.full(3, sc.max_angular_speed)] / np.sqrt(3.0)
         self._neg_box = -self._box
@@ -144,12 +145,12 @@ class Controller:
         e_app = d_pf = math.nan
         if self.phase == "outside":
             records["approach"] = rec = self.approach.evaluate(oMe)
-            e_app = float(np.linalg.norm(rec.error))
+            e_app = math.hypot(*rec.error.tolist())
             if e_app < sc.approach_tolerance and g.angle < sc.angle_tolerance:
                 self.phase = "inside"
         if self.phase == "inside":
             records["path_following"] = rec = self.path_following.evaluate(oMe)
-            d_pf = float(np.linalg.norm(rec.error))
+            d_pf = math.hypot(*rec.error.tolist())
             if rec.status == "end of path":
                 self.phase = "done"
         if sc.mode == "ucm" and self.phase == "inside":
@@ -199,8 +200,12 @@ class Controller:
         redundancy left by the tasks (for a straight tool, the spin about its own axis)
         is then not resolved by spinning the tool when a joint limit binds.
         """
-        stack = task_stack(self.phase, self.scenario.mode, region)
-        return (*stack, "no_spin") if self.robot is not None and stack else stack
+        key = (self.phase, region)
+        stack = self._stacks.get(key)
+        if stack is None:
+            stack = task_stack(self.phase, self.scenario.mode, region)
+            stack = self._stacks[key] = (*stack, "no_spin") if self.robot is not None and stack else stack
+        return stack
 
     def _hard_constraints(self, q: Array | None, J_e: Array | None, ucm: TaskRecord | None) -> HardConstraints:
         """Limits above every task (used by the "hqp" backend).
