@@ -239,19 +239,13 @@ class HQPProblem:
 
     def violation(self, x: Array) -> float:
         """Largest violation of the hard constraints at ``x``, relative to ``1 + |bound|`` (0 if feasible)."""
-        return float(_violation_kernel(x, self.lower, self.upper, self.G, self.g_lower, self.g_upper))
+        return violation(x, self.lower, self.upper, self.G, self.g_lower, self.g_upper)
 
     @cached_property
     def scale(self) -> Array:
         """:func:`column_scale` of this problem (computed once)."""
         active = [lv.J for lv in self.levels if not lv.skipped]
-        if not active:
-            return np.ones(self.n)
-        ends = [0]
-        for J in active:
-            ends.append(ends[-1] + J.shape[0])
-        J = np.ascontiguousarray(np.vstack(active) if len(active) > 1 else active[0], dtype=float)
-        return np.asarray(_column_scale_kernel(J, np.array(ends), SCALE_SPREAD))
+        return scale_of(active, self.n)
 
 
 class Backend(Protocol):
@@ -353,18 +347,23 @@ def column_scale(problem: HQPProblem) -> Array:
     return problem.scale
 
 
+def scale_of(Js: list[Array], n: int) -> Array:
+    """:func:`column_scale` of the levels ``Js`` (each (m, n), all taking part)."""
+    if not Js:
+        return np.ones(n)
+    return np.asarray(_column_scale_kernel(tuple(Js), SCALE_SPREAD))
+
+
 @kernel
-def _column_scale_kernel(J: Array, starts: NDArray[np.int64], spread: float) -> Array:
-    """:func:`column_scale` of the stacked active levels ``J`` (level ``l``: rows ``starts[l]:starts[l + 1]``)."""
-    n = J.shape[1]
+def _column_scale_kernel(Js: tuple[Array, ...], spread: float) -> Array:
+    """:func:`column_scale` of the levels ``Js``."""
+    n = Js[0].shape[1]
     sq = np.zeros(n)
-    for lv in range(starts.shape[0] - 1):
-        total = 0.0
-        for i in range(starts[lv], starts[lv + 1]):
-            for j in range(n):
-                total += J[i, j] * J[i, j]
+    for lv in range(len(Js)):
+        J = Js[lv]
+        total = np.sum(J * J)
         w = 1.0 / max(total, 1e-300)
-        for i in range(starts[lv], starts[lv + 1]):
+        for i in range(J.shape[0]):
             for j in range(n):
                 sq[j] += w * J[i, j] * J[i, j]
     norms = np.sqrt(sq)
@@ -374,6 +373,11 @@ def _column_scale_kernel(J: Array, starts: NDArray[np.int64], spread: float) -> 
     norms = np.maximum(norms, spread * top)  # columns the levels barely use: bounded
     S = 1.0 / norms
     return S * np.exp(-np.log(S).sum() / n)  # geometric mean 1
+
+
+def violation(x: Array, lower: Array, upper: Array, G: Array, g_lower: Array, g_upper: Array) -> float:
+    """:meth:`HQPProblem.violation` of explicit bounds (``+-inf`` where there is none)."""
+    return float(_violation_kernel(x, lower, upper, G, g_lower, g_upper))
 
 
 @kernel

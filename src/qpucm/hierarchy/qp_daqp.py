@@ -51,6 +51,7 @@ What the hierarchical mode turned out to do, checked on DAQP 0.11:
 
 from __future__ import annotations
 
+import math
 from typing import Any, NamedTuple
 
 import numpy as np
@@ -58,6 +59,7 @@ from numpy.typing import NDArray
 
 from .._jit import kernel
 from .hqp import (
+    FEASIBILITY_TOL,
     Array,
     HQPProblem,
     HQPResult,
@@ -69,6 +71,8 @@ from .hqp import (
     infeasibility,
     level_label,
     require,
+    scale_of,
+    violation,
 )
 from .qp_cascade import daqp_code
 
@@ -126,22 +130,51 @@ class Stack(NamedTuple):
         In the variables ``y = x / S`` (see :func:`column_scale`); each task level is
         divided by its norm, which changes none of its minimisers.
         """
-        S = column_scale(problem)
         levels = [level for _, level in segment.levels]
-        if levels:
-            J = np.ascontiguousarray(np.vstack([lv.J for lv in levels]) if len(levels) > 1 else levels[0].J)
-            t = np.concatenate([lv.target for lv in levels]) if len(levels) > 1 else levels[0].target
-        else:
-            J, t = np.zeros((0, problem.n)), np.zeros(0)
-        ends = [0]
-        for lv in levels:
-            ends.append(ends[-1] + lv.J.shape[0])
-        starts = np.array(ends)
-        weights = np.array([lv.weight for lv in levels])
-        dampings = np.array([lv.damping for lv in levels])
+        return Stack.build(
+            problem.n,
+            [lv.J for lv in levels],
+            [lv.target for lv in levels],
+            [lv.weight for lv in levels],
+            [lv.damping for lv in levels],
+            problem.G,
+            problem.g_upper,
+            problem.g_lower,
+            problem.lower,
+            problem.upper,
+            column_scale(problem),
+            segment.min_norm,
+            C,
+            d,
+        )
+
+    @staticmethod
+    def build(
+        n: int,
+        Js: list[Array],
+        targets: list[Array],
+        weights: list[float],
+        dampings: list[float],
+        G: Array,
+        g_upper: Array,
+        g_lower: Array,
+        lower: Array,
+        upper: Array,
+        S: Array,
+        min_norm: bool,
+        C: Array | None = None,
+        d: Array | None = None,
+    ) -> Stack:
+        """The stack of the given levels (all taking part) over the hard constraints, ``C x = d``
+        in level 0 (see :meth:`of`); compiled in :func:`_assemble`."""
+        count = len(Js)
+        if count == 0:  # a placeholder level the kernel skips (it needs one to type the tuple)
+            Js, targets, weights, dampings = [np.zeros((0, n))], [np.zeros(0)], [1.0], [0.0]
+        C = np.zeros((0, n)) if C is None else C
+        d = np.zeros(0) if d is None else d
         A, bu, bl, breaks = _assemble(
-            problem.G, problem.g_upper, problem.g_lower, C, d, J, t, starts, weights, dampings,
-            problem.lower, problem.upper, S, segment.min_norm,
+            G, g_upper, g_lower, C, d, tuple(Js), tuple(targets), np.array(weights), np.array(dampings),
+            count, lower, upper, S, min_norm,
         )  # fmt: skip
         return Stack(A, bu, bl, breaks, S, (A.shape, tuple(breaks.tolist())))
 
@@ -158,11 +191,11 @@ def _assemble(
     g_lower: Array,
     C: Array,
     d: Array,
-    J: Array,
-    t: Array,
-    starts: NDArray[np.int64],
+    Js: tuple[Array, ...],
+    ts: tuple[Array, ...],
     weights: Array,
     dampings: Array,
+    levels: int,
     lower: Array,
     upper: Array,
     S: Array,
@@ -175,10 +208,10 @@ def _assemble(
     objective), divided by the rows' norm (undamped, the weight cancels); then ``I x = 0`` if
     ``min_norm``. An empty ``A`` gets one free row (DAQP's setup needs one).
     """
-    n, levels = S.shape[0], starts.shape[0] - 1
+    n = S.shape[0]
     count = G.shape[0] + C.shape[0]
     for lv in range(levels):
-        count += starts[lv + 1] - starts[lv] + (n if dampings[lv] > 0.0 else 0)
+        count += Js[lv].shape[0] + (n if dampings[lv] > 0.0 else 0)
     if min_norm:
         count += n
     free = count == 0
@@ -204,23 +237,22 @@ def _assemble(
         r = 1
     ends[0] = n + r
     for lv in range(levels):
-        a, b = starts[lv], starts[lv + 1]
-        JS = J[a:b] * S
+        JS, t = Js[lv] * S, ts[lv]
         if dampings[lv] > 0.0:
             w, mu = weights[lv], dampings[lv]
             c = 1.0 / max(np.sqrt(w * w * np.sum(JS * JS) + mu * mu * np.sum(S * S)), 1e-300)
-            for i in range(b - a):
+            for i in range(JS.shape[0]):
                 A[r] = c * w * JS[i]
-                bu[n + r] = bl[n + r] = c * w * t[a + i]
+                bu[n + r] = bl[n + r] = c * w * t[i]
                 r += 1
             for j in range(n):
                 A[r, j] = c * mu * S[j]  # bounds stay 0
                 r += 1
         else:
             c = 1.0 / max(np.sqrt(np.sum(JS * JS)), 1e-300)
-            for i in range(b - a):
+            for i in range(JS.shape[0]):
                 A[r] = c * JS[i]
-                bu[n + r] = bl[n + r] = c * t[a + i]
+                bu[n + r] = bl[n + r] = c * t[i]
                 r += 1
         ends[lv + 1] = n + r
     if min_norm:
@@ -329,6 +361,45 @@ class DaqpHierarchical:
         detail = f" but {why}" if why else ""
         solved = len(problem.levels) if index is None else index
         return failure(problem, x, "failed", f"{self.name} {label}: exit {daqp_code(flag)}{detail}", solved)
+
+
+class SingleSolve:
+    """The common case of :class:`DaqpHierarchical` in one hierarchical solve, without its layers.
+
+    For a stack whose damped levels (if any) are last (so one DAQP solve holds it all, no
+    cut): stack, solve, check. Returns None whenever anything is unusual (a damped level in
+    the middle, a DAQP exit other than optimal, an infeasible point): the caller then takes
+    the full :class:`DaqpHierarchical` path, which retries and says what failed. Same
+    definition and same workspace reuse, so the same answer.
+    """
+
+    def __init__(self) -> None:
+        self._workspace = Workspace(require("daqp", "daqp", DaqpHierarchical.name))
+
+    def solve(
+        self,
+        n: int,
+        Js: list[Array],
+        targets: list[Array],
+        weights: list[float],
+        dampings: list[float],
+        hard: tuple[Array, Array, Array, Array, Array],
+    ) -> Array | None:
+        """``x`` (n,) for the levels taking part (weight > 0, rows > 0; in priority order) under
+        ``hard = (lower, upper, G, g_lower, g_upper)``, or None (see the class docstring)."""
+        if any(mu > 0.0 for mu in dampings[:-1]):
+            return None
+        lower, upper, G, g_lower, g_upper = hard
+        min_norm = not (dampings and dampings[-1] > 0.0)
+        stack = Stack.build(
+            n, Js, targets, weights, dampings, G, g_upper, g_lower, lower, upper, scale_of(Js, n), min_norm
+        )
+        flag, x = self._workspace.solve(stack)
+        if flag not in OK_FLAGS or x is None or not math.isfinite(float(x.sum())):
+            return None
+        if violation(x, lower, upper, G, g_lower, g_upper) > FEASIBILITY_TOL:
+            return None
+        return np.clip(x, lower, upper)
 
 
 def _usable(problem: HQPProblem, flag: int, x: Array | None) -> bool:
