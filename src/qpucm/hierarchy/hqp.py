@@ -48,6 +48,7 @@ from numpy.typing import ArrayLike, NDArray
 from .._jit import kernel
 from .._validate import choice, finite_float
 from ..errors import InvalidArgumentError
+from .linalg import jacobi_svd, matmul
 
 Array = NDArray[np.float64]
 Status = Literal["ok", "infeasible", "failed"]
@@ -323,14 +324,31 @@ def extend_basis(C: Array, J: Array) -> Array:
     Directions of ``J`` whose part outside ``rowspace(C)`` is below ``RANK_TOL ||J||_F``
     count as dependent (they are already fixed, up to round-off).
     """
-    scale = float(np.sqrt(np.sum(J * J)))
-    if scale == 0.0:
-        return C
-    R = J - (J @ C.T) @ C
-    R = R - (R @ C.T) @ C  # re-orthogonalise once ("twice is enough")
-    _, s, Vt = np.linalg.svd(R, full_matrices=False)
-    keep = int(np.count_nonzero(s > RANK_TOL * scale))
-    return np.vstack([C, Vt[:keep]])
+    return np.asarray(_extend_basis_kernel(np.ascontiguousarray(C, dtype=float), np.ascontiguousarray(J, dtype=float)))
+
+
+@kernel
+def _extend_basis_kernel(C: Array, J: Array) -> Array:
+    """:func:`extend_basis` compiled (the rows of the right singular vectors of the rest, by
+    decreasing singular value, from :func:`~qpucm.hierarchy.linalg.jacobi_svd`)."""
+    scale = np.sqrt(np.sum(J * J))
+    if scale == 0.0 or J.shape[0] == 0:
+        return C.copy()
+    R = J - matmul(matmul(J, C.T.copy()), C)
+    R = R - matmul(matmul(R, C.T.copy()), C)  # re-orthogonalise once ("twice is enough")
+    B, _, s = jacobi_svd(R)
+    order = np.argsort(-s)
+    keep = 0
+    for j in order:
+        if s[j] > RANK_TOL * scale:
+            keep += 1
+    out = np.empty((C.shape[0] + keep, C.shape[1]))
+    out[: C.shape[0]] = C
+    r = C.shape[0]
+    for j in order[:keep]:
+        out[r] = B[:, j] / s[j]
+        r += 1
+    return out
 
 
 def column_scale(problem: HQPProblem) -> Array:

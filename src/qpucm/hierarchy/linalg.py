@@ -57,20 +57,15 @@ def damped_pinv(A: Array, damping: Damping, fixed: float = 0.0) -> Inverse:
 
 
 @kernel
-def damped_pinv_kernel(
-    A: Array, fixed: float, rcond: float, atol: float, threshold: float, max_damping: float
-) -> tuple[Array, float, int, float, bool]:
-    """:func:`damped_pinv` compiled: ``(A^#, sigma_min, rank, mu, adaptive)``.
+def jacobi_svd(A: Array) -> tuple[Array, Array, Array]:
+    """``(B, U, s)`` with ``A = U diag(s) W^T``, ``B = A^T U = W diag(s)`` (n x m), ``U`` (m x m) orthogonal.
 
-    The singular values come from a one-sided Jacobi SVD of ``A^T`` (n x m, m small): plane
-    rotations ``B <- B R`` make the columns of ``B = A^T U`` orthogonal, so ``A = U S W^T`` with
-    ``B = W S``; it is as accurate as LAPACK's SVD (relative accuracy of the small singular values)
-    and, at the sizes of a task level, much cheaper to call. Then
-    ``A^# = W diag(s / (s^2 + mu^2)) U^T = B diag(1 / (s^2 + mu^2)) U^T`` over the kept ``s``.
+    One-sided (Hestenes) Jacobi on ``A^T``: plane rotations ``B <- B R`` until the columns of
+    ``B`` are orthogonal; ``s`` are their norms (not sorted). As accurate as LAPACK's SVD
+    (relative accuracy of the small singular values) and, at a task level's sizes, much
+    cheaper to call.
     """
     m, n = A.shape
-    if m == 0:
-        return np.zeros((n, 0)), np.inf, 0, fixed, False
     B = A.T.copy()
     U = np.eye(m)
     for _sweep in range(60):
@@ -103,6 +98,22 @@ def damped_pinv_kernel(
         for i in range(n):
             acc += B[i, j] * B[i, j]
         s[j] = np.sqrt(acc)
+    return B, U, s
+
+
+@kernel
+def damped_pinv_kernel(
+    A: Array, fixed: float, rcond: float, atol: float, threshold: float, max_damping: float
+) -> tuple[Array, float, int, float, bool]:
+    """:func:`damped_pinv` compiled: ``(A^#, sigma_min, rank, mu, adaptive)``.
+
+    With :func:`jacobi_svd` (``A = U S W^T``, ``B = W S``):
+    ``A^# = W diag(s / (s^2 + mu^2)) U^T = B diag(1 / (s^2 + mu^2)) U^T`` over the kept ``s``.
+    """
+    m, n = A.shape
+    if m == 0:
+        return np.zeros((n, 0)), np.inf, 0, fixed, False
+    B, U, s = jacobi_svd(A)
     floor = max(rcond * s.max(), atol)
     k = 0
     sigma_min = np.inf

@@ -43,6 +43,7 @@ from typing import Any, Protocol
 import numpy as np
 from numpy.typing import NDArray
 
+from .._jit import kernel
 from ..errors import InvalidArgumentError
 from .hqp import (
     RANK_TOL,
@@ -147,8 +148,20 @@ def _outside(rows: Array, E: Array) -> NDArray[np.bool_]:
     """Which ``rows`` have a part outside ``rowspace(E)`` (``E`` orthonormal rows)."""
     if rows.shape[0] == 0:
         return np.zeros(0, dtype=bool)
-    rest = rows - (rows @ E.T) @ E
-    return np.asarray(np.linalg.norm(rest, axis=1) > RANK_TOL * np.linalg.norm(rows, axis=1))
+    return np.asarray(_outside_kernel(np.ascontiguousarray(rows, dtype=float), np.ascontiguousarray(E, dtype=float)))
+
+
+@kernel
+def _outside_kernel(rows: Array, E: Array) -> NDArray[np.bool_]:
+    """:func:`_outside` compiled: ``||r - (r E^T) E|| > RANK_TOL ||r||`` for each row ``r``."""
+    out = np.zeros(rows.shape[0], np.bool_)
+    for i in range(rows.shape[0]):
+        r = rows[i].copy()
+        norm = np.sqrt(np.dot(r, r))
+        for k in range(E.shape[0]):
+            r -= np.dot(rows[i], E[k]) * E[k]
+        out[i] = np.sqrt(np.dot(r, r)) > RANK_TOL * norm
+    return out
 
 
 @dataclass(frozen=True, eq=False)
