@@ -273,7 +273,8 @@ def main(argv: list[str] | None = None) -> int:
     print(f"# qpucm {qpucm.__version__} control-step benchmark\n")
     print(f"Python {platform.python_version()}, numpy {np.__version__}, Pinocchio {pin.__version__}, ", end="")
     print(f"{platform.machine()} {platform.processor() or ''}, {_cpus()} CPUs; command: `python {' '.join(sys.argv)}`")
-    print(f"{steps} timed steps per case after {warmup} warm-up steps; times in microseconds.\n")
+    print(f"{steps} timed steps per case after {warmup} warm-up steps; times in microseconds.")
+    print(f"Load average at the start: {_load()}.\n")
 
     pink_rows = []
     try:
@@ -350,7 +351,14 @@ def main(argv: list[str] | None = None) -> int:
         wall = time.perf_counter() - t0
         n = len(res.trajectory)
         print(f"| {MODES['rcm']} | {backend} | {robot or 'none'} | {n} | {wall:.2f} | {n / wall:.0f} |")
+    print(f"\nLoad average at the end: {_load()}.")
     return 0
+
+
+def _load() -> str:
+    import os
+
+    return ", ".join(f"{x:.2f}" for x in os.getloadavg()) + " (1, 5, 15 min)"
 
 
 def _cpus() -> int:

@@ -6,14 +6,13 @@ and UCM tasks (paper eqs 6-39, with DESIGN.md errata 1, 2 and 7).
 
 from __future__ import annotations
 
-import math
 from typing import NamedTuple
 
 import numpy as np
 import pinocchio as pin
 from numpy.typing import NDArray
 
-from . import vec3
+from .._jit import kernel
 from .tool import Tool, ToolPoint, Vec3
 
 #: below this distance [m] a point is taken to coincide with O_e.
@@ -62,28 +61,35 @@ class IncisionGeometry(NamedTuple):
 def incision_geometry(tool: Tool, oMe: pin.SE3, incision_world: Vec3) -> IncisionGeometry:
     """Evaluate the incision geometry for the pose ``oMe`` (incision point in the world [m])."""
     r = oMe.actInv(incision_world)
-    rv = vec3.of(r)
-    r_norm = vec3.norm(rv)
+    proj = tool.project(r)
+    out = np.empty(14)
+    _incision_numbers(r, proj.point, proj.tangent, proj.curvature, out)
+    r_norm, d_norm, p_norm, den, angle = out[9:14].tolist()
     notes = []
     if r_norm < COINCIDENT:
-        u = (0.0, 0.0, 0.0)
         notes.append("undefined: the incision point coincides with O_e")
-    else:
-        u = vec3.scaled(rv, 1.0 / r_norm)
-    proj = tool.project(r)
-    pv = vec3.of(proj.point)
-    d = vec3.sub(rv, pv)
-    p_norm = vec3.norm(pv)
-    # the limit of p(s)/|p(s)| as s -> 0 is the tangent
-    up = vec3.of(proj.tangent) if p_norm < COINCIDENT else vec3.scaled(pv, 1.0 / p_norm)
     if proj.s < 0.0:
         notes.append("the incision projects behind O_e on the tool line")
-    den = 1.0 - vec3.dot(d, vec3.of(proj.curvature))
     if den < NEAR_SINGULAR:
         notes.append(f"near-singular: incision near the tool's axis of curvature (1 - d_rcm C_t = {den:.3g})")
-    den = max(den, MIN_DENOMINATOR)
     status = "; ".join(notes) if notes else "ok"
-    angle = math.atan2(vec3.norm(vec3.cross(up, u)), vec3.dot(up, u))
     return IncisionGeometry(
-        r, r_norm, np.array(u), proj, np.array(d), vec3.norm(d), np.array(up), p_norm, den, status, angle
+        r, r_norm, out[0:3], proj, out[3:6], d_norm, out[6:9], p_norm, max(den, MIN_DENOMINATOR), status, angle
     )
+
+
+@kernel
+def _incision_numbers(r: Vec3, point: Vec3, tangent: Vec3, curvature: Vec3, out: NDArray[np.float64]) -> None:
+    """Writes ``u_er`` [0:3] (zero if ``V_er`` is), ``d_rcm`` [3:6], ``u_et'`` [6:9] (the tangent,
+    the limit of ``p/|p|``, when ``p_t'`` is at ``O_e``), then ``||V_er||``, ``||d_rcm||``,
+    ``||V_et'||``, ``1 - d_rcm . kappa`` (not clamped) and the angle between ``u_et'`` and ``u_er``."""
+    r_norm = np.sqrt(np.dot(r, r))
+    u = r / r_norm if r_norm >= COINCIDENT else np.zeros(3)
+    d = r - point
+    p_norm = np.sqrt(np.dot(point, point))
+    up = tangent.copy() if p_norm < COINCIDENT else point / p_norm
+    c = np.array([up[1] * u[2] - up[2] * u[1], up[2] * u[0] - up[0] * u[2], up[0] * u[1] - up[1] * u[0]])
+    out[0:3], out[3:6], out[6:9] = u, d, up
+    out[9], out[10], out[11] = r_norm, np.sqrt(np.dot(d, d)), p_norm
+    out[12] = 1.0 - np.dot(d, curvature)
+    out[13] = np.arctan2(np.sqrt(np.dot(c, c)), np.dot(up, u))
