@@ -163,10 +163,13 @@ def time_floor(steps: int, warmup: int) -> Timing:
     ws = qp_daqp.Workspace(qp_daqp.require("daqp", "daqp", "floor"))
     ws.solve(stack)
     model_qp = ws._model
-    A, bu, bl = stack.A, stack.bupper, stack.blower
+    A = stack.A
     out: list[int] = []
     clock = time.perf_counter_ns
     for k in range(steps + warmup):
+        # new data each step, as in a control loop: the targets and bounds breathe by 1 %
+        scale = 1.0 + 0.01 * math.sin(0.1 * k)
+        bu, bl = stack.bupper * scale, stack.blower * scale
         t0 = clock()
         J = pin.computeFrameJacobian(model, data, q, robot.frame_id, pin.LOCAL)
         pin.updateFramePlacement(model, data, robot.frame_id)

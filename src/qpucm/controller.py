@@ -69,6 +69,9 @@ class Controller:
         self._neg_box = -self._box
         self._neg_v_max = np.zeros(0) if self.robot is None else -self.robot.v_max
         self._v_max: list[float] = [] if self.robot is None else self.robot.v_max.tolist()
+        self._q_limits: tuple[list[float], list[float]] = (
+            ([], []) if self.robot is None else (self.robot.q_min.tolist(), self.robot.q_max.tolist())
+        )
 
     @property
     def start_state(self) -> pin.SE3 | Array:
@@ -89,7 +92,7 @@ class Controller:
             records = {name: _chained(rec, J_e) for name, rec in records.items()}
         events = _Events()
         if q is not None and self.robot is not None:
-            beyond = max(float(np.max(self.robot.q_min - q)), float(np.max(q - self.robot.q_max)))
+            beyond = max(max(lo - x, x - hi) for x, lo, hi in zip(q.tolist(), *self._q_limits, strict=True))
             if beyond > 1e-12:
                 events.add("degraded", f"a joint is beyond its limit (by {beyond:.3g})")
 
