@@ -17,6 +17,7 @@ from typing import Any
 from tqdm import tqdm
 
 from . import scenarios
+from .backend_options import parse_backends
 from .errors import InvalidArgumentError, QpucmError
 from .hierarchy import BACKENDS, PROJECTORS, SOLVERS
 from .replay import run_record
@@ -135,27 +136,11 @@ def _run(args: argparse.Namespace) -> int:
     return 0 if all(r.completed for r in results) else 1
 
 
-def _parse_backends(text: str) -> list[dict[str, Any]]:
-    """``"projection,hqp:proxqp"`` -> simulate options, one per entry."""
-    out: list[dict[str, Any]] = []
-    for item in filter(None, (s.strip() for s in text.split(","))):
-        backend, _, option = item.partition(":")
-        if backend == "projection":
-            out.append({"backend": "projection", "projector": option or "exact"})
-        elif backend == "hqp":
-            out.append({"backend": "hqp", "solver": option or None})
-        else:
-            raise InvalidArgumentError("--backends", "entries projection[:paper] or hqp[:SOLVER]", item)
-    if not out:
-        raise InvalidArgumentError("--backends", "at least one backend", text)
-    return out
-
-
 def _compare(args: argparse.Namespace) -> int:
     sc, defaults = load_any(args.scenario)
     robot = args.robot or defaults.robot or "none"
     results: dict[str, Result] = {}
-    for options in _parse_backends(args.backends):
+    for options in parse_backends(args.backends):
         label = options["backend"] + ":" + str(options.get("solver") or options.get("projector") or "")
         results[label.rstrip(":")] = _simulate(sc, label, robot=None if robot == "none" else robot, **options)
     print(f"\n{sc.name}: backends side by side (ours / paper where the paper has a figure)")

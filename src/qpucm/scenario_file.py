@@ -78,7 +78,17 @@ if sys.version_info >= (3, 11):
 else:  # pragma: no cover
     import tomli as tomllib
 
-__all__ = ["RunOptions", "ScenarioFileError", "load_file", "load_file_with_run", "loads", "loads_with_run"]
+__all__ = [
+    "RunOptions",
+    "ScenarioFileError",
+    "load_any",
+    "load_file",
+    "load_file_with_run",
+    "loads",
+    "loads_with_run",
+    "parse_toml",
+    "read_text",
+]
 
 MM, DEG = 1e-3, math.pi / 180.0
 _MISSING: Any = type("_Missing", (), {"__repr__": lambda self: "nothing"})()
@@ -212,6 +222,7 @@ class _Table:
 
 
 def _is_number(x: object) -> bool:
+    """A finite int or float, not a bool (TOML's ``true`` is no number)."""
     return isinstance(x, int | float) and not isinstance(x, bool) and math.isfinite(x)
 
 
@@ -403,16 +414,30 @@ def _run(t: _Table) -> RunOptions:
     return RunOptions(None if robot == "none" else robot, backend, solver, projector)
 
 
-def loads_with_run(source_text: str, source: str = "<string>") -> tuple[Scenario, RunOptions]:
-    """Parse a TOML scenario; relative CSV files are found next to ``source`` (else the cwd)."""
+def parse_toml(source_text: str, source: str = "<string>") -> dict[str, Any]:
+    """TOML text as a dict; a syntax error is a :class:`ScenarioFileError` naming the line."""
     try:
-        doc = tomllib.loads(source_text)
+        return tomllib.loads(source_text)
     except tomllib.TOMLDecodeError as e:
         m = re.search(r"^(.*) \(at line (\d+), column (\d+)\)$", str(e))
         if m is None:
             raise ScenarioFileError(source, "end of file", "valid TOML", str(e)) from None
         line = source_text.splitlines()[int(m[2]) - 1] if source_text.splitlines() else ""
         raise ScenarioFileError(source, f"line {m[2]}", f"valid TOML ({m[1]} at column {m[3]})", line) from None
+
+
+def read_text(path: str | os.PathLike[str]) -> str:
+    """A file's UTF-8 text; an unreadable file is a :class:`ScenarioFileError`."""
+    name = os.fspath(path)
+    try:
+        return FilePath(name).read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as e:
+        raise ScenarioFileError(name, "file", "a readable UTF-8 TOML file", type(e).__name__) from None
+
+
+def loads_with_run(source_text: str, source: str = "<string>") -> tuple[Scenario, RunOptions]:
+    """Parse a TOML scenario; relative CSV files are found next to ``source`` (else the cwd)."""
+    doc = parse_toml(source_text, source)
     folder = FilePath(source).parent if not source.startswith("<") else FilePath.cwd()
     return _scenario(source, doc, folder)
 
@@ -424,12 +449,7 @@ def loads(source_text: str, source: str = "<string>") -> Scenario:
 
 def load_file_with_run(path: str | os.PathLike[str]) -> tuple[Scenario, RunOptions]:
     """A scenario file's :class:`~qpucm.Scenario` and its ``[run]`` options."""
-    name = os.fspath(path)
-    try:
-        source_text = FilePath(name).read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as e:
-        raise ScenarioFileError(name, "file", "a readable UTF-8 TOML file", type(e).__name__) from None
-    return loads_with_run(source_text, name)
+    return loads_with_run(read_text(path), os.fspath(path))
 
 
 def load_file(path: str | os.PathLike[str]) -> Scenario:

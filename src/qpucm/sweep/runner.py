@@ -1,0 +1,218 @@
+"""Run a sweep's cases on a local process pool or on a Dask cluster, recording each as it finishes.
+
+The client (this process) writes every record the moment its case returns, atomically, so an
+interrupted or crashed sweep keeps what it finished, and running it again skips those cases. The
+workers only compute: they need qpucm installed, not access to the output folder. On Dask, a
+worker lost mid-case has its cases rescheduled by the scheduler on another worker.
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+import os
+import pathlib
+import sys
+import time
+from collections.abc import Callable, Generator
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
+from dataclasses import dataclass, field
+from typing import Any
+
+from tqdm import tqdm
+
+from ..errors import InvalidArgumentError, QpucmError
+from ..scenario import Scenario
+from . import store
+from .cases import Case, expand, load_base
+from .spec import SweepSpec
+from .worker import failed_record, run_case
+
+__all__ = ["SweepInterrupted", "SweepOutcome", "dask_client", "run_sweep"]
+
+DASK_HINT = "pip install 'qpucm[dask]'"
+
+
+class SweepInterrupted(QpucmError):
+    """The sweep stopped before its end (Ctrl-C, or a local worker process died); what finished is recorded."""
+
+
+@dataclass
+class SweepOutcome:
+    """What a call of :func:`run_sweep` did: counts of cases, and the table it wrote."""
+
+    total: int
+    skipped: int = 0
+    ran: int = 0
+    failed: int = 0
+    table: pathlib.Path | None = None
+    failed_keys: list[str] = field(default_factory=list)
+    seconds: float = 0.0
+
+    @property
+    def rate(self) -> float:
+        """Cases run per second of wall time [1/s]."""
+        return self.ran / self.seconds if self.seconds > 0 else 0.0
+
+
+def _manifest(spec: SweepSpec, cases: list[Case]) -> dict[str, Any]:
+    return {
+        "spec": spec.source,
+        "scenario": cases[0].scenario if cases else spec.scenario,
+        "backends": list(spec.backends),
+        "robots": list(spec.robots),
+        "grid": list(spec.grid),
+        "random": list(spec.random.ranges) if spec.random else [],
+        "replicates": spec.replicates,
+        "cases": [c.key for c in cases],
+    }
+
+
+# -- local process pool -------------------------------------------------------------------------
+
+_BASE: Scenario | None = None
+
+
+def _init_worker(base: Scenario) -> None:
+    global _BASE
+    _BASE = base
+
+
+def _run_local(case: Case) -> dict[str, Any]:
+    assert _BASE is not None, "the pool's initializer sets the base scenario"
+    return run_case(case, _BASE)
+
+
+def _local(base: Scenario, todo: list[Case], workers: int) -> Generator[tuple[Case, dict[str, Any]], None, None]:
+    """Records as the pool finishes them; at most ``2 * workers`` cases queued at a time."""
+    context = multiprocessing.get_context("spawn")  # no fork of a process with threads (tqdm's monitor)
+    pool = ProcessPoolExecutor(workers, mp_context=context, initializer=_init_worker, initargs=(base,))
+    pending: dict[Future[dict[str, Any]], Case] = {}
+    queue = iter(todo)
+    try:
+        while True:
+            for case in queue:
+                pending[pool.submit(_run_local, case)] = case
+                if len(pending) >= 2 * workers:
+                    break
+            if not pending:
+                break
+            done, _ = wait(pending, return_when=FIRST_COMPLETED)
+            for fut in done:
+                yield pending.pop(fut), fut.result()
+    except BrokenProcessPool:
+        raise SweepInterrupted("a local worker process died; run the same command again to resume") from None
+    finally:
+        pool.shutdown(wait=True, cancel_futures=True)
+
+
+# -- Dask ---------------------------------------------------------------------------------------
+
+
+def dask_client(address: str, timeout: float = 10.0) -> Any:
+    """A ``distributed.Client`` on the scheduler at ``address`` (``tcp://host:8786``)."""
+    try:
+        from distributed import Client
+    except ImportError:
+        raise InvalidArgumentError(
+            "--dask", f"the optional dependency dask.distributed ({DASK_HINT})", address
+        ) from None
+    try:
+        return Client(address, timeout=timeout, set_as_default=False)
+    except (OSError, TimeoutError, ValueError) as e:
+        expected = f"the address of a running Dask scheduler, e.g. tcp://host:8786 ({type(e).__name__}: {e})"
+        raise InvalidArgumentError("--dask", expected, address) from None
+
+
+def _dask(base: Scenario, todo: list[Case], address: str) -> Generator[tuple[Case, dict[str, Any]], None, None]:
+    """Records as the cluster finishes them; a case whose task failed on the cluster
+    (e.g. ``KilledWorker``: it killed its workers again and again) is recorded as failed."""
+    from distributed import as_completed
+
+    client = dask_client(address)
+    try:
+        scattered = client.scatter(base, broadcast=True, hash=False)
+        futures = {client.submit(run_case, c, scattered, key=f"qpucm-case-{c.key}", pure=False): c for c in todo}
+        for fut in as_completed(futures):
+            case = futures[fut]
+            try:
+                record = fut.result()
+            except Exception as e:
+                record = failed_record(case, e, where=f"dask scheduler {address}")
+            fut.release()
+            yield case, record
+    finally:
+        client.close()
+
+
+# -- the sweep ----------------------------------------------------------------------------------
+
+
+def run_sweep(
+    spec: SweepSpec,
+    out: str | os.PathLike[str],
+    workers: int | None = None,
+    dask: str | None = None,
+    retry_failed: bool = False,
+    progress: bool = True,
+    on_record: Callable[[dict[str, Any]], None] | None = None,
+) -> SweepOutcome:
+    """Run the cases of ``spec`` that ``out`` has no record of, and gather every record into ``out/results.csv``.
+
+    ``workers``: processes of the local pool (default: every core); ``dask``: the address of a Dask
+    scheduler to run on instead. ``retry_failed`` also reruns the cases recorded as failed.
+    ``on_record`` is called with each new record after it is written. A progress bar on stderr
+    shows cases done, failed and the rate. Ctrl-C stops the sweep (:class:`SweepInterrupted`)
+    with every finished case recorded.
+    """
+    if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int) or workers < 1):
+        raise InvalidArgumentError("--workers", "an integer >= 1", workers)
+    if workers is not None and dask is not None:
+        raise InvalidArgumentError("--workers", "no --workers with --dask (the cluster has its own)", workers)
+    folder = pathlib.Path(out)
+    cases = expand(spec)
+    store.write_manifest(folder, _manifest(spec, cases))
+    done = store.read_records(folder, [c.key for c in cases])
+    if retry_failed:
+        done = {k: r for k, r in done.items() if r.get("status") == "ok"}
+    todo = [c for c in cases if c.key not in done]
+    outcome = SweepOutcome(total=len(cases), skipped=len(cases) - len(todo))
+    t0 = time.perf_counter()
+    if todo:
+        base = load_base(spec)
+        n = workers or os.cpu_count() or 1
+        records = _dask(base, todo, dask) if dask is not None else _local(base, todo, min(n, len(todo)))
+        bar = tqdm(
+            total=len(cases),
+            initial=outcome.skipped,
+            unit="case",
+            desc="sweep",
+            file=sys.stderr,
+            disable=not progress,
+            mininterval=0.5,
+            smoothing=0.1,
+        )
+        try:
+            for case, record in records:
+                store.write_record(folder, record)
+                outcome.ran += 1
+                if record["status"] != "ok":
+                    outcome.failed += 1
+                    outcome.failed_keys.append(case.key)
+                bar.update(1)
+                bar.set_postfix(failed=outcome.failed, skipped=outcome.skipped, refresh=False)
+                if on_record is not None:
+                    on_record(record)
+        except KeyboardInterrupt:
+            raise SweepInterrupted(
+                f"interrupted: {outcome.skipped + outcome.ran} of {len(cases)} cases recorded in {folder}; "
+                "run the same command again to resume"
+            ) from None
+        finally:
+            records.close()
+            bar.close()
+            outcome.seconds = time.perf_counter() - t0
+    gathered = store.read_records(folder, [c.key for c in cases])
+    outcome.failed = sum(r.get("status") != "ok" for r in gathered.values())
+    outcome.table = store.write_table(folder, [gathered[c.key] for c in cases if c.key in gathered])
+    return outcome
