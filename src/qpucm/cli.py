@@ -1,7 +1,8 @@
-"""Command line: ``qpucm list | run | compare | tables``.
+"""Command line: ``qpucm list | run | compare | view | tables | sweep``.
 
 Exit codes: 0 success, 2 bad usage or bad input, 1 a run that failed (did not reach
-the end of its path, or raised). Errors are one line; ``--debug`` adds the traceback.
+the end of its path, or raised; for a sweep: a case raised), 130 an interrupted sweep.
+Errors are one line; ``--debug`` adds the traceback.
 """
 
 from __future__ import annotations
@@ -77,6 +78,19 @@ def _parser() -> argparse.ArgumentParser:
     view.add_argument("run_dir", type=pathlib.Path, help="a folder written by 'qpucm run'")
     view.add_argument("--html", type=pathlib.Path, help="write the animated scene to this HTML file")
     view.add_argument("--open", action="store_true", help="open the live viewer in a browser")
+
+    sweep = sub.add_parser(
+        "sweep",
+        help="run a parameter study (a sweep spec) on a local pool or a Dask cluster; --report summarises one",
+        description="Run every case of a sweep spec not yet recorded in --out (a rerun resumes), "
+        "or, with --report DIR, print the summary table and write the plots of a sweep folder.",
+    )
+    sweep.add_argument("spec", nargs="?", type=pathlib.Path, help="a sweep spec (.toml); see examples/sweep_lam.toml")
+    sweep.add_argument("--out", type=pathlib.Path, help="the sweep folder: one record per case, results.csv")
+    sweep.add_argument("--workers", type=int, help="processes of the local pool (default: every core)")
+    sweep.add_argument("--dask", metavar="ADDRESS", help="run on the Dask scheduler at ADDRESS (tcp://host:8786)")
+    sweep.add_argument("--retry-failed", action="store_true", help="also rerun the cases recorded as failed")
+    sweep.add_argument("--report", type=pathlib.Path, metavar="DIR", help="summarise the sweep folder DIR instead")
 
     tables = sub.add_parser("tables", help="print the reproduction tables (Markdown) of every paper scenario")
     tables.add_argument("--projector", action="append", choices=PROJECTORS, help="projector(s) (default both)")
@@ -156,6 +170,41 @@ def _compare(args: argparse.Namespace) -> int:
     return 0 if all(r.completed for r in results.values()) else 1
 
 
+def _sweep(args: argparse.Namespace) -> int:
+    from .sweep import SweepInterrupted, load_spec, run_sweep
+
+    if args.report is not None:
+        given = [name for name in ("SPEC", "--out", "--workers", "--dask") if getattr(args, name.strip("-").lower())]
+        if given:
+            raise InvalidArgumentError("--report", "no SPEC, --out, --workers or --dask beside it", " ".join(given))
+        from .sweep.report import write_report
+
+        text, written = write_report(args.report)
+        print(text)
+        print("\nwrote " + ", ".join(str(p) for p in written))
+        return 0
+    if args.spec is None or args.out is None:
+        raise InvalidArgumentError("sweep", "SPEC --out DIR (run a sweep) or --report DIR", None)
+    spec = load_spec(args.spec)
+    try:
+        outcome = run_sweep(spec, args.out, workers=args.workers, dask=args.dask, retry_failed=args.retry_failed)
+    except SweepInterrupted as e:
+        print(f"qpucm: {e}", file=sys.stderr)
+        return 130
+    rate = f", {outcome.rate:.2f} cases/s" if outcome.ran else ""
+    print(
+        f"{outcome.total} cases: {outcome.ran} run now, {outcome.skipped} already recorded (skipped), "
+        f"{outcome.failed} failed{rate}"
+    )
+    if outcome.failed:
+        from .sweep.store import read_records
+
+        for r in read_records(args.out, outcome.failed_keys[:5]).values():
+            print(f"  failed {r['key']} ({r['backend']}, {r['robot']}, {r['params']}): {r['error']}")
+    print(f"wrote {outcome.table} (qpucm sweep --report {args.out} for the summary and plots)")
+    return 1 if outcome.failed else 0
+
+
 def _view(args: argparse.Namespace) -> int:
     from .replay import replay
 
@@ -214,7 +263,7 @@ def _tables(args: argparse.Namespace) -> int:
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``qpucm`` command."""
     args = _parser().parse_args(argv)
-    commands = {"run": _run, "compare": _compare, "view": _view, "tables": _tables}
+    commands = {"run": _run, "compare": _compare, "view": _view, "tables": _tables, "sweep": _sweep}
     try:
         if args.command == "list":
             for name in scenarios.names():

@@ -39,7 +39,11 @@ class SweepInterrupted(QpucmError):
 
 @dataclass
 class SweepOutcome:
-    """What a call of :func:`run_sweep` did: counts of cases, and the table it wrote."""
+    """What a call of :func:`run_sweep` did: counts of cases, and the table it wrote.
+
+    ``failed`` and ``failed_keys``: the sweep's cases recorded as failed, in this call or earlier.
+    ``seconds``: wall time of the cases run in this call [s].
+    """
 
     total: int
     skipped: int = 0
@@ -198,7 +202,6 @@ def run_sweep(
                 outcome.ran += 1
                 if record["status"] != "ok":
                     outcome.failed += 1
-                    outcome.failed_keys.append(case.key)
                 bar.update(1)
                 bar.set_postfix(failed=outcome.failed, skipped=outcome.skipped, refresh=False)
                 if on_record is not None:
@@ -213,6 +216,7 @@ def run_sweep(
             bar.close()
             outcome.seconds = time.perf_counter() - t0
     gathered = store.read_records(folder, [c.key for c in cases])
-    outcome.failed = sum(r.get("status") != "ok" for r in gathered.values())
+    outcome.failed_keys = [c.key for c in cases if gathered.get(c.key, {}).get("status", "ok") != "ok"]
+    outcome.failed = len(outcome.failed_keys)
     outcome.table = store.write_table(folder, [gathered[c.key] for c in cases if c.key in gathered])
     return outcome
