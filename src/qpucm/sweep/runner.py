@@ -128,16 +128,16 @@ def dask_client(address: str, timeout: float = 10.0) -> Any:
         raise InvalidArgumentError("--dask", expected, address) from None
 
 
-def _dask(base: Scenario, todo: list[Case], address: str) -> Generator[tuple[Case, dict[str, Any]], None, None]:
+def _dask(base: Scenario, todo: list[Case], client: Any) -> Generator[tuple[Case, dict[str, Any]], None, None]:
     """Records as the cluster finishes them; a case whose task failed on the cluster
     (e.g. ``KilledWorker``: it killed its workers again and again) is recorded as failed."""
     from distributed import as_completed
 
-    client = dask_client(address)
+    address = client.scheduler.address
     try:
         scattered = client.scatter(base, broadcast=True, hash=False)
         futures = {client.submit(run_case, c, scattered, key=f"qpucm-case-{c.key}", pure=False): c for c in todo}
-        for fut in as_completed(futures):
+        for fut in as_completed(futures, loop=client.loop):
             case = futures[fut]
             try:
                 record = fut.result()
@@ -185,7 +185,10 @@ def run_sweep(
     if todo:
         base = load_base(spec)
         n = workers or os.cpu_count() or 1
-        records = _dask(base, todo, dask) if dask is not None else _local(base, todo, min(n, len(todo)))
+        if dask is not None:  # connect before anything starts: a wrong address is bad input
+            records = _dask(base, todo, dask_client(dask))
+        else:
+            records = _local(base, todo, min(n, len(todo)))
         bar = tqdm(
             total=len(cases),
             initial=outcome.skipped,
