@@ -126,7 +126,10 @@ def test_cli_bad_spec_is_one_line_and_exit_code_2(tmp_path: pathlib.Path) -> Non
     spec.write_text(spec_text("[1.0, -1.0]"))
     out = qpucm("sweep", str(spec), "--out", str(tmp_path / "out"))
     assert out.returncode == 2 and "Traceback" not in out.stderr
-    assert out.stderr.strip() == f"qpucm: error: {spec}: grid.lam: expected a finite number > 0 (in the case lam=-1, duration=6), got -1.0"
+    assert (
+        out.stderr.strip()
+        == f"qpucm: error: {spec}: grid.lam: expected a finite number > 0 (in the case lam=-1, duration=6), got -1.0"
+    )
     out = qpucm("sweep", str(spec))
     assert out.returncode == 2 and "sweep: expected SPEC --out DIR (run a sweep) or --report DIR" in out.stderr
     out = qpucm("sweep", "--report", str(tmp_path))

@@ -75,7 +75,9 @@ def load_sweep(out: str | pathlib.Path) -> Sweep:
     try:
         manifest = store.read_manifest(folder)
     except (OSError, ValueError):
-        raise InvalidArgumentError("--report", "a folder written by 'qpucm sweep' (with sweep.json)", str(out)) from None
+        raise InvalidArgumentError(
+            "--report", "a folder written by 'qpucm sweep' (with sweep.json)", str(out)
+        ) from None
     records = store.read_records(folder, manifest["cases"])
     return Sweep(manifest, [records[k] for k in manifest["cases"] if k in records])
 
@@ -97,7 +99,8 @@ def summary(sweep: Sweep, markdown: bool = False) -> str:
     each metric's mean (± std over the random draws and replicates, if more than one)."""
     groups: dict[tuple[Any, ...], list[dict[str, Any]]] = defaultdict(list)
     for r in sweep.records:
-        groups[(r["backend"], r["robot"], *(r["params"][p] for p in sweep.grid))].append(r)
+        key = (r["backend"], r["robot"], *[r["params"][p] for p in sweep.grid])
+        groups[key].append(r)
     header = ["backend", "robot", *sweep.grid, "cases", "failed", "done", *sweep.metrics]
     body = []
     for key, rs in groups.items():

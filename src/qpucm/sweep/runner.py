@@ -200,7 +200,7 @@ def run_sweep(
             smoothing=0.1,
         )
         try:
-            for case, record in records:
+            for _case, record in records:
                 store.write_record(folder, record)
                 outcome.ran += 1
                 if record["status"] != "ok":
