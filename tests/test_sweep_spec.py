@@ -180,3 +180,10 @@ def test_every_grid_field_is_a_scenario_field() -> None:
 
     names = {f.name for f in dataclasses.fields(Scenario)}
     assert set(GRID_FIELDS) <= names and {"lam", "v_tis", "beta", "mode"} <= set(GRID_FIELDS)
+
+
+def test_the_readme_spec_is_valid() -> None:
+    readme = (EXAMPLES.parent / "README.md").read_text(encoding="utf-8")
+    block = readme.split("## Sweeps", 1)[1].split("```toml\n", 1)[1].split("```", 1)[0]
+    spec = loads_spec(block)
+    assert len(expand(spec)) == 2 * 5 * 3 * 200
