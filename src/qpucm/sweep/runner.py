@@ -168,6 +168,9 @@ def run_sweep(
     ``on_record`` is called with each new record after it is written. A progress bar on stderr
     shows cases done, failed and the rate. Ctrl-C stops the sweep (:class:`SweepInterrupted`)
     with every finished case recorded.
+
+    The local pool starts its processes with ``spawn`` (no fork of a process that has threads), so a
+    script that calls this must guard its entry point with ``if __name__ == "__main__":``.
     """
     if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int) or workers < 1):
         raise InvalidArgumentError("--workers", "an integer >= 1", workers)
