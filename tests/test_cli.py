@@ -81,7 +81,7 @@ def test_bad_backend_list_is_exit_code_2_and_debug_shows_the_traceback(tmp_path:
 
 
 def test_every_command_has_help() -> None:
-    for command in ([], ["list"], ["run"], ["compare"], ["view"], ["tables"]):
+    for command in ([], ["list"], ["run"], ["compare"], ["view"], ["tables"], ["sweep"]):
         out = _qpucm(*command, "--help")
         assert out.returncode == 0 and "usage: qpucm" in out.stdout
 

@@ -13,12 +13,11 @@ import sys
 import time
 from collections.abc import Iterator
 
+import distributed  # in the dev extra: these tests run in CI, never skipped
 import pytest
 from sweep_helpers import COMMAND, records, results, spec_text
 
 from qpucm.sweep import expand, loads_spec, run_sweep
-
-distributed = pytest.importorskip("distributed", reason="the dask extra: pip install -e '.[dev]'")
 
 
 @pytest.fixture(scope="module")

@@ -147,3 +147,25 @@ def test_cli_dask_unreachable_and_dask_missing(tmp_path: pathlib.Path) -> None:
     out = subprocess.run([sys.executable, "-c", hide, *args], capture_output=True, text=True, timeout=60)
     assert out.returncode == 2, out.stderr
     assert "--dask: expected the optional dependency dask.distributed (pip install 'qpucm[dask]')" in out.stderr
+
+
+def test_ctrl_c_stops_with_exit_code_130_and_every_finished_case_recorded(tmp_path: pathlib.Path) -> None:
+    spec, out = tmp_path / "spec.toml", tmp_path / "out"
+    spec.write_text(spec_text("[" + ", ".join(f"{0.5 + 0.1 * i:.1f}" for i in range(6)) + "]", duration=4.0))
+    proc = subprocess.Popen(
+        [*COMMAND, "sweep", str(spec), "--out", str(out), "--workers", "1"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    deadline = time.monotonic() + 90
+    while len(list((out / "cases").glob("*.json"))) < 2 and time.monotonic() < deadline:
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGINT)
+    _, stderr = proc.communicate(timeout=60)
+    assert proc.returncode == 130, stderr
+    done = len(records(out))
+    assert f"qpucm: interrupted: {done} of 6 cases recorded in {out}; run the same command again" in stderr
+    assert 2 <= done < 6 and "Traceback" not in stderr
+    rerun = qpucm("sweep", str(spec), "--out", str(out), "--workers", "1")
+    assert rerun.returncode == 0 and f"{6 - done} run now, {done} already recorded" in rerun.stdout
