@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from typing import TYPE_CHECKING
 
@@ -64,7 +63,12 @@ class Controller:
         self.approach = ApproachTask(sc.tool, sc.incision, sc.gamma)
         self.path_following = PathFollowingTask(sc.tool, sc.incision, sc.path, sc.v_tis, sc.beta, sc.path_window)
         self.phase: Phase = "outside"
-        self._twist_box = np.r_[np.full(3, sc.max_linear_speed), np.full(3, sc.max_angular_speed)]
+        self._stacks: dict[tuple[Phase, Region], tuple[str, ...]] = {}
+        # the largest box inside the norm bounds of the twist
+        self._box = np.r_[np.full(3, sc.max_linear_speed), np.full(3, sc.max_angular_speed)] / np.sqrt(3.0)
+        self._neg_box = -self._box
+        self._neg_v_max = np.zeros(0) if self.robot is None else -self.robot.v_max
+        self._v_max: list[float] = [] if self.robot is None else self.robot.v_max.tolist()
 
     @property
     def start_state(self) -> pin.SE3 | Array:
@@ -84,14 +88,16 @@ class Controller:
         if J_e is not None:  # chain every task with the robot's frame Jacobian (LOCAL)
             records = {name: _chained(rec, J_e) for name, rec in records.items()}
         events = _Events()
-        if q is not None and self.robot is not None and not self.robot.within_limits(q, tol=1e-12):
-            events.add("degraded", f"a joint is beyond its limit (by {self.robot.limit_violation(q):.3g})")
+        if q is not None and self.robot is not None:
+            beyond = max(float(np.max(self.robot.q_min - q)), float(np.max(q - self.robot.q_max)))
+            if beyond > 1e-12:
+                events.add("degraded", f"a joint is beyond its limit (by {beyond:.3g})")
 
         ucm = "ucm" in records
         sc = self.scenario
         region: Region = region_of(g.d_norm, sc.d_min, sc.d_cri) if ucm else "-"
         n = 6 if J_e is None else J_e.shape[1]
-        hard = self._hard_constraints(q, J_e, records.get("ucm"))
+        hard = self._hard_constraints(q, J_e, records.get("ucm")) if self.backend.enforces_limits else _NO_LIMITS
         stack = self._stack(region)
         solution = self.backend.solve(self._records(stack, records, oMe, g, J_e), n, hard)
         wall = records["ucm"].bounds if region == "safe" else None
@@ -126,7 +132,8 @@ class Controller:
         if self.robot is None:
             return pose("state", state), None, None
         q = vector("state", state, self.robot.model.nq)
-        return self.robot.pose(q, self._data), q, self.robot.jacobian(q, self._data)
+        oMe, J_e = self.robot.kinematics(q, self._data)
+        return oMe, q, J_e
 
     def _evaluate_tasks(self, oMe: pin.SE3, g: IncisionGeometry) -> tuple[dict[str, TaskRecord], float, float]:
         """Advance the phase and evaluate its tasks (but the alignment, see :meth:`_records`).
@@ -138,12 +145,12 @@ class Controller:
         e_app = d_pf = math.nan
         if self.phase == "outside":
             records["approach"] = rec = self.approach.evaluate(oMe)
-            e_app = float(np.linalg.norm(rec.error))
+            e_app = math.hypot(*rec.error.tolist())
             if e_app < sc.approach_tolerance and g.angle < sc.angle_tolerance:
                 self.phase = "inside"
         if self.phase == "inside":
             records["path_following"] = rec = self.path_following.evaluate(oMe)
-            d_pf = float(np.linalg.norm(rec.error))
+            d_pf = math.hypot(*rec.error.tolist())
             if rec.status == "end of path":
                 self.phase = "done"
         if sc.mode == "ucm" and self.phase == "inside":
@@ -169,13 +176,18 @@ class Controller:
     def _bounded(self, v: Array, J_e: Array | None, events: _Events) -> tuple[Array, Array]:
         """``(velocity, twist)`` finite and within the speed bounds (and the robot's velocity limits)."""
         sc = self.scenario
-        if not np.all(np.isfinite(v)):
+        if not math.isfinite(sum(v.tolist())):
             v = np.zeros_like(v)
             events.add("failed", "non-finite velocity replaced by zero")
         twist = v if J_e is None else J_e @ v
-        scale = min(1.0, _room(sc.max_linear_speed, twist[:3]), _room(sc.max_angular_speed, twist[3:]))
+        vx, vy, vz, wx, wy, wz = twist.tolist()
+        scale = min(
+            1.0, _room(sc.max_linear_speed, math.hypot(vx, vy, vz)), _room(sc.max_angular_speed, math.hypot(wx, wy, wz))
+        )
         if self.robot is not None:
-            scale = min(scale, float(np.min(self.robot.v_max / np.maximum(np.abs(v), 1e-300))))
+            for vi, limit in zip(v.tolist(), self._v_max, strict=True):
+                if abs(vi) * scale > limit:
+                    scale = limit / abs(vi)
         if scale < 1.0:
             v, twist = v * scale, twist * scale
             events.add("saturated", f"velocity scaled to the speed bounds (by {scale:.3g})")
@@ -188,8 +200,12 @@ class Controller:
         redundancy left by the tasks (for a straight tool, the spin about its own axis)
         is then not resolved by spinning the tool when a joint limit binds.
         """
-        stack = task_stack(self.phase, self.scenario.mode, region)
-        return (*stack, "no_spin") if self.robot is not None and stack else stack
+        key = (self.phase, region)
+        stack = self._stacks.get(key)
+        if stack is None:
+            stack = task_stack(self.phase, self.scenario.mode, region)
+            stack = self._stacks[key] = (*stack, "no_spin") if self.robot is not None and stack else stack
+        return stack
 
     def _hard_constraints(self, q: Array | None, J_e: Array | None, ucm: TaskRecord | None) -> HardConstraints:
         """Limits above every task (used by the "hqp" backend).
@@ -200,27 +216,25 @@ class Controller:
         (``LIMIT_GAIN (q_max - q) / dt``) and its velocity limits; in UCM, the wall
         ``d/dt ||d_rcm|| <= WALL_GAIN (d_cri - ||d_rcm||) / dt``.
         """
-        box = self._twist_box / np.sqrt(3.0)  # the largest box inside the norm bounds
-        rows, upper, lower = [], [], []
-        if ucm is not None and ucm.bounds is not None:
-            rows.append(ucm.bounds.G)
-            upper.append(ucm.bounds.upper)
-            lower.append(ucm.bounds.lower)
+        box, neg_box = self._box, self._neg_box
+        wall = None if ucm is None else ucm.bounds
         if self.robot is None or q is None or J_e is None:
-            G = np.vstack(rows) if rows else None
-            return HardConstraints(
-                -box, box, G, np.concatenate(upper) if rows else None, np.concatenate(lower) if rows else None
-            )
-        rows.append(J_e)
-        upper.append(box)
-        lower.append(-box)
-        dt, r = self.scenario.dt, self.robot
-        q_lower = np.maximum(-r.v_max, LIMIT_GAIN * (r.q_min - q) / dt)
-        q_upper = np.minimum(r.v_max, LIMIT_GAIN * (r.q_max - q) / dt)
+            if wall is None:
+                return HardConstraints.checked_by_caller(neg_box, box, None, None, None)
+            return HardConstraints.checked_by_caller(neg_box, box, wall.G, wall.upper, wall.lower)
+        if wall is None:
+            G, upper, lower = J_e, box, neg_box
+        else:
+            G = np.vstack((wall.G, J_e))
+            upper, lower = np.concatenate((wall.upper, box)), np.concatenate((wall.lower, neg_box))
+        r, gain = self.robot, LIMIT_GAIN / self.scenario.dt
+        q_lower = np.maximum(self._neg_v_max, gain * (r.q_min - q))
+        q_upper = np.minimum(r.v_max, gain * (r.q_max - q))
         stuck = q_lower > q_upper  # beyond a limit by more than one period at full speed: go back at full speed
-        back = np.where(q > r.q_max, -r.v_max, r.v_max)
-        q_lower, q_upper = np.where(stuck, back, q_lower), np.where(stuck, back, q_upper)
-        return HardConstraints(q_lower, q_upper, np.vstack(rows), np.concatenate(upper), np.concatenate(lower))
+        if stuck.any():
+            back = np.where(q > r.q_max, -r.v_max, r.v_max)
+            q_lower, q_upper = np.where(stuck, back, q_lower), np.where(stuck, back, q_upper)
+        return HardConstraints.checked_by_caller(q_lower, q_upper, G, upper, lower)
 
 
 #: Fraction of the distance to the UCM wall the tool may cover in one period: below 1 the
@@ -229,6 +243,8 @@ WALL_GAIN = 0.5
 #: Fraction of the distance to a position limit a joint may cover in one period: below 1 the
 #: joint slows down before the limit, so the others take over its motion gradually.
 LIMIT_GAIN = 0.2
+
+_NO_LIMITS = HardConstraints()
 
 _NO_SPIN = TaskRecord("no_spin", np.zeros(3), np.hstack((np.zeros((3, 3)), np.eye(3))), np.zeros(3))
 
@@ -248,7 +264,7 @@ class _Events:
 def _chained(rec: TaskRecord, J_e: Array) -> TaskRecord:
     """The record with its Jacobian (and bound rows) w.r.t. the joint velocities: ``J J_e``."""
     bounds = None if rec.bounds is None else Bounds(rec.bounds.G @ J_e, rec.bounds.lower, rec.bounds.upper)
-    return dataclasses.replace(rec, jacobian=rec.jacobian @ J_e, bounds=bounds)
+    return TaskRecord(rec.name, rec.error, rec.jacobian @ J_e, rec.target, rec.damping, rec.weight, bounds, rec.status)
 
 
 def _robot_for(robot: str | Robot | None, scenario: Scenario) -> tuple[Robot | None, Array | None]:
@@ -266,7 +282,6 @@ def _robot_for(robot: str | Robot | None, scenario: Scenario) -> tuple[Robot | N
     return robots.place_for(robot, scenario)
 
 
-def _room(bound: float, x: Array) -> float:
-    """``bound / ||x||``: the largest scale that keeps ``x`` within ``bound`` (inf for x = 0)."""
-    n = float(np.linalg.norm(x))
-    return bound / n if n > 0.0 else math.inf
+def _room(bound: float, norm: float) -> float:
+    """``bound / norm``: the largest scale that keeps a vector of this norm within ``bound`` (inf for 0)."""
+    return bound / norm if norm > 0.0 else math.inf

@@ -2,9 +2,9 @@
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
-from dataclasses import dataclass
-from typing import Literal, Protocol
+from typing import Literal, NamedTuple, Protocol
 
 import numpy as np
 
@@ -13,13 +13,13 @@ from ..errors import InvalidArgumentError
 from ..tasks.task import Array, TaskRecord
 from .hqp import SOLVERS, HardConstraints, HierarchicalQP, Level
 from .projection import MIN_WEIGHT, LevelReport, ProjectionHierarchy, Projector
+from .qp_daqp import SingleSolve
 
 Backend = Literal["projection", "hqp"]
 BACKENDS: tuple[Backend, ...] = ("projection", "hqp")
 
 
-@dataclass(frozen=True)
-class BackendSolution:
+class BackendSolution(NamedTuple):
     """A backend's velocity (n,), its per-level reports, and what went wrong ("" if nothing)."""
 
     velocity: Array
@@ -31,6 +31,8 @@ class HierarchyBackend(Protocol):
     """Solves a stack of task records (highest priority first) over ``n`` variables."""
 
     name: str
+    #: whether :meth:`solve` reads ``hard`` (the controller builds it only then)
+    enforces_limits: bool
 
     def solve(self, records: Sequence[TaskRecord], n: int, hard: HardConstraints) -> BackendSolution: ...
 
@@ -39,6 +41,7 @@ class ProjectionBackend:
     """The paper's projection-gradient hierarchy; it has no notion of hard constraints."""
 
     name = "projection"
+    enforces_limits = False
 
     def __init__(self, projector: Projector = "exact") -> None:
         self.hierarchy = ProjectionHierarchy(projector)
@@ -57,22 +60,52 @@ class HQPBackend:
     """
 
     name = "hqp"
+    enforces_limits = True
 
     def __init__(self, solver: str = "daqp-hierarchical") -> None:
         self.qp = HierarchicalQP(solver)
         self._dampings = ProjectionHierarchy("exact")
+        self._single = SingleSolve() if self.qp.solver == "daqp-hierarchical" else None
 
     def solve(self, records: Sequence[TaskRecord], n: int, hard: HardConstraints) -> BackendSolution:
-        reports = self._dampings.solve(records, n).levels
-        levels = [
-            Level(r.name, r.jacobian, r.target, r.weight, r.weight * rep.damping)
+        reports = self._dampings.solve(records, n, velocity=False).levels
+        if self._single is not None:
+            x = self._single_solve(records, reports, n, hard)
+            if x is not None:
+                return BackendSolution(x, reports)
+        levels = [  # the records are the controller's own, already checked
+            Level.checked_by_caller(r.name, r.jacobian, r.target, r.weight, r.weight * rep.damping)
             if r.weight >= MIN_WEIGHT
-            else Level(r.name, r.jacobian, r.target, 0.0)
+            else Level.checked_by_caller(r.name, r.jacobian, r.target, 0.0, 0.0)
             for r, rep in zip(records, reports, strict=True)
         ]
         res = self.qp.solve(levels, hard)
-        x = res.x if np.all(np.isfinite(res.x)) else np.zeros(n)
+        x = res.x if math.isfinite(float(res.x.sum())) else np.zeros(n)
         return BackendSolution(x, reports, "" if res.status == "ok" else f"{res.status}: {res.message}")
+
+    def _single_solve(
+        self, records: Sequence[TaskRecord], reports: Sequence[LevelReport], n: int, hard: HardConstraints
+    ) -> Array | None:
+        """The DAQP solve of :class:`~qpucm.hierarchy.qp_daqp.SingleSolve`, or None (then the full path)."""
+        assert self._single is not None
+        taking_part = [(r, rep) for r, rep in zip(records, reports, strict=True) if r.weight >= MIN_WEIGHT and r.rows]
+        G = np.zeros((0, n)) if hard.G is None else hard.G
+        k = G.shape[0]
+        bounds = (
+            np.full(n, -np.inf) if hard.lower is None else hard.lower,
+            np.full(n, np.inf) if hard.upper is None else hard.upper,
+            G,
+            np.full(k, -np.inf) if hard.g_lower is None else hard.g_lower,
+            np.full(k, np.inf) if hard.g_upper is None else hard.g_upper,
+        )
+        return self._single.solve(
+            n,
+            [r.jacobian for r, _ in taking_part],
+            [r.target for r, _ in taking_part],
+            [r.weight for r, _ in taking_part],
+            [r.weight * rep.damping for r, rep in taking_part],
+            bounds,
+        )
 
 
 def make_backend(backend: str, solver: str | None, projector: str) -> HierarchyBackend:

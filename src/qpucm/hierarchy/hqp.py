@@ -35,15 +35,17 @@ failing level gives the last solved level's ``x`` and a status saying why.
 from __future__ import annotations
 
 import importlib
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import cached_property
 from types import ModuleType
-from typing import Literal, Protocol
+from typing import Literal, NamedTuple, Protocol
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from .._jit import kernel
 from .._validate import choice, finite_float
 from ..errors import InvalidArgumentError
 
@@ -95,6 +97,15 @@ class Level:
         object.__setattr__(self, "weight", weight)
         object.__setattr__(self, "damping", damping)
 
+    @classmethod
+    def checked_by_caller(cls, name: str, J: Array, target: Array, weight: float, damping: float) -> Level:
+        """A level from values the caller produced and checked itself (the controller's own
+        task records, at every step): float arrays of matching shapes, finite, weight in [0, 1],
+        damping >= 0. Skips the copies and checks of the constructor."""
+        level = object.__new__(cls)
+        level.__dict__.update(name=name, J=J, target=target, weight=weight, damping=damping)  # frozen: no setattr
+        return level
+
     @property
     def skipped(self) -> bool:
         """True if the level has weight 0 or no rows: it does not take part."""
@@ -130,6 +141,16 @@ class HardConstraints:
         elif self.g_upper is not None or self.g_lower is not None:
             raise InvalidArgumentError("G", "a (k, n) matrix when g_upper or g_lower is given", None)
 
+    @classmethod
+    def checked_by_caller(
+        cls, lower: Array, upper: Array, G: Array | None, g_upper: Array | None, g_lower: Array | None
+    ) -> HardConstraints:
+        """Constraints from float arrays the caller produced and checked itself (no NaN, ``G``
+        finite; the controller's own, at every step). Skips the copies and checks of the constructor."""
+        hard = object.__new__(cls)
+        hard.__dict__.update(lower=lower, upper=upper, G=G, g_upper=g_upper, g_lower=g_lower)  # frozen: no setattr
+        return hard
+
     def size(self) -> int | None:
         """The number of variables the constraints imply (None if they imply none)."""
         for v in (self.lower, self.upper):
@@ -138,8 +159,7 @@ class HardConstraints:
         return None if self.G is None else int(self.G.shape[1])
 
 
-@dataclass(frozen=True, eq=False)
-class HQPResult:
+class HQPResult(NamedTuple):
     """What :meth:`HierarchicalQP.solve` returns.
 
     Attributes:
@@ -219,19 +239,13 @@ class HQPProblem:
 
     def violation(self, x: Array) -> float:
         """Largest violation of the hard constraints at ``x``, relative to ``1 + |bound|`` (0 if feasible)."""
-        lo, up, scale = self._bounds
-        v = np.concatenate([x, self.G @ x])
-        return max(0.0, float(np.max(np.maximum(lo - v, v - up) / scale)))
+        return violation(x, self.lower, self.upper, self.G, self.g_lower, self.g_upper)
 
     @cached_property
-    def _bounds(self) -> tuple[Array, Array, Array]:
-        """All lower and upper bounds of ``[x; G x]``, and ``1 + |finite bound|`` (per side's worst)."""
-        lo = np.concatenate([self.lower, self.g_lower])
-        up = np.concatenate([self.upper, self.g_upper])
-        finite = np.minimum(
-            np.where(np.isfinite(lo), np.abs(lo), np.inf), np.where(np.isfinite(up), np.abs(up), np.inf)
-        )
-        return lo, up, 1.0 + np.where(np.isfinite(finite), finite, 0.0)
+    def scale(self) -> Array:
+        """:func:`column_scale` of this problem (computed once)."""
+        active = [lv.J for lv in self.levels if not lv.skipped]
+        return scale_of(active, self.n)
 
 
 class Backend(Protocol):
@@ -330,17 +344,65 @@ def column_scale(problem: HQPProblem) -> Array:
     changes none of the definition: bounds, rows, and the ``||x||^2`` of the damping
     and minimum-norm terms are all written in ``y``.
     """
-    n = problem.n
-    rows = [lv.J / max(float(np.sqrt(np.sum(lv.J * lv.J))), 1e-300) for _, lv in problem.active]
-    if not rows:
+    return problem.scale
+
+
+def scale_of(Js: list[Array], n: int) -> Array:
+    """:func:`column_scale` of the levels ``Js`` (each (m, n), all taking part)."""
+    if not Js:
         return np.ones(n)
-    norms = np.linalg.norm(np.vstack(rows), axis=0)
-    top = float(norms.max())
+    return np.asarray(_column_scale_kernel(tuple(Js), SCALE_SPREAD))
+
+
+@kernel
+def _column_scale_kernel(Js: tuple[Array, ...], spread: float) -> Array:
+    """:func:`column_scale` of the levels ``Js``."""
+    n = Js[0].shape[1]
+    sq = np.zeros(n)
+    for lv in range(len(Js)):
+        J = Js[lv]
+        total = np.sum(J * J)
+        w = 1.0 / max(total, 1e-300)
+        for i in range(J.shape[0]):
+            for j in range(n):
+                sq[j] += w * J[i, j] * J[i, j]
+    norms = np.sqrt(sq)
+    top = norms.max() if n else 0.0
     if top == 0.0:
         return np.ones(n)
-    norms = np.maximum(norms, SCALE_SPREAD * top)  # columns the levels barely use: bounded
+    norms = np.maximum(norms, spread * top)  # columns the levels barely use: bounded
     S = 1.0 / norms
-    return np.asarray(S / np.exp(np.mean(np.log(S))))
+    return S * np.exp(-np.log(S).sum() / n)  # geometric mean 1
+
+
+def violation(x: Array, lower: Array, upper: Array, G: Array, g_lower: Array, g_upper: Array) -> float:
+    """:meth:`HQPProblem.violation` of explicit bounds (``+-inf`` where there is none)."""
+    return float(_violation_kernel(x, lower, upper, G, g_lower, g_upper))
+
+
+@kernel
+def _violation_kernel(x: Array, lower: Array, upper: Array, G: Array, g_lower: Array, g_upper: Array) -> float:
+    """:meth:`HQPProblem.violation`: the worst of ``max(lo - v, v - up) / (1 + |finite bound|)`` over
+    ``v = [x; G x]`` (the smaller finite bound's magnitude of each row), or 0."""
+    worst = 0.0
+    for i in range(x.shape[0] + G.shape[0]):
+        if i < x.shape[0]:
+            v, lo, up = x[i], lower[i], upper[i]
+        else:
+            r = i - x.shape[0]
+            v = 0.0
+            for j in range(x.shape[0]):
+                v += G[r, j] * x[j]
+            lo, up = g_lower[r], g_upper[r]
+        gap = max(lo - v, v - up)
+        if gap > 0.0:
+            bound = np.inf
+            if np.isfinite(lo):
+                bound = abs(lo)
+            if np.isfinite(up):
+                bound = min(bound, abs(up))
+            worst = max(worst, gap / (1.0 + (bound if np.isfinite(bound) else 0.0)))
+    return worst
 
 
 def _make_backend(solver: str) -> Backend:
@@ -356,7 +418,7 @@ def _make_backend(solver: str) -> Backend:
 def _checked(result: HQPResult, problem: HQPProblem, solver: str) -> HQPResult:
     """Guard the contract: a finite x of the right shape, feasible when "ok"."""
     x = result.x
-    if x.shape != (problem.n,) or not np.all(np.isfinite(x)):
+    if x.shape != (problem.n,) or not math.isfinite(float(x.sum())):
         return HQPResult(np.zeros(problem.n), "failed", f"{solver}: returned a non-finite point", 0)
     why = infeasibility(problem, x) if result.ok else ""
     if why:
@@ -366,7 +428,7 @@ def _checked(result: HQPResult, problem: HQPProblem, solver: str) -> HQPResult:
 
 def infeasibility(problem: HQPProblem, x: Array) -> str:
     """Why a solver's ``x`` is not acceptable ("" if it is finite and feasible)."""
-    if not np.all(np.isfinite(x)):
+    if not math.isfinite(float(x.sum())):
         return "returned a non-finite point"
     gap = problem.violation(x)
     return f"returned a point violating the hard constraints by {gap:.2e}" if gap > FEASIBILITY_TOL else ""

@@ -3,9 +3,12 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
+
+from .._jit import kernel
 
 Array = NDArray[np.float64]
 
@@ -30,8 +33,7 @@ class Damping:
     max_damping: float = 1e-3
 
 
-@dataclass(frozen=True)
-class Inverse:
+class Inverse(NamedTuple):
     """A level's regularised inverse ``A^#`` (n x m) and what was done to get it."""
 
     matrix: Array
@@ -47,19 +49,107 @@ def damped_pinv(A: Array, damping: Damping, fixed: float = 0.0) -> Inverse:
     ``mu^2 = fixed^2 + mu_adaptive^2``; ``mu_adaptive`` is as described in :class:`Damping`.
     A zero or empty ``A`` gives a zero inverse.
     """
+    A = np.ascontiguousarray(A, dtype=float)
+    inv, sigma_min, rank, mu, adaptive = damped_pinv_kernel(
+        A, fixed, damping.rcond, damping.atol, damping.threshold, damping.max_damping
+    )
+    return Inverse(inv, sigma_min, rank, mu, adaptive)
+
+
+@kernel
+def damped_pinv_kernel(
+    A: Array, fixed: float, rcond: float, atol: float, threshold: float, max_damping: float
+) -> tuple[Array, float, int, float, bool]:
+    """:func:`damped_pinv` compiled: ``(A^#, sigma_min, rank, mu, adaptive)``.
+
+    The singular values come from a one-sided Jacobi SVD of ``A^T`` (n x m, m small): plane
+    rotations ``B <- B R`` make the columns of ``B = A^T U`` orthogonal, so ``A = U S W^T`` with
+    ``B = W S``; it is as accurate as LAPACK's SVD (relative accuracy of the small singular values)
+    and, at the sizes of a task level, much cheaper to call. Then
+    ``A^# = W diag(s / (s^2 + mu^2)) U^T = B diag(1 / (s^2 + mu^2)) U^T`` over the kept ``s``.
+    """
     m, n = A.shape
     if m == 0:
-        return Inverse(np.zeros((n, 0)), np.inf, 0, fixed, False)
-    U, s, Vt = np.linalg.svd(A, full_matrices=False)
-    keep = s > max(damping.rcond * (s[0] if s.size else 0.0), damping.atol)
-    k = int(np.count_nonzero(keep))
+        return np.zeros((n, 0)), np.inf, 0, fixed, False
+    B = A.T.copy()
+    U = np.eye(m)
+    for _sweep in range(60):
+        rotated = False
+        for p in range(m - 1):
+            for q in range(p + 1, m):
+                alpha = beta = gamma = 0.0
+                for i in range(n):
+                    alpha += B[i, p] * B[i, p]
+                    beta += B[i, q] * B[i, q]
+                    gamma += B[i, p] * B[i, q]
+                if gamma == 0.0 or abs(gamma) <= 1e-15 * np.sqrt(alpha * beta):
+                    continue
+                rotated = True
+                zeta = (beta - alpha) / (2.0 * gamma)
+                t = (1.0 if zeta >= 0.0 else -1.0) / (abs(zeta) + np.sqrt(1.0 + zeta * zeta))
+                c = 1.0 / np.sqrt(1.0 + t * t)
+                sn = c * t
+                for i in range(n):
+                    bp, bq = B[i, p], B[i, q]
+                    B[i, p], B[i, q] = c * bp - sn * bq, sn * bp + c * bq
+                for i in range(m):
+                    up, uq = U[i, p], U[i, q]
+                    U[i, p], U[i, q] = c * up - sn * uq, sn * up + c * uq
+        if not rotated:
+            break
+    s = np.zeros(m)
+    for j in range(m):
+        acc = 0.0
+        for i in range(n):
+            acc += B[i, j] * B[i, j]
+        s[j] = np.sqrt(acc)
+    floor = max(rcond * s.max(), atol)
+    k = 0
+    sigma_min = np.inf
+    for j in range(m):
+        if s[j] > floor:
+            k += 1
+            sigma_min = min(sigma_min, s[j])
     if k == 0:
-        return Inverse(np.zeros((n, m)), 0.0, 0, fixed, False)
-    s_k = s[:k]
-    sigma_min = float(s_k[-1])
+        return np.zeros((n, m)), 0.0, 0, fixed, False
     mu2 = fixed * fixed
-    adaptive = sigma_min < damping.threshold
+    adaptive = sigma_min < threshold
     if adaptive:
-        mu2 += damping.max_damping**2 * (1.0 - (sigma_min / damping.threshold) ** 2)
-    inv = (Vt[:k].T * (s_k / (s_k * s_k + mu2))) @ U[:, :k].T
-    return Inverse(inv, sigma_min, k, float(np.sqrt(mu2)), adaptive)
+        mu2 += max_damping * max_damping * (1.0 - (sigma_min / threshold) ** 2)
+    inv = np.zeros((n, m))
+    for j in range(m):
+        if s[j] > floor:
+            c = 1.0 / (s[j] * s[j] + mu2)
+            for a in range(n):
+                ba = B[a, j] * c
+                for b in range(m):
+                    inv[a, b] += ba * U[b, j]
+    return inv, sigma_min, k, np.sqrt(mu2), adaptive
+
+
+@kernel
+def matmul(A: Array, B: Array) -> Array:
+    """``A @ B`` by loops: at a task level's sizes cheaper than a BLAS call from compiled code."""
+    m, k = A.shape
+    n = B.shape[1]
+    C = np.zeros((m, n))
+    for i in range(m):
+        for p in range(k):
+            a = A[i, p]
+            if a != 0.0:
+                for j in range(n):
+                    C[i, j] += a * B[p, j]
+    return C
+
+
+@kernel
+def matvec(A: Array, x: Array) -> Array:
+    """``A @ x`` by loops (see :func:`matmul`)."""
+    m, k = A.shape
+    y = np.zeros(m)
+    for i in range(m):
+        acc = 0.0
+        for p in range(k):
+            acc += A[i, p] * x[p]
+        y[i] = acc
+    return y

@@ -4,14 +4,14 @@ from __future__ import annotations
 
 import dataclasses
 from collections.abc import Sequence
-from dataclasses import dataclass
-from typing import Literal
+from typing import Literal, NamedTuple
 
 import numpy as np
 
+from .._jit import kernel
 from .._validate import choice
 from ..tasks.task import TaskRecord
-from .linalg import Array, Damping, damped_pinv
+from .linalg import Array, Damping, damped_pinv_kernel, matmul, matvec
 
 Projector = Literal["exact", "paper"]
 PROJECTORS: tuple[Projector, ...] = ("exact", "paper")
@@ -19,8 +19,7 @@ PROJECTORS: tuple[Projector, ...] = ("exact", "paper")
 MIN_WEIGHT = 1e-9
 
 
-@dataclass(frozen=True)
-class LevelReport:
+class LevelReport(NamedTuple):
     """What one priority level did: its name, rank, smallest singular value and damping."""
 
     name: str
@@ -30,8 +29,7 @@ class LevelReport:
     adaptive: bool
 
 
-@dataclass(frozen=True)
-class Solution:
+class Solution(NamedTuple):
     """A hierarchy's answer: the twist ``v_e`` (6,) in R_e and one report per level."""
 
     velocity: Array
@@ -66,31 +64,75 @@ class ProjectionHierarchy:
         self.damping = Damping() if damping is None else damping
         self._undamped = dataclasses.replace(self.damping, threshold=0.0)
 
-    def solve(self, levels: Sequence[TaskRecord], n: int = 6) -> Solution:
+    def solve(self, levels: Sequence[TaskRecord], n: int = 6, velocity: bool = True) -> Solution:
         """The velocity (n,) meeting ``levels`` in priority order (first is highest).
 
         ``n`` is the number of variables, the records' number of columns (6 for a twist in R_e).
+        With ``velocity=False`` only the level reports are computed (the velocity returned is zero).
         """
+        if not levels:
+            return Solution(np.zeros(n), ())
+        # one compiled call; level l's rank, sigma_min, damping and adaptive flag land in info[l]
         v = np.zeros(n)
-        identity = np.eye(n)
-        P = identity.copy()
-        reports = []
-        for rec in levels:
-            if rec.weight < MIN_WEIGHT:
-                reports.append(LevelReport(rec.name, 0, float("nan"), float("inf"), False))
-                continue
-            fixed = rec.damping / rec.weight
-            J = rec.jacobian
-            if self.projector == "exact":
-                A = J @ P
-                inv = damped_pinv(A, self.damping, fixed)
-                v = v + inv.matrix @ (rec.target - J @ v)
-                # the null space left below excludes what this level asked for, damped or not
-                keep = damped_pinv(A, self._undamped, fixed) if inv.adaptive else inv
-                P = P - keep.matrix @ A
-            else:
-                inv = damped_pinv(J, self.damping, fixed)
-                v = v + P @ (inv.matrix @ rec.target)
-                P = P @ (identity - inv.matrix @ J)
-            reports.append(LevelReport(rec.name, inv.rank, inv.sigma_min, inv.damping, inv.adaptive))
-        return Solution(v, tuple(reports))
+        info = np.empty((len(levels), 4))
+        d = self.damping
+        _hierarchy_kernel(
+            tuple(np.ascontiguousarray(rec.jacobian) for rec in levels),
+            tuple(rec.target for rec in levels),
+            tuple(rec.damping / rec.weight if rec.weight >= MIN_WEIGHT else -1.0 for rec in levels),  # -1: skipped
+            self.projector == "exact",
+            velocity,
+            d.rcond,
+            d.atol,
+            d.threshold,
+            d.max_damping,
+            v,
+            info,
+        )
+        reports = tuple(
+            LevelReport(rec.name, int(rank), sigma, mu, adaptive > 0.0)
+            for rec, (rank, sigma, mu, adaptive) in zip(levels, info.tolist(), strict=True)
+        )
+        return Solution(v, reports)
+
+
+@kernel
+def _hierarchy_kernel(
+    Js: tuple[Array, ...],
+    targets: tuple[Array, ...],
+    fixed: tuple[float, ...],
+    exact: bool,
+    velocity: bool,
+    rcond: float,
+    atol: float,
+    threshold: float,
+    max_damping: float,
+    v: Array,
+    info: Array,
+) -> None:
+    """:meth:`ProjectionHierarchy.solve` compiled: adds the velocity to ``v`` (zeros on entry) and
+    writes, per level, ``(rank, sigma_min, damping, adaptive)`` to ``info``; ``fixed[l] < 0``: skipped."""
+    n = v.shape[0]
+    P = np.eye(n)
+    for lv in range(len(Js)):
+        Jl, x = Js[lv], targets[lv]
+        info[lv, 0], info[lv, 1], info[lv, 2], info[lv, 3] = 0.0, np.nan, np.inf, 0.0
+        if fixed[lv] < 0.0:  # weight below MIN_WEIGHT
+            continue
+        if Jl.shape[0] == 0:
+            info[lv, 1], info[lv, 2] = np.inf, fixed[lv]
+            continue
+        A = matmul(Jl, P) if exact else Jl
+        inv, sigma, rank, mu, adaptive = damped_pinv_kernel(A, fixed[lv], rcond, atol, threshold, max_damping)
+        info[lv, 0], info[lv, 1], info[lv, 2], info[lv, 3] = rank, sigma, mu, 1.0 if adaptive else 0.0
+        if exact:
+            if velocity:
+                v += matvec(inv, x - matvec(Jl, v))
+            # the null space left below excludes what this level asked for, damped or not
+            keep = inv
+            if adaptive:
+                keep = damped_pinv_kernel(A, fixed[lv], rcond, atol, 0.0, max_damping)[0]
+            P -= matmul(keep, A)
+        else:
+            v += matvec(P, matvec(inv, x))
+            P = matmul(P, np.eye(n) - matmul(inv, Jl))

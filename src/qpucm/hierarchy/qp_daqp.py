@@ -51,12 +51,15 @@ What the hierarchical mode turned out to do, checked on DAQP 0.11:
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-from typing import Any
+import math
+from typing import Any, NamedTuple
 
 import numpy as np
+from numpy.typing import NDArray
 
+from .._jit import kernel
 from .hqp import (
+    FEASIBILITY_TOL,
     Array,
     HQPProblem,
     HQPResult,
@@ -68,8 +71,10 @@ from .hqp import (
     infeasibility,
     level_label,
     require,
+    scale_of,
+    violation,
 )
-from .qp_cascade import daqp_code, with_rows
+from .qp_cascade import daqp_code
 
 RHO_SOFT = 1e-6
 """DAQP's soft-constraint weight ``rho`` in the hierarchical mode (see the module docstring)."""
@@ -82,8 +87,7 @@ LEVEL_FAILED = 3
 OK_FLAGS = (1, 2)
 
 
-@dataclass(frozen=True, eq=False)
-class Segment:
+class Segment(NamedTuple):
     """Consecutive levels solved in one hierarchical call; only the last may be damped."""
 
     levels: tuple[tuple[int, Level], ...]
@@ -109,15 +113,15 @@ def segments(problem: HQPProblem) -> list[Segment]:
     return parts
 
 
-@dataclass(frozen=True, eq=False)
-class Stack:
+class Stack(NamedTuple):
     """One DAQP problem over ``y = x / S``: ``blower <= [y; A y] <= bupper`` split by ``break_points``."""
 
     A: Array
     bupper: Array
     blower: Array
-    break_points: Array
+    break_points: NDArray[np.int32]
     S: Array
+    shape: tuple[tuple[int, ...], tuple[int, ...]]
 
     @staticmethod
     def of(problem: HQPProblem, segment: Segment, C: Array, d: Array) -> Stack:
@@ -126,42 +130,137 @@ class Stack:
         In the variables ``y = x / S`` (see :func:`column_scale`); each task level is
         divided by its norm, which changes none of its minimisers.
         """
-        n = problem.n
-        S = column_scale(problem)
-        rows = [problem.G * S, C * S]
-        upper = [problem.upper / S, problem.g_upper, d]
-        lower = [problem.lower / S, problem.g_lower, d]
-        ends = [n + problem.G.shape[0] + C.shape[0]]
-        for _, level in segment.levels:
-            r, b = _level_rows(level, S)
-            rows.append(r)
-            upper.append(b)
-            lower.append(b)
-            ends.append(ends[-1] + b.shape[0])
-        if segment.min_norm:
-            rows.append(np.diag(S))
-            upper.append(np.zeros(n))
-            lower.append(np.zeros(n))
-            ends.append(ends[-1] + n)
-        A, bu, bl = with_rows(np.vstack(rows), np.concatenate(upper), np.concatenate(lower))
-        ends[0] += A.shape[0] - sum(r.shape[0] for r in rows)  # the free row, if one was added
-        return Stack(A, bu, bl, np.array(ends, dtype=np.int32), S)
+        levels = [level for _, level in segment.levels]
+        return Stack.build(
+            problem.n,
+            [lv.J for lv in levels],
+            [lv.target for lv in levels],
+            [lv.weight for lv in levels],
+            [lv.damping for lv in levels],
+            problem.G,
+            problem.g_upper,
+            problem.g_lower,
+            problem.lower,
+            problem.upper,
+            column_scale(problem),
+            segment.min_norm,
+            C,
+            d,
+        )
+
+    @staticmethod
+    def build(
+        n: int,
+        Js: list[Array],
+        targets: list[Array],
+        weights: list[float],
+        dampings: list[float],
+        G: Array,
+        g_upper: Array,
+        g_lower: Array,
+        lower: Array,
+        upper: Array,
+        S: Array,
+        min_norm: bool,
+        C: Array | None = None,
+        d: Array | None = None,
+    ) -> Stack:
+        """The stack of the given levels (all taking part) over the hard constraints, ``C x = d``
+        in level 0 (see :meth:`of`); compiled in :func:`_assemble`."""
+        count = len(Js)
+        if count == 0:  # a placeholder level the kernel skips (it needs one to type the tuple)
+            Js, targets, weights, dampings = [np.zeros((0, n))], [np.zeros(0)], [1.0], [0.0]
+        C = np.zeros((0, n)) if C is None else C
+        d = np.zeros(0) if d is None else d
+        A, bu, bl, breaks = _assemble(
+            G, g_upper, g_lower, C, d, tuple(Js), tuple(targets), np.array(weights), np.array(dampings),
+            count, lower, upper, S, min_norm,
+        )  # fmt: skip
+        return Stack(A, bu, bl, breaks, S, (A.shape, tuple(breaks.tolist())))
 
     @property
     def signature(self) -> tuple[tuple[int, ...], tuple[int, ...]]:
         """What must match for a workspace to be updated rather than set up again."""
-        return self.A.shape, tuple(int(b) for b in self.break_points)
+        return self.shape
 
 
-def _level_rows(level: Level, S: Array) -> tuple[Array, Array]:
-    """``w J x = w t`` and, if damped, ``mu I x = 0`` (the slack norm is the level's
-    objective), in ``y = x / S`` and divided by the rows' norm."""
-    rows, rhs = level.weight * level.J * S, level.weight * level.target
-    if level.damping > 0.0:
-        rows = np.vstack([rows, level.damping * np.diag(S)])
-        rhs = np.concatenate([rhs, np.zeros(S.shape[0])])
-    c = 1.0 / max(float(np.sqrt(np.sum(rows * rows))), 1e-300)
-    return c * rows, c * rhs
+@kernel
+def _assemble(
+    G: Array,
+    g_upper: Array,
+    g_lower: Array,
+    C: Array,
+    d: Array,
+    Js: tuple[Array, ...],
+    ts: tuple[Array, ...],
+    weights: Array,
+    dampings: Array,
+    levels: int,
+    lower: Array,
+    upper: Array,
+    S: Array,
+    min_norm: bool,
+) -> tuple[Array, Array, Array, NDArray[np.int32]]:
+    """The rows and bounds of :meth:`Stack.of` in ``y = x / S``, and DAQP's break points.
+
+    Level 0: the box as simple bounds (the first ``n`` bounds), then ``G`` and ``C x = d``;
+    each level ``w J x = w t`` and, if damped, ``mu I x = 0`` (the slack norm is the level's
+    objective), divided by the rows' norm (undamped, the weight cancels); then ``I x = 0`` if
+    ``min_norm``. An empty ``A`` gets one free row (DAQP's setup needs one).
+    """
+    n = S.shape[0]
+    count = G.shape[0] + C.shape[0]
+    for lv in range(levels):
+        count += Js[lv].shape[0] + (n if dampings[lv] > 0.0 else 0)
+    if min_norm:
+        count += n
+    free = count == 0
+    rows = max(count, 1)
+    A = np.zeros((rows, n))
+    bu = np.zeros(n + rows)
+    bl = np.zeros(n + rows)
+    ends = np.zeros(levels + 1 + (1 if min_norm else 0), np.int32)
+    bu[:n] = upper / S
+    bl[:n] = lower / S
+    r = 0
+    for i in range(G.shape[0]):
+        A[r] = G[i] * S
+        bu[n + r], bl[n + r] = g_upper[i], g_lower[i]
+        r += 1
+    for i in range(C.shape[0]):
+        A[r] = C[i] * S
+        bu[n + r] = bl[n + r] = d[i]
+        r += 1
+    if free:
+        A[0, 0] = 1.0
+        bu[n], bl[n] = np.inf, -np.inf
+        r = 1
+    ends[0] = n + r
+    for lv in range(levels):
+        JS, t = Js[lv] * S, ts[lv]
+        if dampings[lv] > 0.0:
+            w, mu = weights[lv], dampings[lv]
+            c = 1.0 / max(np.sqrt(w * w * np.sum(JS * JS) + mu * mu * np.sum(S * S)), 1e-300)
+            for i in range(JS.shape[0]):
+                A[r] = c * w * JS[i]
+                bu[n + r] = bl[n + r] = c * w * t[i]
+                r += 1
+            for j in range(n):
+                A[r, j] = c * mu * S[j]  # bounds stay 0
+                r += 1
+        else:
+            c = 1.0 / max(np.sqrt(np.sum(JS * JS)), 1e-300)
+            for i in range(JS.shape[0]):
+                A[r] = c * JS[i]
+                bu[n + r] = bl[n + r] = c * t[i]
+                r += 1
+        ends[lv + 1] = n + r
+    if min_norm:
+        for j in range(n):
+            A[r, j] = S[j]
+            r += 1
+        ends[levels + 1] = n + r
+    return A, bu, bl, ends
 
 
 class Workspace:
@@ -262,6 +361,45 @@ class DaqpHierarchical:
         detail = f" but {why}" if why else ""
         solved = len(problem.levels) if index is None else index
         return failure(problem, x, "failed", f"{self.name} {label}: exit {daqp_code(flag)}{detail}", solved)
+
+
+class SingleSolve:
+    """The common case of :class:`DaqpHierarchical` in one hierarchical solve, without its layers.
+
+    For a stack whose damped levels (if any) are last (so one DAQP solve holds it all, no
+    cut): stack, solve, check. Returns None whenever anything is unusual (a damped level in
+    the middle, a DAQP exit other than optimal, an infeasible point): the caller then takes
+    the full :class:`DaqpHierarchical` path, which retries and says what failed. Same
+    definition and same workspace reuse, so the same answer.
+    """
+
+    def __init__(self) -> None:
+        self._workspace = Workspace(require("daqp", "daqp", DaqpHierarchical.name))
+
+    def solve(
+        self,
+        n: int,
+        Js: list[Array],
+        targets: list[Array],
+        weights: list[float],
+        dampings: list[float],
+        hard: tuple[Array, Array, Array, Array, Array],
+    ) -> Array | None:
+        """``x`` (n,) for the levels taking part (weight > 0, rows > 0; in priority order) under
+        ``hard = (lower, upper, G, g_lower, g_upper)``, or None (see the class docstring)."""
+        if any(mu > 0.0 for mu in dampings[:-1]):
+            return None
+        lower, upper, G, g_lower, g_upper = hard
+        min_norm = not (dampings and dampings[-1] > 0.0)
+        stack = Stack.build(
+            n, Js, targets, weights, dampings, G, g_upper, g_lower, lower, upper, scale_of(Js, n), min_norm
+        )
+        flag, x = self._workspace.solve(stack)
+        if flag not in OK_FLAGS or x is None or not math.isfinite(float(x.sum())):
+            return None
+        if violation(x, lower, upper, G, g_lower, g_upper) > FEASIBILITY_TOL:
+            return None
+        return np.clip(x, lower, upper)
 
 
 def _usable(problem: HQPProblem, flag: int, x: Array | None) -> bool:

@@ -2,12 +2,13 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 import pinocchio as pin
 from numpy.typing import ArrayLike, NDArray
 
+from .._jit import kernel
 from .._validate import finite_float, pose, positive, vector
 from .._validate import points as _points
 from ..errors import InvalidArgumentError
@@ -122,8 +123,7 @@ class Path:
         return f"{type(self).__name__}(vertices={len(self._points)}, length={self.length:.6g} m)"
 
 
-@dataclass(frozen=True, eq=False)
-class PathPoint:
+class PathPoint(NamedTuple):
     """Projection of a point onto a path.
 
     Attributes:
@@ -155,46 +155,111 @@ class PathTracker:
             raise InvalidArgumentError("path", "a qpucm.paths.Path", path)
         self.path = path
         self.window = positive("window", window)
-        self._s = 0.0
+        self._progress = np.zeros(1)  # s, in an array the compiled step updates in place
+        self._cursor = np.zeros(2, dtype=np.int64)  # segments holding s and s + window (only move forward)
+
+    def __copy__(self) -> PathTracker:
+        other = PathTracker.__new__(PathTracker)
+        other.path, other.window = self.path, self.window
+        other._progress, other._cursor = self._progress.copy(), self._cursor.copy()
+        return other
 
     @property
     def s(self) -> float:
         """Current progress along the path [m]."""
-        return self._s
+        return float(self._progress[0])
 
     def reset(self) -> None:
         """Put the progress back to the start of the path."""
-        self._s = 0.0
+        self._progress[0] = 0.0
+        self._cursor[:] = 0
 
     def project(self, p: ArrayLike) -> PathPoint:
         """Project ``p`` (3,) [m], in R_r, onto the window ahead; advance and return the progress."""
-        q = vector("p", p, 3)
+        return self._project(vector("p", p, 3))
+
+    def _project(self, q: NDArray[np.float64]) -> PathPoint:
+        """:meth:`project` of a validated point."""
         path = self.path
-        arc, lens, dirs, pts = path._arc, path._lens, path._dirs, path._points
-        nseg = len(lens)
-        s0 = self._s
-        s1 = min(s0 + self.window, path.length)
-        i0 = path._segment(s0)
-        i1 = path._segment(s1) + 1
-        a, d, sa = pts[i0:i1], dirs[i0:i1], arc[i0:i1]
-        # distance along each segment of the projection, clamped to the segment and the window
-        u = np.einsum("ij,ij->i", q - a, d)
-        u = np.clip(u, np.maximum(s0 - sa, 0.0), np.minimum(s1 - sa, lens[i0:i1]))
-        dist = np.linalg.norm(q - a - u[:, None] * d, axis=1)
-        k = int(np.flatnonzero(dist <= dist.min() + 1e-12)[-1])
-        seg = i0 + k
-        if u[k] >= lens[seg] - _DUPLICATE_TOL:  # clamped at the segment's end vertex
-            s = float(arc[seg + 1])
-            point = pts[seg + 1].copy()
-            if seg + 1 < nseg:
-                seg += 1
-        else:
-            s = float(sa[k] + u[k])
-            point = a[k] + u[k] * d[k]
-        s = max(s, s0)
-        self._s = s
-        at_end = s >= path.length - _END_TOL
-        return PathPoint(s=s, point=point, tangent=dirs[seg].copy(), segment=seg, at_end=at_end)
+        out = np.empty(8)
+        track(q, path._points, path._dirs, path._lens, path._arc, self.window, self._progress, self._cursor, out)
+        s, seg, at_end = out[0], int(out[1]), out[2] > 0.0
+        return PathPoint(s=s, point=out[3:6], tangent=path._dirs[seg].copy(), segment=seg, at_end=at_end)
+
+
+@kernel
+def track(
+    q: NDArray[np.float64],
+    pts: NDArray[np.float64],
+    dirs: NDArray[np.float64],
+    lens: NDArray[np.float64],
+    arc: NDArray[np.float64],
+    window: float,
+    progress: NDArray[np.float64],
+    cursor: NDArray[np.int64],
+    out: NDArray[np.float64],
+) -> None:
+    """:meth:`PathTracker.project` compiled. Updates ``progress[0]`` (s) and ``cursor`` (the
+    segments holding s and s + window) in place; writes ``(s, segment, at_end, point)`` to ``out``.
+
+    The nearest point of the window ``[s, s + window]`` wins (:func:`_nearest_in_window`); a
+    projection clamped at a segment's end vertex is handed to the next segment (same point, the
+    next tangent), so a tip does not stall at a sharp corner; progress never decreases.
+    """
+    nseg = lens.shape[0]
+    length = arc[nseg]
+    s0 = progress[0]
+    s1 = min(s0 + window, length)
+    i0 = cursor[0]
+    while i0 < nseg - 1 and arc[i0 + 1] <= s0:
+        i0 += 1
+    i1 = max(cursor[1], i0)
+    while i1 < nseg - 1 and arc[i1 + 1] <= s1:
+        i1 += 1
+    cursor[0], cursor[1] = i0, i1
+    seg, u = _nearest_in_window(q, pts, dirs, lens, i0, i1 + 1, s0 - arc[i0], s1 - arc[i1])
+    if u >= lens[seg] - _DUPLICATE_TOL:  # clamped at the segment's end vertex
+        s = arc[seg + 1]
+        point = pts[seg + 1].copy()
+        if seg + 1 < nseg:
+            seg += 1
+    else:
+        s = arc[seg] + u
+        point = pts[seg] + u * dirs[seg]
+    s = max(s, s0)
+    progress[0] = s
+    out[0], out[1], out[2] = s, seg, 1.0 if s >= length - _END_TOL else 0.0
+    out[3:6] = point
+
+
+@kernel
+def _nearest_in_window(
+    q: NDArray[np.float64],
+    pts: NDArray[np.float64],
+    dirs: NDArray[np.float64],
+    lens: NDArray[np.float64],
+    i0: int,
+    i1: int,
+    first_from: float,
+    last_to: float,
+) -> tuple[int, float]:
+    """The segment of ``i0 .. i1 - 1`` nearest to ``q`` and the distance ``u`` along it of the
+    nearest point; the first segment is searched from ``first_from`` on, the last one up to
+    ``last_to`` (the window). Ties go to the furthest-along segment."""
+    best, seg, u_best = np.inf, i0, 0.0
+    for i in range(i0, i1):
+        wx, wy, wz = q[0] - pts[i, 0], q[1] - pts[i, 1], q[2] - pts[i, 2]
+        u = wx * dirs[i, 0] + wy * dirs[i, 1] + wz * dirs[i, 2]
+        u = min(max(u, 0.0), lens[i])
+        if i == i0:
+            u = max(u, first_from)
+        if i == i1 - 1:
+            u = min(u, last_to)
+        ex, ey, ez = wx - u * dirs[i, 0], wy - u * dirs[i, 1], wz - u * dirs[i, 2]
+        dist = ex * ex + ey * ey + ez * ez
+        if dist <= best:
+            best, seg, u_best = dist, i, u
+    return seg, u_best
 
 
 __all__ = ["Path", "PathPoint", "PathTracker"]

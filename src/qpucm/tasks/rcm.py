@@ -6,11 +6,15 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import ArrayLike
 
+from .._jit import kernel
 from .._validate import positive
+from ..geometry import vec3
 from ..geometry.incision import COINCIDENT, IncisionGeometry, incision_geometry
 from ..geometry.tool import Tool
 from .incision_point import as_incision_frame
 from .task import Array, Task, TaskRecord, orthonormal_complement
+
+_AXES = np.eye(3)
 
 
 def alignment_jacobian(g: IncisionGeometry) -> Array:
@@ -23,17 +27,69 @@ def alignment_jacobian(g: IncisionGeometry) -> Array:
     ``L_uet' = (I - u_et' u_et'^T) L_et' / ||V_et'||`` (eq 14). When ``p_t'`` is at
     ``O_e`` the last one takes its limit ``kappa/2 k_t^T A / (1 - d . kappa)``.
     """
+    return alignment_rows(g, _AXES)
+
+
+def alignment_rows(g: IncisionGeometry, basis: Array) -> Array:
+    """``b^T L_ercm`` for each unit row ``b`` of ``basis`` (k x 3), k x 6 (see :func:`_alignment_rows`)."""
     if g.r_norm < COINCIDENT:
-        return np.zeros((3, 6))
-    u, up = g.u_er, g.u_et
-    L_uer = (g.A - np.outer(u, u @ g.A)) / g.r_norm
-    kA = g.proj.tangent @ g.A / g.denominator  # s_t rate per unit twist (eq 38)
-    if g.p_norm < COINCIDENT:
-        L_uet = np.outer(0.5 * g.proj.curvature, kA)
+        return np.zeros((len(basis), 6))
+    return _alignment_rows(*_inputs(g), np.ascontiguousarray(basis, dtype=float))
+
+
+def _inputs(g: IncisionGeometry) -> tuple[Array, Array, Array, Array, Array, float, float, float]:
+    return g.u_er, g.u_et, g.r, g.proj.tangent, g.proj.curvature, g.r_norm, g.p_norm, g.denominator
+
+
+@kernel
+def _cross(a: Array, b: Array) -> Array:
+    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
+
+
+@kernel
+def _alignment_rows(
+    u: Array, up: Array, r: Array, k: Array, kappa: Array, r_norm: float, p_norm: float, den: float, basis: Array
+) -> Array:
+    """Rows ``b^T L_ercm`` in closed form.
+
+    With ``A = -(I, -[V_er]x)`` and ``V_er = ||V_er|| u_er``, ``L_uer = (-(I - u_er u_er^T) / ||V_er||, [u_er]x)``
+    and ``k_t^T A = (-k_t, k_t x V_er)``; writing ``L_uet' = w (k_t^T A) / (1 - d . kappa)``
+    (``w = (k_t - (u_et'.k_t) u_et') / ||V_et'||``, or ``kappa / 2`` at ``O_e``), row ``b`` of
+    ``[u_et']x L_uer - [u_er]x L_uet'`` is, with ``c = b x u_et'`` and ``g = b . (u_er x w) / (1 - d . kappa)``::
+
+        ( -(c - (c . u_er) u_er) / ||V_er|| + g k_t ,   c x u_er - g k_t x V_er )
+    """
+    if p_norm < COINCIDENT:
+        w = 0.5 * kappa
     else:
-        dk = g.proj.tangent - (up @ g.proj.tangent) * up
-        L_uet = np.outer(dk / g.p_norm, kA)
-    return pin.skew(up) @ L_uer - pin.skew(u) @ L_uet
+        w = (k - np.dot(up, k) * up) / p_norm
+    m = _cross(u, w) / den
+    kr = _cross(k, r)
+    rows = np.zeros((basis.shape[0], 6))
+    for i in range(basis.shape[0]):
+        b = basis[i]
+        c = _cross(b, up)
+        gb = np.dot(b, m)
+        rows[i, :3] = gb * k - (c - np.dot(c, u) * u) / r_norm
+        rows[i, 3:] = _cross(c, u) - gb * kr
+    return rows
+
+
+@kernel
+def _reduced_record(
+    u: Array, up: Array, r: Array, k: Array, kappa: Array, r_norm: float, p_norm: float, den: float
+) -> tuple[Array, Array]:
+    """``(B^T L_ercm, B^T e_rcm)`` with ``B = (b1, b2 = u x b1)`` normal to ``u_er``; ``b1`` is the
+    coordinate axis least aligned with ``u_er``, made normal to it (as :func:`orthonormal_complement`)."""
+    i = int(np.argmin(np.abs(u)))
+    b1 = -u[i] * u
+    b1[i] += 1.0
+    b1 /= np.sqrt(np.dot(b1, b1))
+    basis = np.empty((2, 3))
+    basis[0] = b1
+    basis[1] = _cross(u, b1)
+    e = _cross(up, u)
+    return _alignment_rows(u, up, r, k, kappa, r_norm, p_norm, den, basis), basis @ e
 
 
 def reduced_alignment(g: IncisionGeometry, L: Array, e: Array) -> tuple[Array, Array]:
@@ -48,6 +104,13 @@ def reduced_alignment(g: IncisionGeometry, L: Array, e: Array) -> tuple[Array, A
         return np.zeros((0, 6)), np.zeros(0)
     B = orthonormal_complement(g.u_er)
     return B.T @ L, B.T @ e
+
+
+def reduced_alignment_record(g: IncisionGeometry) -> tuple[Array, Array]:
+    """``(B^T L_ercm, B^T e_rcm)`` of :func:`reduced_alignment`, computed directly (2 rows)."""
+    if g.r_norm < COINCIDENT:
+        return np.zeros((0, 6)), np.zeros(0)
+    return _reduced_record(*_inputs(g))
 
 
 class RCMTask(Task):
@@ -78,7 +141,7 @@ class RCMTask(Task):
     def error(self, oMe: pin.SE3) -> Array:
         """``e_rcm = u_et' x u_er`` (eq 11), in R_e."""
         g = self.geometry(oMe)
-        return np.cross(g.u_et, g.u_er)
+        return vec3.cross_array(g.u_et, g.u_er)
 
     def jacobian(self, oMe: pin.SE3) -> Array:
         """``L_ercm`` (eq 13 with the errata), 3x6."""
@@ -86,6 +149,5 @@ class RCMTask(Task):
 
     def evaluate(self, oMe: pin.SE3, geometry: IncisionGeometry | None = None) -> TaskRecord:
         g = self.geometry(oMe) if geometry is None else geometry
-        e = np.cross(g.u_et, g.u_er)
-        J, e2 = reduced_alignment(g, alignment_jacobian(g), e)
+        J, e2 = reduced_alignment_record(g)
         return TaskRecord(self.name, e2, J, -self.lam * e2, status=g.status)

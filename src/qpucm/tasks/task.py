@@ -13,17 +13,18 @@ backend: a hierarchy stacks their records.
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
-from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 import pinocchio as pin
 from numpy.typing import NDArray
 
+from ..geometry import vec3
+
 Array = NDArray[np.float64]
 
 
-@dataclass(frozen=True)
-class Bounds:
+class Bounds(NamedTuple):
     """Inequality rows ``lower <= G v_e <= upper`` (``G``: k x 6; entries may be +-inf)."""
 
     G: Array
@@ -31,8 +32,7 @@ class Bounds:
     upper: Array
 
 
-@dataclass(frozen=True)
-class TaskRecord:
+class TaskRecord(NamedTuple):
     """One task evaluated at one state: all a backend reads.
 
     Attributes:
@@ -92,4 +92,4 @@ def orthonormal_complement(u: Array) -> Array:
     a[int(np.argmin(np.abs(u)))] = 1.0
     b1 = a - (a @ u) * u
     b1 /= np.linalg.norm(b1)
-    return np.column_stack((b1, np.cross(u, b1)))
+    return np.column_stack((b1, vec3.cross_array(u, b1)))

@@ -8,9 +8,10 @@ from numpy.typing import ArrayLike
 
 from .._validate import non_negative, positive
 from ..errors import InvalidArgumentError
+from ..geometry import vec3
 from ..geometry.incision import COINCIDENT, IncisionGeometry
 from ..geometry.tool import Tool
-from .rcm import RCMTask, alignment_jacobian, reduced_alignment
+from .rcm import RCMTask, reduced_alignment_record
 from .task import Array, Bounds, TaskRecord
 from .ucm_weight import UCMWeight, WeightKind
 
@@ -76,13 +77,13 @@ class UCMTask(RCMTask):
     def _distance_row(g: IncisionGeometry) -> Array:
         if g.d_norm < COINCIDENT:
             return np.zeros(6)  # the norm is not differentiable on the centre line
-        return (g.d / g.d_norm) @ g.A
+        n = vec3.scaled(vec3.of(g.d), 1.0 / g.d_norm)
+        return np.array((-n[0], -n[1], -n[2], *vec3.cross(n, vec3.of(g.r))))  # n^T A, A = (-I, [V_er]x)
 
     def evaluate(self, oMe: pin.SE3, geometry: IncisionGeometry | None = None) -> TaskRecord:
         g = self.geometry(oMe) if geometry is None else geometry
         alpha = self.weight(g.d_norm)
-        e = np.cross(g.u_et, g.u_er)
-        J, e2 = reduced_alignment(g, alignment_jacobian(g), e)
+        J, e2 = reduced_alignment_record(g)
         bounds = Bounds(
             self._distance_row(g)[None, :],
             np.array([-np.inf]),
