@@ -12,6 +12,7 @@ from .errors import InvalidArgumentError, QpucmError, UnknownNameError
 from .geometry import CurvedTool, SplineTool, StraightTool, Tool, ToolPoint
 from .hierarchy import ProjectionHierarchy
 from .scenario import PaperFigures, Scenario, aligned_start
+from .sensor import PoseSensor
 from .sim import Result, Trajectory, simulate
 from .tasks import ApproachTask, PathFollowingTask, RCMTask, TaskRecord, UCMTask
 
@@ -26,6 +27,7 @@ __all__ = [
     "InvalidArgumentError",
     "PaperFigures",
     "PathFollowingTask",
+    "PoseSensor",
     "ProjectionHierarchy",
     "QpucmError",
     "RCMTask",

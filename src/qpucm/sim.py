@@ -13,12 +13,14 @@ import numpy as np
 import pinocchio as pin
 
 from .controller import Backend, Controller
+from .errors import InvalidArgumentError
 from .hierarchy import Projector
 
 if TYPE_CHECKING:
     from .robots import Robot
 from .metrics import compute_metrics
 from .scenario import Scenario
+from .sensor import PoseSensor, errors_at
 from .tasks.task import Array
 
 
@@ -109,6 +111,7 @@ def simulate(
     solver: str | None = None,
     projector: Projector = "exact",
     progress: Callable[[int, int], None] | None = None,
+    sensor: PoseSensor | None = None,
 ) -> Result:
     """Run ``scenario`` from its start until the path's end or ``scenario.duration``.
 
@@ -117,8 +120,15 @@ def simulate(
     ``scenario.start``. Returns a :class:`Result`; ``Result.metrics`` summarises the
     inside phase (see :func:`~qpucm.metrics.compute_metrics`). ``progress(k, n_max)`` is
     called after each step ``k`` (n_max: the step count at the time limit).
+
+    With a ``sensor`` (no robot only), the controller steps on ``sensor.measure(t, oMe)``
+    (a held, noisy, late camera frame) while the trajectory logs the true pose and its errors.
     """
+    if sensor is not None and (robot is not None or not isinstance(sensor, PoseSensor)):
+        raise InvalidArgumentError("sensor", "None, or a qpucm.PoseSensor in a run without a robot", sensor)
     ctrl = Controller(scenario, backend=backend, solver=solver, robot=robot, projector=projector)
+    if sensor is not None:
+        sensor.reset()
     dt = scenario.dt
     n_max = int(np.ceil(scenario.duration / dt)) + 1
     state = ctrl.start_state
@@ -129,9 +139,9 @@ def simulate(
     notes: Counter[str] = Counter()
     completed = False
     for k in range(n_max):
-        cmd = ctrl.step(state)
-        oMe = cmd.oMe
-        e = cmd.errors
+        cmd = ctrl.step(state if sensor is None else sensor.measure(k * dt, state))
+        oMe = cmd.oMe if sensor is None else state
+        e = cmd.errors if sensor is None else errors_at(ctrl, state)
         rows.append(
             (
                 k * dt,
