@@ -1,4 +1,4 @@
-"""Command line: ``qpucm list | run | compare | tables``.
+"""Command line: ``qpucm list | run | compare | view | tables | serve-sim | drive``.
 
 Exit codes: 0 success, 2 bad usage or bad input, 1 a run that failed (did not reach
 the end of its path, or raised). Errors are one line; ``--debug`` adds the traceback.
@@ -8,7 +8,11 @@ from __future__ import annotations
 
 import argparse
 import json
+import logging
+import math
+import os
 import pathlib
+import signal
 import sys
 import traceback
 from collections.abc import Sequence
@@ -17,6 +21,7 @@ from typing import Any
 from tqdm import tqdm
 
 from . import scenarios
+from ._validate import non_negative
 from .errors import InvalidArgumentError, QpucmError
 from .hierarchy import BACKENDS, PROJECTORS, SOLVERS
 from .replay import run_record
@@ -24,6 +29,7 @@ from .report import format_number, metric, rows_for, table
 from .robots import ROBOTS
 from .scenario import Scenario
 from .scenario_file import load_any
+from .sensor import PoseSensor
 from .sim import Result, simulate
 
 # Scenario fields a user may override from the command line, with their units.
@@ -37,7 +43,45 @@ OVERRIDES = {
     "d_cri": "UCM critical radius [m]",
     "dt": "control period [s]",
     "duration": "time limit [s]",
+    "approach_tolerance": "the inside phase starts when the tip is this close to the incision [m]",
+    "angle_tolerance": "... and the RCM angle below this [rad]",
 }
+
+
+def _add_camera(p: argparse.ArgumentParser) -> None:
+    """The camera-feedback options (a :class:`~qpucm.sensor.PoseSensor`), shared by run and drive."""
+    g = p.add_argument_group("camera feedback (no robot): the controller sees a held, noisy, late pose")
+    g.add_argument("--camera-rate", type=float, help="frame rate [Hz] (e.g. 20, as in the paper); off if not given")
+    g.add_argument("--camera-noise-mm", type=float, default=0.0, help="position noise, std per axis [mm]")
+    g.add_argument("--camera-noise-deg", type=float, default=0.0, help="orientation noise, std per axis [deg]")
+    g.add_argument("--camera-latency", type=float, default=0.0, help="capture to availability [s]")
+    g.add_argument("--camera-seed", type=int, default=0, help="seed of the noise")
+
+
+def _sensor(args: argparse.Namespace) -> PoseSensor | None:
+    if args.camera_rate is None:
+        return None
+    return PoseSensor(
+        rate=args.camera_rate,
+        position_noise=1e-3 * non_negative("--camera-noise-mm", args.camera_noise_mm),
+        orientation_noise=math.radians(non_negative("--camera-noise-deg", args.camera_noise_deg)),
+        latency=non_negative("--camera-latency", args.camera_latency),
+        seed=args.camera_seed,
+    )
+
+
+def _secret(path: pathlib.Path | None) -> bytes | None:
+    """The shared secret: the file's content (stripped), else $QPUCM_LINK_SECRET, else None."""
+    if path is not None:
+        try:
+            secret = path.read_bytes().strip()
+        except OSError as exc:
+            raise InvalidArgumentError("--secret-file", "a readable file", str(path)) from exc
+        if not secret:
+            raise InvalidArgumentError("--secret-file", "a file holding a non-empty secret", str(path))
+        return secret
+    env = os.environ.get("QPUCM_LINK_SECRET")
+    return env.encode() if env else None
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -61,6 +105,48 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--single", action="store_true", help="only the scenario's defaults, not the paper's sweep")
     for name, text in OVERRIDES.items():
         run.add_argument(f"--{name.replace('_', '-')}", dest=name, type=float, help=text)
+    _add_camera(run)
+
+    serve = sub.add_parser("serve-sim", help="a simulated robot behind the TCP link (one controller at a time)")
+    serve.add_argument("--robot", choices=("none", *ROBOTS), default="none", help="robot model (default none)")
+    serve.add_argument("--host", default="127.0.0.1", help="address to bind (default 127.0.0.1, loopback only)")
+    serve.add_argument("--port", type=int, default=5555, help="TCP port (default 5555; 0: any free port)")
+    serve.add_argument("--rate", type=float, default=1000.0, help="integration rate [Hz] (default 1000)")
+    serve.add_argument("--state-rate", type=float, default=200.0, help="published state rate [Hz] (default 200)")
+    serve.add_argument(
+        "--watchdog",
+        type=float,
+        help="stop after this long without a valid command [s] (default 3 control periods of the client)",
+    )
+    serve.add_argument("--lockstep", action="store_true", help="integrate one control period per command")
+    serve.add_argument(
+        "--secret-file",
+        type=pathlib.Path,
+        help="require the HMAC of the hello with this secret (or set QPUCM_LINK_SECRET)",
+    )
+    serve.add_argument("--max-linear-speed", type=float, default=0.05, help="no robot: largest |v| [m/s]")
+    serve.add_argument("--max-angular-speed", type=float, default=1.0, help="no robot: largest |omega| [rad/s]")
+
+    drive = sub.add_parser("drive", help="run a scenario's controller against a robot server over TCP")
+    drive.add_argument("scenario", help="a built-in scenario name or a scenario file (.toml)")
+    drive.add_argument("--host", default="127.0.0.1", help="the server (default 127.0.0.1)")
+    drive.add_argument("--port", type=int, default=5555, help="its port (default 5555)")
+    drive.add_argument("--backend", choices=BACKENDS, help="hierarchy backend (default projection)")
+    drive.add_argument("--solver", choices=SOLVERS, help="QP solver of the hqp backend")
+    drive.add_argument("--robot", choices=("none", *ROBOTS), help="robot model (must match the server's)")
+    drive.add_argument("--projector", choices=PROJECTORS, help="projector of the projection backend")
+    drive.add_argument("--out", default="out/drive", type=pathlib.Path, help="output folder (default out/drive)")
+    drive.add_argument("--secret-file", type=pathlib.Path, help="shared secret for the hello's HMAC")
+    drive.add_argument(
+        "--deadline-periods",
+        type=float,
+        default=5.0,
+        help="a command is void this many control periods after its state (default 5)",
+    )
+    drive.add_argument("--reconnect-timeout", type=float, default=10.0, help="give up reconnecting after [s]")
+    for name, text in OVERRIDES.items():
+        drive.add_argument(f"--{name.replace('_', '-')}", dest=name, type=float, help=text)
+    _add_camera(drive)
 
     compare = sub.add_parser("compare", help="run one scenario with several backends: one table, overlaid plots")
     compare.add_argument("scenario", help="a built-in scenario name or a scenario file (.toml)")
@@ -117,6 +203,7 @@ def _run(args: argparse.Namespace) -> int:
         "solver": args.solver or defaults.solver,
         "robot": None if robot == "none" else robot,
         "projector": args.projector or defaults.projector,
+        "sensor": _sensor(args),
     }
     swept = base.paper.parameter if base.paper is not None else ""
     values = base.variants.get(swept, ()) if swept and swept not in overrides and not args.single else ()
@@ -133,6 +220,78 @@ def _run(args: argparse.Namespace) -> int:
     print(table(rows_for(results)))
     print("\nwrote " + ", ".join(str(p) for p in written))
     return 0 if all(r.completed for r in results) else 1
+
+
+def _serve_sim(args: argparse.Namespace) -> int:
+    from .link.server import SimServer
+
+    if not 0 <= args.port <= 65535:
+        raise InvalidArgumentError("--port", "an integer in 0 .. 65535", args.port)
+    logging.basicConfig(level=logging.INFO, stream=sys.stderr, format="%(asctime)s %(name)s %(levelname)s %(message)s")
+    secret = _secret(args.secret_file)
+    if args.host not in ("127.0.0.1", "localhost", "::1") and secret is None:
+        logging.getLogger("qpucm.serve-sim").warning("binding %s without a shared secret", args.host)
+    server = SimServer(
+        args.robot,
+        host=args.host,
+        port=args.port,
+        rate=args.rate,
+        state_rate=args.state_rate,
+        watchdog=args.watchdog,
+        lockstep=args.lockstep,
+        secret=secret,
+        max_linear_speed=args.max_linear_speed,
+        max_angular_speed=args.max_angular_speed,
+    )
+    signal.signal(signal.SIGTERM, lambda *_: server.stop_serving())
+    try:
+        server.serve_forever()
+    except KeyboardInterrupt:
+        pass
+    finally:
+        server.close()
+    return 0
+
+
+def _drive(args: argparse.Namespace) -> int:
+    from .link.client import drive
+
+    logging.basicConfig(level=logging.INFO, stream=sys.stderr, format="%(asctime)s %(name)s %(levelname)s %(message)s")
+    overrides = {k: getattr(args, k) for k in OVERRIDES if getattr(args, k) is not None}
+    sc, defaults = load_any(args.scenario, overrides)
+    robot = args.robot or defaults.robot or "none"
+    options: dict[str, Any] = {
+        "backend": args.backend or defaults.backend,
+        "solver": args.solver or defaults.solver,
+        "robot": None if robot == "none" else robot,
+        "projector": args.projector or defaults.projector,
+    }
+    sensor, secret = _sensor(args), _secret(args.secret_file)
+    with tqdm(desc=f"{sc.name} over {args.host}:{args.port}", unit="step", file=sys.stderr, mininterval=0.5) as bar:
+
+        def progress(k: int, total: int) -> None:
+            bar.total = total
+            bar.update(k - bar.n)
+
+        r = drive(
+            sc,
+            args.host,
+            args.port,
+            sensor=sensor,
+            secret=secret,
+            deadline_periods=args.deadline_periods,
+            reconnect_timeout=args.reconnect_timeout,
+            progress=progress,
+            **options,
+        )
+        bar.set_postfix_str("done" if r.completed else "not done")
+    record = run_record(args.scenario, overrides, options["backend"], options["robot"])
+    written = _write(r, args.out, record)
+    paper = sc.paper
+    print(f"\n{sc.name} over the link: ours / paper ({paper.source if paper else 'no paper figures'})")
+    print(table(rows_for([r])))
+    print("\nwrote " + ", ".join(str(p) for p in written))
+    return 0 if r.completed else 1
 
 
 def _parse_backends(text: str) -> list[dict[str, Any]]:
@@ -229,7 +388,14 @@ def _tables(args: argparse.Namespace) -> int:
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``qpucm`` command."""
     args = _parser().parse_args(argv)
-    commands = {"run": _run, "compare": _compare, "view": _view, "tables": _tables}
+    commands = {
+        "run": _run,
+        "compare": _compare,
+        "view": _view,
+        "tables": _tables,
+        "serve-sim": _serve_sim,
+        "drive": _drive,
+    }
     try:
         if args.command == "list":
             for name in scenarios.names():

@@ -7,7 +7,7 @@ import os
 from collections import Counter
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, cast
 
 import numpy as np
 import pinocchio as pin
@@ -140,7 +140,7 @@ def simulate(
     completed = False
     for k in range(n_max):
         cmd = ctrl.step(state if sensor is None else sensor.measure(k * dt, state))
-        oMe = cmd.oMe if sensor is None else state
+        oMe = cmd.oMe if sensor is None else cast(pin.SE3, state)  # the true pose (no robot)
         e = cmd.errors if sensor is None else errors_at(ctrl, state)
         rows.append(
             (
