@@ -9,6 +9,7 @@ it waits for a fresh state and computes a new command from it.
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import math
 import selectors
@@ -68,12 +69,14 @@ class LinkClient:
         self.errors: list[P.Error] = []
         self._reader = P.FrameReader()
         self._pending: list[P.Message] = []
+        self._eof = False
 
     def connect(self) -> P.Hello:
         """Connect and exchange hellos; returns the server's. Raises :class:`LinkError` or ``OSError``."""
         self.close()
         self._reader = P.FrameReader()
         self._pending = []
+        self._eof = False
         sock = socket.create_connection((self.host, self.port), timeout=self.timeout)
         sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
         self.sock = sock
@@ -89,8 +92,7 @@ class LinkClient:
             if self.secret is None:
                 self.close()
                 raise LinkError("auth", "the server asks for a shared secret (--secret-file)")
-            hello = P.Hello(**{**_fields(hello), "auth": b""})
-            hello = P.Hello(**{**_fields(hello), "auth": P.auth_tag(self.secret, first.nonce, hello)})
+            hello = dataclasses.replace(hello, auth=P.auth_tag(self.secret, first.nonce, hello))
         self.send(hello)
         self.server_hello = first
         return first
@@ -113,11 +115,16 @@ class LinkClient:
 
     def receive(self, timeout: float) -> list[P.Message]:
         """Every message that arrives within ``timeout`` [s] (at least one unless it times out),
-        plus any already buffered. Raises ``ConnectionError`` when the server closes the link."""
+        plus any already buffered. Raises ``ConnectionError`` once the server has closed the link
+        and every message sent before the close has been returned."""
         out = self._pending
         self._pending = []
         if self.sock is None:
             raise ConnectionError("not connected")
+        if self._eof:
+            if out:
+                return out
+            raise ConnectionError("the server closed the link")
         end = time.monotonic() + timeout
         with selectors.DefaultSelector() as sel:
             sel.register(self.sock, selectors.EVENT_READ)
@@ -127,12 +134,15 @@ class LinkClient:
                     break
                 data = self.sock.recv(65536)
                 if not data:
-                    self._pending = out
+                    self._eof = True
+                    if out:
+                        break
                     raise ConnectionError("the server closed the link")
-                out += [P.decode(p) for p in self._reader.feed(data)]
-        for m in out:
-            if isinstance(m, P.Error):
-                self.errors.append(m)
+                for payload in self._reader.feed(data):
+                    m = P.decode(payload)
+                    if isinstance(m, P.Error):
+                        self.errors.append(m)
+                    out.append(m)
         return out
 
     def _next(self, timeout: float) -> P.Message:
@@ -165,10 +175,6 @@ class LinkClient:
                 return best
             if best is None and time.monotonic() >= end:
                 raise TimeoutError(f"no fresh state within {timeout} s")
-
-
-def _fields(hello: P.Hello) -> dict[str, Any]:
-    return {k: getattr(hello, k) for k in hello.__dataclass_fields__}
 
 
 def drive(

@@ -177,6 +177,7 @@ class SimServer:
         self._t0 = time.monotonic()
         self._client: _Client | None = None
         self._nonce = b""
+        self._first_state_seq = 0
         self._running = False
         # the robot's command state
         self._velocity = np.zeros(self.sim.size)
@@ -318,7 +319,7 @@ class SimServer:
             command_seq=self._last_seq,
         )
         c = self._client
-        if c is None or c.hello is None:
+        if c is None or c.hello is None or c.broken:
             return
         if len(c.outbuf) > _MAX_OUTBUF:
             c.dropped_states += 1
@@ -420,10 +421,12 @@ class SimServer:
         """Stop the robot, log the fault, tell the client (and close its connection if ``close``)."""
         self.faults[code] = self.faults.get(code, 0) + 1
         peer = self._client.peer if self._client is not None else "-"
+        if self._client is not None and code == "disconnected":
+            self._client.broken = True  # nothing more can reach the peer
         log.warning("FAULT %s from %s: %s", code, peer, text)
         self._stop(code, 0.0, text)
         c = self._client
-        if c is not None and not c.broken and code not in ("disconnected", "truncated"):
+        if c is not None and not c.broken:
             c.outbuf += P.encode(P.Error(code, text))
         if close:
             self._drop_client()
@@ -461,6 +464,7 @@ class SimServer:
             self.sim.initialised = True
         c.hello = hello
         self._last_seq = -1
+        self._first_state_seq = self._state_seq + 1
         log.info("controller %s: hello ok, dt %g s, watchdog %.0f ms", c.peer, hello.dt, 1e3 * self.watchdog)
         self._publish(self.now())
 
@@ -476,6 +480,13 @@ class SimServer:
         if bad is not None:
             self._fault(bad[0], bad[1], close=False)
             return
+        if self._last_seq < 0:
+            log.info(
+                "first command seq=%d answers state %d; states of this connection start at %d",
+                cmd.seq,
+                cmd.state_seq,
+                self._first_state_seq,
+            )
         self._last_seq = cmd.seq
         self._velocity = np.array(cmd.velocity)
         self._active, self._active_since = cmd, t

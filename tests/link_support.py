@@ -1,0 +1,112 @@
+"""Helpers of the link tests: a ``qpucm serve-sim`` subprocess and a protocol-level test client."""
+
+from __future__ import annotations
+
+import pathlib
+import re
+import subprocess
+import sys
+import time
+from collections.abc import Callable
+
+import pinocchio as pin
+
+from qpucm.link import protocol as P
+from qpucm.link.client import LinkClient
+
+# the console script installed beside this interpreter (pip install -e .), else the module
+_SCRIPT = pathlib.Path(sys.executable).with_name("qpucm")
+COMMAND = [str(_SCRIPT)] if _SCRIPT.is_file() else [sys.executable, "-m", "qpucm"]
+
+#: Scheduling slack [s] allowed on top of a stated bound for what is measured on a wall clock
+#: across processes (two shared cores): generous, but far below the faults' own time scales.
+SLACK = 0.5
+
+
+class ServerProcess:
+    """``qpucm serve-sim ARGS --port 0`` in a subprocess, its log (stderr) in a file."""
+
+    def __init__(self, log: pathlib.Path, *args: str, port: int = 0) -> None:
+        self.log_path = log
+        self._log = open(log, "w", encoding="utf-8")  # noqa: SIM115 - closed in stop()
+        self.proc = subprocess.Popen([*COMMAND, "serve-sim", "--port", str(port), *args], stderr=self._log)
+        end = time.monotonic() + 60
+        while time.monotonic() < end:
+            m = re.search(r"listening on 127\.0\.0\.1:(\d+)", self.log())
+            if m:
+                self.port = int(m.group(1))
+                return
+            if self.proc.poll() is not None:
+                raise RuntimeError("serve-sim exited: " + self.log())
+            time.sleep(0.05)
+        raise RuntimeError("serve-sim did not start: " + self.log())
+
+    def log(self) -> str:
+        return self.log_path.read_text(encoding="utf-8")
+
+    def alive(self) -> bool:
+        return self.proc.poll() is None
+
+    def stop(self) -> int:
+        self.proc.terminate()
+        try:
+            code = self.proc.wait(10)
+        except subprocess.TimeoutExpired:
+            self.proc.kill()
+            code = self.proc.wait(10)
+        self._log.close()
+        return code
+
+
+START = pin.SE3.Identity()
+
+
+def hello(dt: float = 0.01, robot: str = "none", **fields: object) -> P.Hello:
+    """A client's hello (start: the identity pose, without a robot)."""
+    base: dict[str, object] = {"dt": dt, "start": P.pose_to_wire(START)}
+    base.update(fields)
+    return P.Hello(P.VERSION, "client", robot, **base)  # type: ignore[arg-type]
+
+
+def session(port: int, dt: float = 0.01, secret: bytes | None = None, **fields: object) -> LinkClient:
+    """A connected test client (hello sent); its first state is waiting in its buffer."""
+    c = LinkClient("127.0.0.1", port, hello(dt, **fields), secret=secret)
+    c.connect()
+    return c
+
+
+def wait_state(c: LinkClient, pred: Callable[[P.State], bool], timeout: float = 5.0) -> P.State:
+    """The first state that satisfies ``pred`` (AssertionError if none within ``timeout`` [s])."""
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        for m in c.receive(0.05):
+            if isinstance(m, P.State) and pred(m):
+                return m
+    raise AssertionError("no such state within the timeout")
+
+
+class Mover:
+    """Sends constant-twist commands, each answering the latest state, with a given deadline allowance."""
+
+    V = (2e-3, 0.0, 0.0, 0.0, 0.0, 0.0)  # 2 mm/s along x of R_e
+
+    def __init__(self, c: LinkClient, validity: float = 10.0) -> None:
+        self.c, self.validity, self.seq = c, validity, 0
+        self.state = wait_state(c, lambda s: True)
+
+    def send(self, velocity: tuple[float, ...] = V, deadline: float | None = None) -> P.Command:
+        self.seq += 1
+        s = self.state
+        cmd = P.Command(self.seq, s.seq, velocity, s.t + self.validity if deadline is None else deadline)
+        self.c.send(cmd)
+        return cmd
+
+    def moving(self) -> P.State:
+        """Send one command and return the first state that shows it applied."""
+        cmd = self.send()
+        self.state = wait_state(self.c, lambda s: s.command_seq == cmd.seq and not s.stopped)
+        return self.state
+
+    def stopped(self, reason: str, timeout: float = 5.0) -> P.State:
+        self.state = wait_state(self.c, lambda s: s.stopped and s.reason == reason, timeout)
+        return self.state
