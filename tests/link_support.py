@@ -93,11 +93,18 @@ class Mover:
     def __init__(self, c: LinkClient, validity: float = 10.0) -> None:
         self.c, self.validity, self.seq = c, validity, 0
         self.state = wait_state(c, lambda s: True)
+        self.sent_at = self.stop_seen = 0.0  # [s, monotonic]: the last send, the stop state's receipt
+
+    def inject(self, data: bytes) -> None:
+        """Send raw bytes (a fault), noting the time."""
+        self.sent_at = time.monotonic()
+        self.c.send_raw(data)
 
     def send(self, velocity: tuple[float, ...] = V, deadline: float | None = None) -> P.Command:
         self.seq += 1
         s = self.state
         cmd = P.Command(self.seq, s.seq, velocity, s.t + self.validity if deadline is None else deadline)
+        self.sent_at = time.monotonic()
         self.c.send(cmd)
         return cmd
 
@@ -109,4 +116,5 @@ class Mover:
 
     def stopped(self, reason: str, timeout: float = 5.0) -> P.State:
         self.state = wait_state(self.c, lambda s: s.stopped and s.reason == reason, timeout)
+        self.stop_seen = time.monotonic()
         return self.state

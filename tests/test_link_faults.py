@@ -31,7 +31,7 @@ from qpucm.link.server import SimServer
 DT = 0.02  # the test client's control period [s]
 WATCHDOG = 3 * DT  # the server's default: three control periods
 TICK = 1e-3  # 1 kHz
-MEASURED: list[tuple[str, str, float]] = []
+MEASURED: list[tuple[str, str, float, float]] = []
 
 
 @pytest.fixture(scope="module")
@@ -42,8 +42,9 @@ def server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[ServerProcess]:
     assert srv.stop() == 0  # SIGTERM: a clean exit
     table = os.environ.get("QPUCM_FAULT_TABLE")
     if table:
-        lines = ["| fault | stop reason | stop latency [ms] |", "|---|---|---|"]
-        lines += [f"| {f} | `{r}` | {1e3 * lat:.1f} |" for f, r, lat in MEASURED]
+        lines = ["| fault | stop reason | stop latency, server clock [ms] | injection to stop, test clock [ms] |"]
+        lines += ["|---|---|---|---|"]
+        lines += [f"| {f} | `{r}` | {1e3 * lat:.3g} | {1e3 * wall:.3g} |" for f, r, lat, wall in MEASURED]
         pathlib.Path(table).write_text("\n".join(lines) + "\n")
 
 
@@ -54,12 +55,17 @@ def _stopped_for_good(c: LinkClient, stop: P.State) -> None:
     np.testing.assert_array_equal(later.pose, stop.pose)
 
 
-def _check(fault: str, srv: ServerProcess, stop: P.State, reason: str, bound: float) -> None:
+def _check(fault: str, srv: ServerProcess, m: Mover, reason: str, bound: float) -> None:
+    """The stop state names ``reason``, came within ``bound`` [s] on the server's clock (and
+    within ``bound + SLACK`` of the injection on the test's clock); the log names the fault."""
+    stop = m.state
     assert stop.stopped and stop.reason == reason and not any(stop.velocity)
     assert 0.0 <= stop.stop_latency <= bound, (fault, stop.stop_latency)
+    wall = m.stop_seen - m.sent_at
+    assert 0.0 < wall <= bound + SLACK, (fault, wall)
     assert f"STOP reason={reason}" in srv.log()
     assert srv.alive()
-    MEASURED.append((fault, reason, stop.stop_latency))
+    MEASURED.append((fault, reason, stop.stop_latency, wall))
 
 
 def test_dropped_commands_stop_the_robot_at_the_watchdog(server: ServerProcess) -> None:
@@ -67,7 +73,7 @@ def test_dropped_commands_stop_the_robot_at_the_watchdog(server: ServerProcess) 
     m = Mover(c)
     moving = m.moving()
     stop = m.stopped("watchdog")  # no more commands: every one is dropped from here on
-    _check("commands dropped", server, stop, "watchdog", WATCHDOG + TICK + 1e-9)
+    _check("commands dropped", server, m, "watchdog", WATCHDOG + 1e-9)
     assert stop.pose != moving.pose  # it did move before
     _stopped_for_good(c, stop)
     c.close()
@@ -81,7 +87,7 @@ def test_a_command_delayed_past_the_watchdog_stops_the_robot_and_is_refused_as_s
     m.moving()
     delayed_answer_to = m.state
     stop = m.stopped("watchdog")
-    _check("command delayed past the watchdog", server, stop, "watchdog", WATCHDOG + TICK + 1e-9)
+    _check("command delayed past the watchdog", server, m, "watchdog", WATCHDOG + 1e-9)
     time.sleep(5 * DT)
     m.state = delayed_answer_to
     m.send()  # the late command, for the state it answered
@@ -106,9 +112,9 @@ def test_a_bad_frame_stops_the_robot_at_once_and_closes_the_link(
     c = session(server.port, DT)
     m = Mover(c)
     m.moving()
-    c.send_raw(frame)
+    m.inject(frame)
     stop = m.stopped(reason)
-    _check(fault, server, stop, reason, TICK)
+    _check(fault, server, m, reason, TICK)
     assert any(e.code == reason for e in c.errors)
     with pytest.raises(ConnectionError):
         wait_state(c, lambda s: False, timeout=2.0)  # the server closed the link
@@ -130,19 +136,20 @@ def test_a_truncated_frame_stops_the_robot(server: ServerProcess) -> None:
     m = Mover(c)
     m.moving()
     whole = P.encode(P.Command(m.seq + 1, m.state.seq, Mover.V, m.state.t + 10))
-    c.send_raw(whole[: len(whole) // 2])
+    m.inject(whole[: len(whole) // 2])
     assert c.sock is not None
     c.sock.shutdown(socket.SHUT_WR)  # the frame will never be completed
-    stop = m.stopped("truncated")
-    _check("truncated frame (connection closed mid-frame)", server, stop, "truncated", TICK)
+    m.stopped("truncated")
+    _check("truncated frame (connection closed mid-frame)", server, m, "truncated", TICK)
     c.close()
     # a frame that stalls half-way is a silent link: the watchdog stops the robot
     c = session(server.port, DT)
     m = Mover(c)
     m.moving()
+    m.sent_at = time.monotonic()  # the last valid command was just seen applied
     c.send_raw(whole[: len(whole) // 2])
-    stop = m.stopped("watchdog")
-    _check("truncated frame (rest never sent)", server, stop, "watchdog", WATCHDOG + TICK + 1e-9)
+    m.stopped("watchdog")
+    _check("truncated frame (rest never sent)", server, m, "watchdog", WATCHDOG + 1e-9)
     c.close()
 
 
@@ -163,7 +170,7 @@ def test_an_invalid_command_stops_the_robot_and_the_link_stays(
     m.moving()
     m.send(velocity)
     stop = m.stopped(reason)
-    _check(fault, server, stop, reason, TICK)
+    _check(fault, server, m, reason, TICK)
     _stopped_for_good(c, stop)
     assert m.moving().pose != stop.pose  # the link is still usable: a valid command moves it again
     c.close()
@@ -174,13 +181,13 @@ def test_a_stale_deadline_or_a_replayed_sequence_stops_the_robot(server: ServerP
     m = Mover(c)
     m.moving()
     m.send(deadline=m.state.t - 0.001)
-    stop = m.stopped("stale")
-    _check("command past its deadline", server, stop, "stale", TICK)
+    m.stopped("stale")
+    _check("command past its deadline", server, m, "stale", TICK)
     m.moving()
     m.seq -= 1  # the same sequence number again: a replay
     m.send()
-    stop = m.stopped("bad_command")
-    _check("replayed command (old sequence)", server, stop, "bad_command", TICK)
+    m.stopped("bad_command")
+    _check("replayed command (old sequence)", server, m, "bad_command", TICK)
     c.close()
 
 
@@ -211,8 +218,8 @@ def test_a_second_client_is_refused_and_the_first_keeps_control(server: ServerPr
         other.connect()
     assert "FAULT busy" in server.log()
     assert not m.moving().stopped  # the refused client never had any say
-    stop = m.stopped("watchdog")
-    _check("second client (refused; then the first goes silent)", server, stop, "watchdog", WATCHDOG + TICK + 1e-9)
+    m.stopped("watchdog")
+    _check("second client (refused; then the first goes silent)", server, m, "watchdog", WATCHDOG + 1e-9)
     c.close()
 
 
@@ -239,7 +246,8 @@ def test_the_controller_killed_mid_run_stops_the_robot(server: ServerProcess, tm
         line = server.log().split("STOP reason=disconnected")[-1].splitlines()[0]
         assert "moving=yes" in line  # it was moving when the controller died
         stopped_at = float(line.split("mono=")[1].split(":")[0])  # the server's CLOCK_MONOTONIC
-        MEASURED.append(("controller killed mid-run (SIGKILL)", "disconnected", stopped_at - killed_at))
+        latency = 1e-3 * float(line.split("latency_ms=")[1].split()[0])  # from the EOF's arrival
+        MEASURED.append(("controller killed mid-run (SIGKILL)", "disconnected", latency, stopped_at - killed_at))
         assert stopped_at - killed_at <= WATCHDOG + SLACK
         assert server.alive()
         watcher = session(server.port, DT)

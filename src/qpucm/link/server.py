@@ -177,6 +177,7 @@ class SimServer:
         self._t0 = time.monotonic()
         self._client: _Client | None = None
         self._nonce = b""
+        self._rx_at = 0.0  # [s, monotonic] when the data being handled arrived
         self._first_state_seq = 0
         self._running = False
         # the robot's command state
@@ -275,10 +276,10 @@ class SimServer:
 
     def _tick(self, t: float, h: float) -> None:
         self.ticks += 1
-        if self._active is not None:
-            if t >= self._active.deadline:
+        if self._active is not None:  # stop before a step that would run past the deadline or the watchdog
+            if t + h > self._active.deadline + 1e-12:
                 self._stop("expired", t - self._active_since, f"command {self._active.seq} reached its deadline")
-            elif t - self._active_since >= self.watchdog:
+            elif t + h - self._active_since > self.watchdog + 1e-12:
                 self._stop("watchdog", t - self._active_since, f"no valid command for {1e3 * self.watchdog:.0f} ms")
         if self._active is not None:
             self.sim.integrate(self._velocity, h)
@@ -396,6 +397,7 @@ class SimServer:
     def _read(self) -> None:
         c = self._client
         assert c is not None
+        self._rx_at = time.monotonic()
         try:
             data = c.sock.recv(65536)
         except (BlockingIOError, InterruptedError):
@@ -424,7 +426,7 @@ class SimServer:
         if self._client is not None and code == "disconnected":
             self._client.broken = True  # nothing more can reach the peer
         log.warning("FAULT %s from %s: %s", code, peer, text)
-        self._stop(code, 0.0, text)
+        self._stop(code, max(0.0, time.monotonic() - self._rx_at), text)  # from the faulty data's arrival
         c = self._client
         if c is not None and not c.broken:
             c.outbuf += P.encode(P.Error(code, text))
