@@ -461,7 +461,9 @@ class SimServer:
             raise P.ProtocolError("robot", f"the controller expects robot {hello.robot!r}, this is {self.sim.name!r}")
         if not (math.isfinite(hello.dt) and 0.0 < hello.dt <= 1.0):
             raise P.ProtocolError("malformed", f"hello.dt: expected a control period in (0, 1] s, got {hello.dt}")
-        if hello.start and not self.sim.initialised:  # a restarted server starts where the first client says
+        if hello.start and (self.lockstep or not self.sim.initialised):
+            # real time: the robot stays where it is between controllers (a restarted server starts where
+            # the first one says); lock-step: every controller starts a new, reproducible run
             self.sim.reset(hello.start, hello.base)
             self.sim.initialised = True
         c.hello = hello
