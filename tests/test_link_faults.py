@@ -209,6 +209,15 @@ def test_a_version_mismatch_is_refused(server: ServerProcess) -> None:
     assert "FAULT version" in server.log() and server.alive()
 
 
+def test_a_controller_for_another_robot_is_refused(server: ServerProcess) -> None:
+    c = session(server.port, DT, robot="hexapod", start=(0.0,) * 6)
+    with pytest.raises(ConnectionError):
+        wait_state(c, lambda s: False)
+    assert [e.code for e in c.errors] == ["robot"]
+    c.close()
+    assert "FAULT robot" in server.log() and server.alive()
+
+
 def test_a_second_client_is_refused_and_the_first_keeps_control(server: ServerProcess) -> None:
     c = session(server.port, DT)
     m = Mover(c)
