@@ -240,7 +240,17 @@ class SimServer:
         while self._running:
             timeout = max(0.0, next_tick - time.monotonic()) if not self.lockstep else 0.05
             try:
-                for key, _ in self._sel.select(timeout):
+                events = self._sel.select(timeout)
+                wall = time.monotonic()
+                if not self.lockstep:  # first the robot's motion up to now, then what arrived
+                    late = wall - next_tick
+                    if late > h:
+                        self.late_ticks += 1
+                    self.max_late = max(self.max_late, late)
+                    while next_tick <= wall:  # catch up: the robot's time is the wall clock's
+                        self._tick(next_tick - self._t0, h)
+                        next_tick += h
+                for key, _ in events:
                     if key.fileobj is self._listen:
                         self._accept()
                     elif self._client is not None and key.fileobj is self._client.sock:
@@ -250,15 +260,7 @@ class SimServer:
                 log.exception("internal error; stopping the robot and dropping the controller")
                 self._stop("internal", 0.0, "internal error")
                 self._drop_client()
-            wall = time.monotonic()
-            if not self.lockstep:
-                late = wall - next_tick
-                if late > h:
-                    self.late_ticks += 1
-                self.max_late = max(self.max_late, late)
-                while next_tick <= wall:  # catch up: the robot's time is the wall clock's
-                    self._tick(next_tick - self._t0, h)
-                    next_tick += h
+                wall = time.monotonic()
             if self._client is not None and self._client.hello is None and wall > self._client.hello_by:
                 self._fault("unexpected", "no hello within 2 s", close=True)
             if wall >= next_stats:
@@ -305,6 +307,7 @@ class SimServer:
         self._publish(self.now())
 
     def _publish(self, t: float) -> None:
+        t = max(t, self._last_pub)  # states are stamped in order (a stop may be stamped between ticks)
         self._last_pub = t
         self._state_seq += 1
         q = () if self.sim.q is None else tuple(self.sim.q.tolist())
