@@ -12,7 +12,7 @@ from collections.abc import Callable
 import pinocchio as pin
 
 from qpucm.link import protocol as P
-from qpucm.link.client import LinkClient
+from qpucm.link.client import LinkClient, LinkError
 
 # the console script installed beside this interpreter (pip install -e .), else the module
 _SCRIPT = pathlib.Path(sys.executable).with_name("qpucm")
@@ -71,8 +71,15 @@ def hello(dt: float = 0.01, robot: str = "none", **fields: object) -> P.Hello:
 def session(port: int, dt: float = 0.01, secret: bytes | None = None, **fields: object) -> LinkClient:
     """A connected test client (hello sent); its first state is waiting in its buffer."""
     c = LinkClient("127.0.0.1", port, hello(dt, **fields), secret=secret)
-    c.connect()
-    return c
+    end = time.monotonic() + 5.0
+    while True:
+        try:
+            c.connect()
+            return c
+        except LinkError as exc:  # the previous test's client may not be gone yet
+            if exc.code != "busy" or time.monotonic() > end:
+                raise
+            time.sleep(0.02)
 
 
 def wait_state(c: LinkClient, pred: Callable[[P.State], bool], timeout: float = 5.0) -> P.State:

@@ -309,12 +309,14 @@ def test_the_hello_hmac_is_checked_when_a_secret_is_set() -> None:
     try:
         with pytest.raises(LinkError, match="auth"):  # the client has no secret
             session(port, DT)
+        _until_gone(srv)
         wrong = session(port, DT, secret=b"wrong")
         with pytest.raises(ConnectionError):
             wait_state(wrong, lambda s: False)
         assert [e.code for e in wrong.errors] == ["auth"]
         wrong.close()
         assert srv.faults.get("auth") == 1
+        _until_gone(srv)
         good = session(port, DT, secret=b"s3cret")
         assert Mover(good).moving().stopped is False
         good.close()
@@ -322,3 +324,11 @@ def test_the_hello_hmac_is_checked_when_a_secret_is_set() -> None:
         srv.stop_serving()
         thread.join(5)
         srv.close()
+
+
+def _until_gone(srv: SimServer, timeout: float = 5.0) -> None:
+    """Wait until the server has seen the last client go (else the next one would be refused as busy)."""
+    end = time.monotonic() + timeout
+    while srv.controller is not None and time.monotonic() < end:
+        time.sleep(0.01)
+    assert srv.controller is None

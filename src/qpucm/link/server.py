@@ -203,6 +203,11 @@ class SimServer:
         host, port = self._listen.getsockname()[:2]
         return str(host), int(port)
 
+    @property
+    def controller(self) -> str | None:
+        """The connected controller's address ("host:port"), None if there is none."""
+        return None if self._client is None else self._client.peer
+
     def now(self) -> float:
         """The server's clock [s]: monotonic time since start, or the simulated time in lock-step."""
         return self._sim_t if self.lockstep else time.monotonic() - self._t0
