@@ -55,7 +55,7 @@ def main() -> int:
         link.connect()
         print(f"# {' '.join(sys.argv)}: server pid {server.pid} on port {port}, log {log_path}")
         print("| t [s] | control ticks | missed periods | server stops (expired/watchdog/stale) | "
-              "server ticks | server ticks > 1 ms late | server RSS [MB] | client RSS [MB] |")  # fmt: skip
+              "server ticks | server wake-ups > 1 ms late | server RSS [MB] | client RSS [MB] |")  # fmt: skip
         print("|---|---|---|---|---|---|---|---|")
         t0 = time.monotonic()
         next_tick, next_report = t0, t0 + args.report_every

@@ -254,7 +254,14 @@ def test_the_controller_killed_mid_run_stops_the_robot(tmp_path: pathlib.Path) -
         assert "moving=yes" in line  # it was moving when the controller died
         stopped_at = float(line.split("mono=")[1].split(":")[0])  # the server's CLOCK_MONOTONIC
         latency = 1e-3 * float(line.split("latency_ms=")[1].split()[0])  # from the EOF's arrival
-        MEASURED.append(("controller killed mid-run (SIGKILL)", "disconnected", latency, stopped_at - killed_at))
+        MEASURED.append(
+            (
+                "controller killed mid-run (SIGKILL; this server's watchdog 1 s)",
+                "disconnected",
+                latency,
+                stopped_at - killed_at,
+            )
+        )
         assert stopped_at - killed_at <= WATCHDOG + SLACK  # far below the 1 s watchdog: the disconnect stopped it
         assert server.alive()
         watcher = session(server.port, DT)
