@@ -286,6 +286,7 @@ def test_the_controller_reconnects_to_a_restarted_server_without_replaying(tmp_p
         stderr=open(tmp_path / "drive.log", "w"),  # noqa: SIM115
         stdout=subprocess.DEVNULL,
     )
+    second = None
     try:
         end = time.monotonic() + 60
         while time.monotonic() < end and "first command" not in first.log():
@@ -303,10 +304,12 @@ def test_the_controller_reconnects_to_a_restarted_server_without_replaying(tmp_p
         assert first_command is not None  # it commanded the new server ...
         assert int(first_command.group(1)) >= int(first_command.group(2))  # ... from one of its own states
         assert second.alive()
-        second.stop()
     finally:
         drive.kill()
         drive.wait()
+        first.stop()
+        if second is not None:
+            second.stop()
 
 
 def test_the_hello_hmac_is_checked_when_a_secret_is_set() -> None:
