@@ -5,6 +5,7 @@ from __future__ import annotations
 import os
 import pathlib
 import shutil
+import signal
 import subprocess
 import sys
 
@@ -48,10 +49,13 @@ def _empty_scene_html() -> str:
     return str(vis.static_html())
 
 
-def _screenshot(html: pathlib.Path, png: pathlib.Path) -> np.ndarray:
+def _screenshot(html: pathlib.Path, png: pathlib.Path, attempts: int = 3) -> np.ndarray:
+    """Headless Chromium's screenshot of ``html``. Chromium's virtual-time mode now and then hangs
+    on a busy machine: such an attempt is killed (its whole process group) and made afresh."""
     assert CHROMIUM is not None
-    subprocess.run(
-        [
+    for attempt in range(attempts):
+        profile = png.parent / f"chromium-{png.stem}-{attempt}"
+        command = [
             CHROMIUM,
             "--headless",
             "--no-sandbox",
@@ -61,14 +65,19 @@ def _screenshot(html: pathlib.Path, png: pathlib.Path) -> np.ndarray:
             "--no-first-run",
             "--disable-component-update",
             "--disable-sync",
-            f"--user-data-dir={png.parent / ('chromium-' + png.stem)}",
+            f"--user-data-dir={profile}",
             "--window-size=800,600",
             "--virtual-time-budget=5000",
             f"--screenshot={png}",
             html.as_uri(),
-        ],
-        capture_output=True,
-        timeout=120,
-        check=True,
-    )
-    return np.asarray(mpimg.imread(png)[..., :3], dtype=float)
+        ]
+        proc = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, start_new_session=True)
+        try:
+            _, err = proc.communicate(timeout=90)
+        except subprocess.TimeoutExpired:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.communicate()
+            continue
+        assert proc.returncode == 0, err.decode(errors="replace")[-2000:]
+        return np.asarray(mpimg.imread(png)[..., :3], dtype=float)
+    raise AssertionError(f"headless Chromium did not render {html.name} in {attempts} attempts of 90 s")
