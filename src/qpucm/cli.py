@@ -30,7 +30,7 @@ from .replay import run_record
 from .report import format_number, metric, rows_for, table
 from .robots import ROBOTS
 from .scenario import Scenario
-from .scenario_file import load_any
+from .scenario_file import RunOptions, load_any
 from .sensor import PoseSensor
 from .sim import Result, simulate
 
@@ -209,17 +209,21 @@ def _write(result: Result, folder: pathlib.Path, run: dict[str, Any]) -> list[pa
     return [folder / "run.json", folder / "metrics.json", folder / "timeseries.csv", *save_plots(result, folder)]
 
 
-def _run(args: argparse.Namespace) -> int:
-    overrides = {k: getattr(args, k) for k in OVERRIDES if getattr(args, k) is not None}
-    base, defaults = load_any(args.scenario, overrides)
+def _simulate_options(args: argparse.Namespace, defaults: RunOptions) -> dict[str, Any]:
+    """backend, solver, robot and projector: the command line's, else the scenario file's."""
     robot = args.robot or defaults.robot or "none"
-    options: dict[str, Any] = {
+    return {
         "backend": args.backend or defaults.backend,
         "solver": args.solver or defaults.solver,
         "robot": None if robot == "none" else robot,
         "projector": args.projector or defaults.projector,
-        "sensor": _sensor(args),
     }
+
+
+def _run(args: argparse.Namespace) -> int:
+    overrides = {k: getattr(args, k) for k in OVERRIDES if getattr(args, k) is not None}
+    base, defaults = load_any(args.scenario, overrides)
+    options = {**_simulate_options(args, defaults), "sensor": _sensor(args)}
     swept = base.paper.parameter if base.paper is not None else ""
     values = base.variants.get(swept, ()) if swept and swept not in overrides and not args.single else ()
     runs = [(base.replace(**{swept: v}), {swept: v}) for v in values] or [(base, {})]
@@ -274,13 +278,7 @@ def _drive(args: argparse.Namespace) -> int:
     logging.basicConfig(level=logging.INFO, stream=sys.stderr, format="%(asctime)s %(name)s %(levelname)s %(message)s")
     overrides = {k: getattr(args, k) for k in OVERRIDES if getattr(args, k) is not None}
     sc, defaults = load_any(args.scenario, overrides)
-    robot = args.robot or defaults.robot or "none"
-    options: dict[str, Any] = {
-        "backend": args.backend or defaults.backend,
-        "solver": args.solver or defaults.solver,
-        "robot": None if robot == "none" else robot,
-        "projector": args.projector or defaults.projector,
-    }
+    options = _simulate_options(args, defaults)
     sensor, secret = _sensor(args), _secret(args.secret_file)
     with tqdm(desc=f"{sc.name} over {args.host}:{args.port}", unit="step", file=sys.stderr, mininterval=0.5) as bar:
 

@@ -12,6 +12,7 @@ from typing import TYPE_CHECKING, Any, cast
 import numpy as np
 import pinocchio as pin
 
+from .command import Command, StepErrors
 from .controller import Backend, Controller
 from .errors import InvalidArgumentError
 from .hierarchy import Projector
@@ -104,6 +105,40 @@ class Result:
     notes: dict[str, int] = field(default_factory=dict)
 
 
+def trajectory_row(
+    ctrl: Controller,
+    t: float,
+    cmd: Command,
+    oMe: pin.SE3,
+    errors: StepErrors,
+    state: pin.SE3 | Array,
+    rMo: pin.SE3,
+    tip_e: Array,
+) -> tuple[Any, ...]:
+    """One row of :class:`Trajectory`: the step at time ``t`` [s], its command, the pose ``oMe``
+    and ``errors`` the row logs (the true ones when the controller saw a measurement), and
+    ``state`` (the joint positions, with a robot); ``rMo`` is the incision frame's inverse and
+    ``tip_e`` the tool tip in R_e."""
+    empty = np.zeros(0)
+    return (
+        t,
+        cmd.phase,
+        cmd.region,
+        cmd.status,
+        pin.SE3ToXYZQUAT(oMe),
+        rMo.act(oMe.act(tip_e)),
+        np.degrees(errors.rcm_angle),
+        1e3 * errors.d_rcm,
+        1e3 * errors.d_pf,
+        1e3 * errors.e_app,
+        errors.alpha_obs,
+        errors.progress,
+        cmd.twist,
+        empty if ctrl.robot is None else state,
+        empty if ctrl.robot is None else cmd.velocity,
+    )
+
+
 def simulate(
     scenario: Scenario,
     backend: Backend = "projection",
@@ -133,7 +168,6 @@ def simulate(
     n_max = int(np.ceil(scenario.duration / dt)) + 1
     state = ctrl.start_state
     rMo = scenario.incision.inverse()
-    empty = np.zeros(0)
     tip_e = scenario.tool.tip
     rows: list[tuple[Any, ...]] = []
     notes: Counter[str] = Counter()
@@ -142,25 +176,7 @@ def simulate(
         cmd = ctrl.step(state if sensor is None else sensor.measure(k * dt, state))
         oMe = cmd.oMe if sensor is None else cast(pin.SE3, state)  # the true pose (no robot)
         e = cmd.errors if sensor is None else errors_at(ctrl, state)
-        rows.append(
-            (
-                k * dt,
-                cmd.phase,
-                cmd.region,
-                cmd.status,
-                pin.SE3ToXYZQUAT(oMe),
-                rMo.act(oMe.act(tip_e)),
-                np.degrees(e.rcm_angle),
-                1e3 * e.d_rcm,
-                1e3 * e.d_pf,
-                1e3 * e.e_app,
-                e.alpha_obs,
-                e.progress,
-                cmd.twist,
-                empty if ctrl.robot is None else state,
-                empty if ctrl.robot is None else cmd.velocity,
-            )
-        )
+        rows.append(trajectory_row(ctrl, k * dt, cmd, oMe, e, state, rMo, tip_e))
         notes.update(note.split(" (")[0] for note in cmd.notes)
         if progress is not None:
             progress(k + 1, n_max)

@@ -30,7 +30,7 @@ from ..metrics import compute_metrics
 from ..robots import Robot
 from ..scenario import Scenario
 from ..sensor import PoseSensor, errors_at
-from ..sim import Result, Trajectory
+from ..sim import Result, Trajectory, trajectory_row
 from . import protocol as P
 
 __all__ = ["LinkClient", "LinkError", "drive"]
@@ -305,26 +305,7 @@ class _Recorder:
         ctrl = self.ctrl
         oMe = cast(pin.SE3, true) if measured else cmd.oMe  # a measured run (no robot) logs the true pose
         e = errors_at(ctrl, oMe) if measured else cmd.errors
-        empty = np.zeros(0)
-        self.rows.append(
-            (
-                t,
-                cmd.phase,
-                cmd.region,
-                cmd.status,
-                pin.SE3ToXYZQUAT(oMe),
-                self.rMo.act(oMe.act(self.tip_e)),
-                np.degrees(e.rcm_angle),
-                1e3 * e.d_rcm,
-                1e3 * e.d_pf,
-                1e3 * e.e_app,
-                e.alpha_obs,
-                e.progress,
-                cmd.twist,
-                empty if ctrl.robot is None else true,
-                empty if ctrl.robot is None else cmd.velocity,
-            )
-        )
+        self.rows.append(trajectory_row(ctrl, t, cmd, oMe, e, true, self.rMo, self.tip_e))
         self.notes.update(note.split(" (")[0] for note in cmd.notes)
 
     def result(self, backend: str, projector: str, completed: bool) -> Result:
