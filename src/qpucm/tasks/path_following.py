@@ -109,7 +109,6 @@ class PathFollowingTask(Task):
         self.beta = negative("beta", beta)
         self.tracker: PathTracker = path.tracker(positive("window", window))
         self._tip = TipKinematics(tool, self.incision)
-        self._rRo = np.ascontiguousarray(self.incision.rotation.T)
         self.last: PathPoint | None = None
 
     def reset(self) -> None:
@@ -137,7 +136,7 @@ class PathFollowingTask(Task):
         tr, path, inc = self.tracker, self.path, self.incision
         out = np.empty(30)
         _path_following_step(
-            oMe.rotation, oMe.translation, self._rRo, inc.translation, self._tip.tip,
+            oMe.rotation, oMe.translation, self._tip.rRo, inc.translation, self._tip.tip,
             path._points, path._dirs, path._lens, path._arc, tr.window, tr._progress, tr._cursor,
             self.v_tis, self.beta, out,
         )  # fmt: skip

@@ -12,7 +12,7 @@ from ..geometry import vec3
 from ..geometry.incision import COINCIDENT, IncisionGeometry, incision_geometry
 from ..geometry.tool import Tool
 from .incision_point import as_incision_frame
-from .task import Array, Task, TaskRecord, orthonormal_complement
+from .task import Array, Task, TaskRecord
 
 _AXES = np.eye(3)
 
@@ -27,14 +27,9 @@ def alignment_jacobian(g: IncisionGeometry) -> Array:
     ``L_uet' = (I - u_et' u_et'^T) L_et' / ||V_et'||`` (eq 14). When ``p_t'`` is at
     ``O_e`` the last one takes its limit ``kappa/2 k_t^T A / (1 - d . kappa)``.
     """
-    return alignment_rows(g, _AXES)
-
-
-def alignment_rows(g: IncisionGeometry, basis: Array) -> Array:
-    """``b^T L_ercm`` for each unit row ``b`` of ``basis`` (k x 3), k x 6 (see :func:`_alignment_rows`)."""
     if g.r_norm < COINCIDENT:
-        return np.zeros((len(basis), 6))
-    return _alignment_rows(*_inputs(g), np.ascontiguousarray(basis, dtype=float))
+        return np.zeros((3, 6))
+    return _alignment_rows(*_inputs(g), _AXES)
 
 
 def _inputs(g: IncisionGeometry) -> tuple[Array, Array, Array, Array, Array, float, float, float]:
@@ -92,22 +87,14 @@ def _reduced_record(
     return _alignment_rows(u, up, r, k, kappa, r_norm, p_norm, den, basis), basis @ e
 
 
-def reduced_alignment(g: IncisionGeometry, L: Array, e: Array) -> tuple[Array, Array]:
-    """The two meaningful rows of the alignment task (DESIGN.md, numerical pitfalls).
+def reduced_alignment_record(g: IncisionGeometry) -> tuple[Array, Array]:
+    """The two meaningful rows of the alignment task (DESIGN.md, numerical pitfalls): ``(B^T L_ercm, B^T e_rcm)``.
 
     ``e_rcm`` is normal to ``u_er`` by construction, and its rate along ``u_er`` is
     ``-e_rcm . d u_er/dt``: second order, the tiny third singular value. Rows in a
-    basis ``B`` of the plane normal to ``u_er`` keep all of ``e_rcm`` and drop it.
-    Returns ``(B^T L, B^T e)``.
+    basis ``B`` of the plane normal to ``u_er`` (:func:`_reduced_record`) keep all of
+    ``e_rcm`` and drop it.
     """
-    if g.r_norm < COINCIDENT:
-        return np.zeros((0, 6)), np.zeros(0)
-    B = orthonormal_complement(g.u_er)
-    return B.T @ L, B.T @ e
-
-
-def reduced_alignment_record(g: IncisionGeometry) -> tuple[Array, Array]:
-    """``(B^T L_ercm, B^T e_rcm)`` of :func:`reduced_alignment`, computed directly (2 rows)."""
     if g.r_norm < COINCIDENT:
         return np.zeros((0, 6)), np.zeros(0)
     return _reduced_record(*_inputs(g))
@@ -119,7 +106,7 @@ class RCMTask(Task):
     The error ``e_rcm = u_et' x u_er`` (eq 11, in R_e, dimensionless; ``||e_rcm||``
     is the sine of the RCM angle) is driven by ``d e_rcm/dt = -lam e_rcm`` (eq 40).
     :meth:`error` and :meth:`jacobian` return eq 11 and eq 13 (three rows);
-    :meth:`evaluate` exports the two well-posed rows (:func:`reduced_alignment`).
+    :meth:`evaluate` exports the two well-posed rows (:func:`reduced_alignment_record`).
 
     Args:
         tool: the tool, in R_e.

@@ -19,7 +19,7 @@ class TipKinematics:
     def __init__(self, tool: Tool, oMr: pin.SE3) -> None:
         self.tip = np.array(tool.tip, dtype=float)
         self.oMr = oMr
-        self._rRo = oMr.rotation.T.copy()
+        self.rRo = oMr.rotation.T.copy()
         self._lever = np.hstack((np.eye(3), -pin.skew(self.tip)))
 
     def position(self, oMe: pin.SE3) -> Array:
@@ -28,14 +28,4 @@ class TipKinematics:
 
     def jacobian(self, oMe: pin.SE3) -> Array:
         """``rRe (I, -[V_et]x)`` (3x6): the tip velocity in R_r per unit twist ``v_e`` (eq 5)."""
-        return (self._rRo @ oMe.rotation) @ self._lever
-
-
-def tip_in_frame(tool: Tool, oMe: pin.SE3, oMr: pin.SE3) -> Array:
-    """Tool tip ``O_t`` in R_r [m]."""
-    return TipKinematics(tool, oMr).position(oMe)
-
-
-def tip_jacobian(tool: Tool, oMe: pin.SE3, oMr: pin.SE3) -> Array:
-    """``rRe (I, -[V_et]x)`` (3x6): the tip velocity in R_r per unit twist ``v_e`` (eq 5)."""
-    return TipKinematics(tool, oMr).jacobian(oMe)
+        return (self.rRo @ oMe.rotation) @ self._lever
