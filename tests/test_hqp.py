@@ -119,6 +119,27 @@ def test_parity_with_the_exact_projection_form_when_no_limit_is_active(solver: s
         assert np.linalg.norm(x - v) <= 1e-6 * np.linalg.norm(v), (solver, [lv.J.shape for lv in levels])
 
 
+def test_osqp_is_warm_started_only_from_a_solution_of_the_same_size(monkeypatch: pytest.MonkeyPatch) -> None:
+    """The same level solved with 6 then 7 variables: OSQP reads n values from its warm start,
+    so a 6-vector handed to a 7-variable problem is undefined behaviour (seen as random failures)."""
+    import qpsolvers
+
+    sizes: list[tuple[int, int | None]] = []
+    real = qpsolvers.solve_problem
+
+    def spy(problem: object, solver: str, initvals: np.ndarray | None = None, **kw: object) -> object:
+        sizes.append((problem.q.shape[0], None if initvals is None else initvals.shape[0]))  # type: ignore[attr-defined]
+        return real(problem, solver, initvals=initvals, **kw)
+
+    monkeypatch.setattr(qpsolvers, "solve_problem", spy)
+    qp = HierarchicalQP("osqp")
+    for n, levels in PARITY[:6]:
+        _ok(qp.solve(levels, HardConstraints(np.full(n, -100.0), np.full(n, 100.0))))
+    assert {n for n, _ in sizes} == {6, 7}
+    assert any(w is not None for _, w in sizes)  # warm starts do happen
+    assert all(w is None or w == n for n, w in sizes), sizes
+
+
 def _box_problem(rng: np.random.Generator, n: int = 6) -> tuple[list[Level], HardConstraints]:
     """Level 1 (2 rows) feasible inside the box |x| <= 0.3; level 2 (3 rows) is not."""
     J1 = rng.normal(size=(2, n))

@@ -440,7 +440,7 @@ class _Qpsolvers:
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")
                 sol = self._qpsolvers.solve_problem(
-                    problem, self.solver, initvals=self._initvals(key), **self._settings
+                    problem, self.solver, initvals=self._initvals(key, qp.n), **self._settings
                 )
         except Exception as exc:
             return Outcome(None, "failed", f"{type(exc).__name__}: {exc}")
@@ -465,8 +465,11 @@ class _Qpsolvers:
             return {"eps_abs": EPS_ABS, "eps_rel": EPS_REL, "polishing": False, "max_iter": 100_000}
         return {}
 
-    def _initvals(self, key: int) -> Array | None:
-        return self._last.get(key) if self.solver == "osqp" else None
+    def _initvals(self, key: int, n: int) -> Array | None:
+        """The last solution of level ``key`` if it has ``n`` entries (OSQP reads ``n`` values
+        from whatever it is given: a shorter warm start is undefined behaviour)."""
+        x = self._last.get(key) if self.solver == "osqp" else None
+        return x if x is not None and x.shape == (n,) else None
 
     def _tikhonov(self, H: Array) -> float:
         """``eps`` to add to ``H`` (0 unless quadprog and ``H`` is numerically singular)."""
