@@ -8,6 +8,7 @@ from collections.abc import Callable
 import numpy as np
 import pytest
 
+import qpucm.hierarchy.level_solvers as level_solvers
 import qpucm.hierarchy.qp_cascade as qp_cascade
 import qpucm.hierarchy.qp_daqp as qp_daqp
 from qpucm.errors import InvalidArgumentError, UnknownNameError
@@ -85,7 +86,15 @@ def test_unknown_solver_lists_the_valid_ones() -> None:
         assert repr(name) in str(err.value)
 
 
-@pytest.mark.parametrize("solver,module,package", [("proxqp", "proxsuite", "proxsuite"), ("daqp", "daqp", "daqp")])
+@pytest.mark.parametrize(
+    "solver,module,package",
+    [
+        ("proxqp", "proxsuite", "proxsuite"),
+        ("daqp", "daqp", "daqp"),
+        ("osqp", "osqp", "osqp"),
+        ("quadprog", "quadprog", "quadprog"),
+    ],
+)
 def test_a_missing_package_says_how_to_install_it(
     monkeypatch: pytest.MonkeyPatch, solver: str, module: str, package: str
 ) -> None:
@@ -101,14 +110,6 @@ def test_a_missing_package_says_how_to_install_it(
         HierarchicalQP(solver)
 
 
-def test_a_solver_missing_from_qpsolvers_says_how_to_install_it(monkeypatch: pytest.MonkeyPatch) -> None:
-    import qpsolvers
-
-    monkeypatch.setattr(qpsolvers, "available_solvers", [s for s in qpsolvers.available_solvers if s != "osqp"])
-    with pytest.raises(InvalidArgumentError, match="pip install osqp"):
-        HierarchicalQP("osqp")
-
-
 @pytest.mark.parametrize("solver", SOLVERS)
 def test_parity_with_the_exact_projection_form_when_no_limit_is_active(solver: str) -> None:
     qp = HierarchicalQP(solver)
@@ -119,25 +120,15 @@ def test_parity_with_the_exact_projection_form_when_no_limit_is_active(solver: s
         assert np.linalg.norm(x - v) <= 1e-6 * np.linalg.norm(v), (solver, [lv.J.shape for lv in levels])
 
 
-def test_osqp_is_warm_started_only_from_a_solution_of_the_same_size(monkeypatch: pytest.MonkeyPatch) -> None:
-    """The same level solved with 6 then 7 variables: OSQP reads n values from its warm start,
-    so a 6-vector handed to a 7-variable problem is undefined behaviour (seen as random failures)."""
-    import qpsolvers
-
-    sizes: list[tuple[int, int | None]] = []
-    real = qpsolvers.solve_problem
-
-    def spy(problem: object, solver: str, initvals: np.ndarray | None = None, **kw: object) -> object:
-        sizes.append((problem.q.shape[0], None if initvals is None else initvals.shape[0]))  # type: ignore[attr-defined]
-        return real(problem, solver, initvals=initvals, **kw)
-
-    monkeypatch.setattr(qpsolvers, "solve_problem", spy)
-    qp = HierarchicalQP("osqp")
-    for n, levels in PARITY[:6]:
-        _ok(qp.solve(levels, HardConstraints(np.full(n, -100.0), np.full(n, 100.0))))
-    assert {n for n, _ in sizes} == {6, 7}
-    assert any(w is not None for _, w in sizes)  # warm starts do happen
-    assert all(w is None or w == n for n, w in sizes), sizes
+@pytest.mark.parametrize("solver", CASCADE)
+def test_a_level_whose_size_changes_gets_a_workspace_of_its_size(solver: str) -> None:
+    """Problems of 6 and 7 variables in turn through one solver: each answer is a fresh solver's
+    (a warm start of the wrong size once made OSQP read past its end: random failures)."""
+    qp = HierarchicalQP(solver)
+    for n, levels in PARITY[:8]:
+        hard = HardConstraints(np.full(n, -100.0), np.full(n, 100.0))
+        x, fresh = _ok(qp.solve(levels, hard)), _ok(HierarchicalQP(solver).solve(levels, hard))
+        np.testing.assert_allclose(x, fresh, atol=1e-7 * max(1.0, float(np.abs(fresh).max())))
 
 
 def _box_problem(rng: np.random.Generator, n: int = 6) -> tuple[list[Level], HardConstraints]:
@@ -220,6 +211,39 @@ def test_a_damped_level_above_others_keeps_what_it_reached_for_every_solver() ->
     assert np.linalg.norm(J1 @ v - J1 @ x1) > 1e-3  # where the projection form parts from it
 
 
+def test_the_direct_daqp_path_gives_the_full_paths_answer() -> None:
+    """The controller's fast path (:class:`DirectSolve`) against :class:`HierarchicalQP`: damped levels
+    in the middle and last, active boxes and rows, repeated (warm-started) calls."""
+    rng = np.random.default_rng(21)
+    full, direct = HierarchicalQP("daqp-hierarchical"), qp_daqp.DirectSolve()
+    cut_somewhere = failed = 0
+    for trial in range(60):
+        n = 6 + trial % 2
+        specs = [(2, 1.0, 0.0), (2, 0.7, 0.2 * (trial % 3 == 0)), (2, 1.0, 0.05 * (trial % 2)), (1, 1.0, 0.0)]
+        levels = [
+            Level(f"l{i}", rng.normal(size=(m, n)), rng.normal(size=m), w, mu) for i, (m, w, mu) in enumerate(specs)
+        ]
+        cut_somewhere += any(lv.damping > 0.0 for lv in levels[:-1])
+        G = rng.normal(size=(2, n))
+        hard = HardConstraints(np.full(n, -1.0), np.full(n, 1.0), G, np.full(2, 0.8), np.full(2, -0.8))
+        res = full.solve(levels, hard)
+        x = direct.solve(
+            n,
+            [lv.J for lv in levels],
+            [lv.target for lv in levels],
+            [lv.weight for lv in levels],
+            [lv.damping for lv in levels],
+            (hard.lower, hard.upper, G, hard.g_lower, hard.g_upper),
+        )
+        if res.status != "ok":  # DAQP failed on the same first attempt: the direct path hands over
+            assert x is None, res.message
+            failed += 1
+            continue
+        assert x is not None
+        np.testing.assert_allclose(x, res.x, atol=1e-9, rtol=0.0)
+    assert cut_somewhere > 20 and failed < 10, (cut_somewhere, failed)
+
+
 INFEASIBLE = {
     "lower > upper": HardConstraints(np.r_[1.0, -np.ones(5)], np.r_[0.0, np.ones(5)]),
     "rows against the box": HardConstraints(-np.ones(6), np.ones(6), np.ones((1, 6)), None, np.array([10.0])),
@@ -272,8 +296,8 @@ def test_a_failing_lower_level_returns_the_level_above(monkeypatch: pytest.Monke
         Level("path_following", rng.normal(size=(3, 6)), rng.normal(size=3)),
     ]
     hard = HardConstraints(np.full(6, -100.0), np.full(6, 100.0))
-    make = qp_cascade._LEVEL_SOLVERS[solver]
-    monkeypatch.setitem(qp_cascade._LEVEL_SOLVERS, solver, lambda: _FailAt(make(), 1))
+    make = level_solvers.LEVEL_SOLVERS[solver]
+    monkeypatch.setitem(level_solvers.LEVEL_SOLVERS, solver, lambda: _FailAt(make(), 1))
     res = HierarchicalQP(solver).solve(levels, hard)
     assert res.status == "failed" and res.levels_solved == 1
     assert res.message == f"{solver} level 2 (path_following): exit MAX_ITER_REACHED"

@@ -13,7 +13,7 @@ from ..errors import InvalidArgumentError
 from ..tasks.task import Array, TaskRecord
 from .hqp import SOLVERS, HardConstraints, HierarchicalQP, Level
 from .projection import MIN_WEIGHT, LevelReport, ProjectionHierarchy, Projector
-from .qp_daqp import SingleSolve
+from .qp_daqp import DirectSolve
 
 Backend = Literal["projection", "hqp"]
 BACKENDS: tuple[Backend, ...] = ("projection", "hqp")
@@ -65,12 +65,12 @@ class HQPBackend:
     def __init__(self, solver: str = "daqp-hierarchical") -> None:
         self.qp = HierarchicalQP(solver)
         self._dampings = ProjectionHierarchy("exact")
-        self._single = SingleSolve() if self.qp.solver == "daqp-hierarchical" else None
+        self._direct = DirectSolve() if self.qp.solver == "daqp-hierarchical" else None
 
     def solve(self, records: Sequence[TaskRecord], n: int, hard: HardConstraints) -> BackendSolution:
         reports = self._dampings.solve(records, n, velocity=False).levels
-        if self._single is not None:
-            x = self._single_solve(records, reports, n, hard)
+        if self._direct is not None:
+            x = self._direct_solve(records, reports, n, hard)
             if x is not None:
                 return BackendSolution(x, reports)
         levels = [  # the records are the controller's own, already checked
@@ -83,11 +83,11 @@ class HQPBackend:
         x = res.x if math.isfinite(float(res.x.sum())) else np.zeros(n)
         return BackendSolution(x, reports, "" if res.status == "ok" else f"{res.status}: {res.message}")
 
-    def _single_solve(
+    def _direct_solve(
         self, records: Sequence[TaskRecord], reports: Sequence[LevelReport], n: int, hard: HardConstraints
     ) -> Array | None:
-        """The DAQP solve of :class:`~qpucm.hierarchy.qp_daqp.SingleSolve`, or None (then the full path)."""
-        assert self._single is not None
+        """The DAQP solve of :class:`~qpucm.hierarchy.qp_daqp.DirectSolve`, or None (then the full path)."""
+        assert self._direct is not None
         taking_part = [(r, rep) for r, rep in zip(records, reports, strict=True) if r.weight >= MIN_WEIGHT and r.rows]
         G = np.zeros((0, n)) if hard.G is None else hard.G
         k = G.shape[0]
@@ -98,7 +98,7 @@ class HQPBackend:
             np.full(k, -np.inf) if hard.g_lower is None else hard.g_lower,
             np.full(k, np.inf) if hard.g_upper is None else hard.g_upper,
         )
-        return self._single.solve(
+        return self._direct.solve(
             n,
             [r.jacobian for r, _ in taking_part],
             [r.target for r, _ in taking_part],

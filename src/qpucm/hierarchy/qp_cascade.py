@@ -1,4 +1,4 @@
-"""The cascade of QPs: one QP per level, solved by ProxQP, OSQP, DAQP or quadprog.
+"""The cascade of QPs: one QP per level, solved by ProxQP, OSQP, DAQP or quadprog (:mod:`.level_solvers`).
 
 Level ``k`` (see :mod:`.hqp`) in the direct form, divided by ``w^2``::
 
@@ -35,16 +35,12 @@ lever arms of millimetres as for unit-sized random problems.
 
 from __future__ import annotations
 
-import warnings
-from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any, Protocol
 
 import numpy as np
 from numpy.typing import NDArray
 
 from .._jit import kernel
-from ..errors import InvalidArgumentError
 from .hqp import (
     RANK_TOL,
     Array,
@@ -57,18 +53,11 @@ from .hqp import (
     failure,
     infeasibility,
     level_label,
-    require,
 )
+from .level_solvers import LEVEL_SOLVERS, LevelSolver, Outcome
+from .linalg import matmul
 
-EPS_ABS = 1e-12
-"""Absolute tolerance asked of the iterative solvers (ProxQP, OSQP)."""
-
-EPS_REL = 1e-11
-"""Relative tolerance asked of them: twists of mm/s against unit-sized Jacobians need
-both (1e-10 absolute alone left ProxQP 1e-5 relative off on the RCM/path stack)."""
-
-TIKHONOV = 1e-12
-"""quadprog needs a strictly convex objective: ``TIKHONOV ||x||^2`` (scaled) is added where needed."""
+__all__ = ["ACTIVE_TOL", "Cascade", "LevelQP", "LevelSolver", "Outcome", "Scaled"]
 
 ACTIVE_TOL = 1e-7
 """A hard constraint whose multiplier exceeds this (each QP's objective is divided by
@@ -112,20 +101,14 @@ class LevelQP:
     g_upper: Array
 
     @staticmethod
-    def of(hard: Scaled, H: Array, f: Array, E: Array, y_prev: Array) -> LevelQP:
-        """The level's QP keeping ``E y = E y_prev`` (see the module docstring); ``H``
-        and ``f`` are divided by ``max |H|`` (same minimisers, unit-sized multipliers)."""
-        lower, upper, g_lower, g_upper = hard.lower, hard.upper, hard.g_lower, hard.g_upper
-        if E.shape[0]:
-            gy = hard.G @ y_prev
-            lower, upper = np.minimum(lower, y_prev), np.maximum(upper, y_prev)
-            g_lower, g_upper = np.minimum(g_lower, gy), np.maximum(g_upper, gy)
-            box_free = _outside(np.eye(hard.S.shape[0]), E)
-            rows_free = _outside(hard.G, E)
-            lower, upper = np.where(box_free, lower, -np.inf), np.where(box_free, upper, np.inf)
-            g_lower, g_upper = np.where(rows_free, g_lower, -np.inf), np.where(rows_free, g_upper, np.inf)
-        c = 1.0 / max(float(np.max(np.abs(H))), 1e-300)
-        return LevelQP(c * H, c * f, E, E @ y_prev, lower, upper, hard.G, g_lower, g_upper)
+    def of(hard: Scaled, J: Array, target: Array, ratio: float, E: Array, y_prev: Array) -> LevelQP:
+        """The level ``min ||J x - t||^2 + ratio^2 ||x||^2`` in ``y`` keeping ``E y = E y_prev`` (see the
+        module docstring), divided by ``max |H|`` (same minimisers, unit-sized multipliers);
+        ``J`` without rows and ``ratio`` 1 is the final ``min ||x||^2``."""
+        H, f, d, lower, upper, g_lower, g_upper = _level_numbers(
+            J, target, ratio, hard.S, hard.lower, hard.upper, hard.G, hard.g_lower, hard.g_upper, E, y_prev
+        )
+        return LevelQP(H, f, E, d, lower, upper, hard.G, g_lower, g_upper)
 
     @property
     def n(self) -> int:
@@ -135,61 +118,89 @@ class LevelQP:
     def one_sided(self) -> tuple[Array, Array, NDArray[np.intp]]:
         """All hard constraints as ``A x <= b`` rows (infinite bounds dropped), and for
         each row the index of its constraint (``i < n``: box ``i``; ``n + j``: row ``j``)."""
-        n, k = self.n, self.G.shape[0]
-        eye = np.eye(n)
-        A = np.vstack([eye, -eye, self.G, -self.G])
-        b = np.concatenate([self.upper, -self.lower, self.g_upper, -self.g_lower])
-        index = np.concatenate([np.arange(n), np.arange(n), n + np.arange(k), n + np.arange(k)])
-        keep = np.isfinite(b)
-        return A[keep], b[keep], index[keep]
-
-
-def _outside(rows: Array, E: Array) -> NDArray[np.bool_]:
-    """Which ``rows`` have a part outside ``rowspace(E)`` (``E`` orthonormal rows)."""
-    if rows.shape[0] == 0:
-        return np.zeros(0, dtype=bool)
-    return np.asarray(_outside_kernel(np.ascontiguousarray(rows, dtype=float), np.ascontiguousarray(E, dtype=float)))
+        return _one_sided(self.lower, self.upper, self.G, self.g_lower, self.g_upper)
 
 
 @kernel
-def _outside_kernel(rows: Array, E: Array) -> NDArray[np.bool_]:
-    """:func:`_outside` compiled: ``||r - (r E^T) E|| > RANK_TOL ||r||`` for each row ``r``."""
-    out = np.zeros(rows.shape[0], np.bool_)
-    for i in range(rows.shape[0]):
-        r = rows[i].copy()
-        norm = np.sqrt(np.dot(r, r))
-        for k in range(E.shape[0]):
-            r -= np.dot(rows[i], E[k]) * E[k]
-        out[i] = np.sqrt(np.dot(r, r)) > RANK_TOL * norm
-    return out
+def _one_sided(
+    lower: Array, upper: Array, G: Array, g_lower: Array, g_upper: Array
+) -> tuple[Array, Array, NDArray[np.intp]]:
+    """:meth:`LevelQP.one_sided` compiled: per constraint, its upper row then its lower row."""
+    n, k = lower.shape[0], G.shape[0]
+    A = np.zeros((2 * (n + k), n))
+    b = np.zeros(2 * (n + k))
+    index = np.zeros(2 * (n + k), np.intp)
+    r = 0
+    for i in range(n + k):
+        lo, up = (lower[i], upper[i]) if i < n else (g_lower[i - n], g_upper[i - n])
+        for sign, bound in ((1.0, up), (-1.0, -lo)):
+            if np.isfinite(bound):
+                if i < n:
+                    A[r, i] = sign
+                else:
+                    A[r] = sign * G[i - n]
+                b[r], index[r] = bound, i
+                r += 1
+    return A[:r], b[:r], index[:r]
 
 
-@dataclass(frozen=True, eq=False)
-class Outcome:
-    """A level solver's answer.
+@kernel
+def _level_numbers(
+    J: Array,
+    target: Array,
+    ratio: float,
+    S: Array,
+    lower: Array,
+    upper: Array,
+    G: Array,
+    g_lower: Array,
+    g_upper: Array,
+    E: Array,
+    y: Array,
+) -> tuple[Array, Array, Array, Array, Array, Array, Array]:
+    """:meth:`LevelQP.of` compiled: ``(H, f, d, lower, upper, g_lower, g_upper)`` in ``y = x / S``.
 
-    Attributes:
-        x: the point (None if unusable).
-        status: "ok", "infeasible" or "failed".
-        code: the solver's exit code/flag, as text.
-        multipliers: ``(n + k,)`` absolute multipliers of the box then the ``G`` rows
-            (None if the solver gave none).
+    ``H = (J S)'(J S) + ratio^2 S^2``, ``f = -(J S)' t``, both over ``max |H|``; ``d = E y``. With
+    rows in ``E``, the bounds are widened to contain ``y`` and a hard row within ``rowspace(E)``
+    (``||r - (r E') E|| <= RANK_TOL ||r||``) is dropped (``+-inf``): it is constant on the set left.
     """
-
-    x: Array | None
-    status: Status
-    code: str
-    multipliers: Array | None = None
-
-
-class LevelSolver(Protocol):
-    """Solves one level's QP; ``key`` names the level, for workspace reuse and warm starts."""
-
-    def __call__(self, key: int, qp: LevelQP) -> Outcome: ...
-
-    def forget(self, key: int) -> bool:
-        """Drop the level's workspace and warm start; True if there was one."""
-        ...
+    n = S.shape[0]
+    JS = J * S
+    H = matmul(JS.T.copy(), JS)
+    f = np.zeros(n)
+    for j in range(n):
+        H[j, j] += ratio * ratio * S[j] * S[j]
+        for i in range(JS.shape[0]):
+            f[j] -= JS[i, j] * target[i]
+    c = 1.0 / max(np.abs(H).max(), 1e-300)
+    H *= c
+    f *= c
+    lo, up, glo, gup = lower.copy(), upper.copy(), g_lower.copy(), g_upper.copy()
+    d = np.zeros(E.shape[0])
+    if E.shape[0] == 0:
+        return H, f, d, lo, up, glo, gup
+    for k in range(E.shape[0]):
+        for j in range(n):
+            d[k] += E[k, j] * y[j]
+    for i in range(n):  # box row e_i
+        lo[i], up[i] = min(lo[i], y[i]), max(up[i], y[i])
+        rest = np.zeros(n)
+        rest[i] = 1.0
+        for k in range(E.shape[0]):
+            rest -= E[k, i] * E[k]
+        if np.sqrt(np.dot(rest, rest)) <= RANK_TOL:
+            lo[i], up[i] = -np.inf, np.inf
+    for r in range(G.shape[0]):
+        gy = 0.0
+        for j in range(n):
+            gy += G[r, j] * y[j]
+        glo[r], gup[r] = min(glo[r], gy), max(gup[r], gy)
+        rest = G[r].copy()
+        for k in range(E.shape[0]):
+            rest -= np.dot(G[r], E[k]) * E[k]
+        if np.sqrt(np.dot(rest, rest)) <= RANK_TOL * np.sqrt(np.dot(G[r], G[r])):
+            glo[r], gup[r] = -np.inf, np.inf
+    return H, f, d, lo, up, glo, gup
 
 
 class Cascade:
@@ -197,7 +208,7 @@ class Cascade:
 
     def __init__(self, solver: str) -> None:
         self.name = solver
-        self._solve_qp = _LEVEL_SOLVERS[solver]()
+        self._solve_qp = LEVEL_SOLVERS[solver]()
 
     def solve(self, problem: HQPProblem) -> HQPResult:
         """Levels in order, in ``y = x / S``; on failure, the last solved level's ``x`` and why."""
@@ -210,18 +221,16 @@ class Cascade:
         for index, level in problem.active:
             if E.shape[0] == n:
                 break  # nothing left to choose: the remaining levels cannot change x
-            JS = level.J * S
-            H = JS.T @ JS + level.ratio**2 * np.diag(S * S)  # w^-2 (w^2 ||J x - t||^2 + mu^2 ||x||^2)
-            qp = LevelQP.of(hard, H, -JS.T @ level.target, E, y)
-            out = self._level(index, qp)
+            # w^-2 (w^2 ||J x - t||^2 + mu^2 ||x||^2)
+            out = self._level(index, LevelQP.of(hard, level.J, level.target, level.ratio, E, y))
             if why := self._rejected(problem, out, E, S):
                 return failure(problem, S * y, _status(out), f"{self.name} {level_label(problem, index)}: {why}", index)
             assert out.x is not None
             y = out.x
-            E = extend_basis(E, np.vstack([JS, self._frozen(hard, level, out)]))
+            E = extend_basis(E, np.vstack([level.J * S, self._frozen(hard, level, out)]))
             damped_last = level.ratio > 0.0
         if E.shape[0] < n and not damped_last:
-            out = self._level(len(problem.levels), LevelQP.of(hard, np.diag(S * S), np.zeros(n), E, y))
+            out = self._level(len(problem.levels), LevelQP.of(hard, np.zeros((0, n)), np.zeros(0), 1.0, E, y))
             if why := self._rejected(problem, out, E, S):
                 label = level_label(problem, None)
                 return failure(problem, S * y, _status(out), f"{self.name} {label}: {why}", len(problem.levels))
@@ -242,8 +251,10 @@ class Cascade:
         n = hard.S.shape[0]
         if level.ratio > 0.0 or out.multipliers is None:
             return np.zeros((0, n))
-        rows = np.vstack([np.eye(n), hard.G])
-        return rows[out.multipliers > ACTIVE_TOL]
+        active = np.flatnonzero(out.multipliers > ACTIVE_TOL)
+        if active.size == 0:
+            return np.zeros((0, n))
+        return np.vstack([np.eye(n), hard.G])[active]
 
     @staticmethod
     def _rejected(problem: HQPProblem, out: Outcome, E: Array, S: Array) -> str:
@@ -257,245 +268,3 @@ class Cascade:
 
 def _status(out: Outcome) -> Status:
     return "infeasible" if out.status == "infeasible" else "failed"
-
-
-class _Proxqp:
-    """ProxQP (proxsuite, dense, with box constraints): one workspace per level,
-    ``init`` per shape, then ``update`` + ``solve`` warm-started from that level's
-    previous result."""
-
-    def __init__(self) -> None:
-        proxsuite = require("proxsuite", "proxsuite", "proxqp")
-        self._proxqp = proxsuite.proxqp
-        self._qps: dict[int, tuple[tuple[int, int, int], Any]] = {}
-
-    def __call__(self, key: int, qp: LevelQP) -> Outcome:
-        try:
-            solver = self._workspace(key, qp)
-            solver.solve()
-        except Exception as exc:  # the solver's own errors are numerical trouble, not ours
-            self._qps.pop(key, None)
-            return Outcome(None, "failed", f"{type(exc).__name__}: {exc}")
-        res = solver.results
-        code = str(res.info.status.name)
-        if res.info.status == self._proxqp.PROXQP_SOLVED:
-            k = qp.G.shape[0]
-            z = np.abs(np.asarray(res.z))  # the rows of G first, then the box
-            return Outcome(np.array(res.x), "ok", code, np.concatenate([z[k:], z[:k]]))
-        infeasible = res.info.status == self._proxqp.PROXQP_PRIMAL_INFEASIBLE
-        return Outcome(None, "infeasible" if infeasible else "failed", code)
-
-    def forget(self, key: int) -> bool:
-        return self._qps.pop(key, None) is not None
-
-    def _workspace(self, key: int, qp: LevelQP) -> Any:
-        n, n_eq, n_in = qp.n, qp.E.shape[0], qp.G.shape[0]
-        data = {
-            "H": qp.H,
-            "g": qp.f,
-            "A": qp.E if n_eq else None,
-            "b": qp.d if n_eq else None,
-            "C": qp.G if n_in else None,
-            "l": qp.g_lower if n_in else None,
-            "u": qp.g_upper if n_in else None,
-            "l_box": qp.lower,
-            "u_box": qp.upper,
-        }
-        entry = self._qps.get(key)
-        if entry is not None and entry[0] == (n, n_eq, n_in):
-            entry[1].update(**data, update_preconditioner=True)
-            return entry[1]
-        solver = self._proxqp.dense.QP(n, n_eq, n_in, True)
-        solver.settings.eps_abs = EPS_ABS
-        solver.settings.eps_rel = EPS_REL
-        solver.settings.max_iter = 1_000
-        # residuals alone stop short on singular Hessians with active bounds (1e-4
-        # relative off on a level's objective was seen): also ask for the duality gap
-        solver.settings.check_duality_gap = True
-        solver.settings.eps_duality_gap_abs = EPS_ABS
-        solver.settings.eps_duality_gap_rel = EPS_REL
-        solver.settings.verbose = False
-        solver.settings.initial_guess = self._proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
-        solver.init(**data)
-        self._qps[key] = ((n, n_eq, n_in), solver)
-        return solver
-
-
-DAQP_EXITS = {
-    3: "a level failed; DAQP returned the point before it",
-    2: "SOFT_OPTIMAL",
-    1: "OPTIMAL",
-    -1: "INFEASIBLE",
-    -2: "CYCLE",
-    -3: "UNBOUNDED",
-    -4: "ITERLIMIT",
-    -5: "NONCONVEX",
-    -6: "OVERDETERMINED_INITIAL",
-    -7: "TIMELIMIT",
-    -8: "UNSUPPORTED",
-}
-
-
-def daqp_code(flag: int) -> str:
-    """``"-1 (INFEASIBLE)"``: DAQP's exit flag and its meaning."""
-    return f"{flag} ({DAQP_EXITS.get(flag, 'unknown')})"
-
-
-def with_rows(A: Array, bupper: Array, blower: Array) -> tuple[Array, Array, Array]:
-    """DAQP's ``Model.setup`` fails on an ``A`` without rows: give it one free row."""
-    if A.shape[0]:
-        return A, bupper, blower
-    free = np.zeros((1, A.shape[1]))
-    free[0, 0] = 1.0
-    return free, np.append(bupper, np.inf), np.append(blower, -np.inf)
-
-
-DAQP_SETTINGS = {"primal_tol": 1e-10, "eta_prox": 1e-12, "iter_limit": 10_000}
-"""DAQP settings of the cascade: tight primal feasibility (hard bounds met to 1e-10) and
-proximal iterations (singular Hessians) run to 1e-12 (the default stops near 1e-5)."""
-
-
-class _Daqp:
-    """DAQP (``daqp.Model``): one workspace per level, ``setup`` per shape, then
-    ``update`` (which keeps the previous working set: a warm start) + ``solve``.
-    The singular Hessians of undamped levels are left to DAQP's automatic proximal
-    regularisation."""
-
-    def __init__(self) -> None:
-        self._daqp = require("daqp", "daqp", "daqp")
-        self._models: dict[int, tuple[tuple[int, ...], Any]] = {}
-
-    def __call__(self, key: int, qp: LevelQP) -> Outcome:
-        A, bu, bl = with_rows(
-            np.vstack([qp.G, qp.E]),
-            np.concatenate([qp.upper, qp.g_upper, qp.d]),
-            np.concatenate([qp.lower, qp.g_lower, qp.d]),
-        )
-        try:
-            flag, model = self._workspace(key, qp, A, bu, bl)
-            if flag >= 0:
-                x, _, flag, info = model.solve()
-        except Exception as exc:
-            self._models.pop(key, None)
-            return Outcome(None, "failed", f"{type(exc).__name__}: {exc}")
-        if flag < 0:
-            self._models.pop(key, None)  # a failed setup leaves no usable workspace
-            return Outcome(None, "infeasible" if flag == -1 else "failed", daqp_code(flag))
-        lam = np.abs(np.asarray(info["lam"]))  # the box (simple bounds) first, then the rows
-        return Outcome(np.array(x), "ok", daqp_code(flag), lam[: qp.n + qp.G.shape[0]])
-
-    def forget(self, key: int) -> bool:
-        return self._models.pop(key, None) is not None
-
-    def _workspace(self, key: int, qp: LevelQP, A: Array, bu: Array, bl: Array) -> tuple[int, Any]:
-        shape = A.shape
-        entry = self._models.get(key)
-        if entry is not None and entry[0] == shape:
-            flag = entry[1].update(H=qp.H, f=qp.f, A=A, bupper=bu, blower=bl)
-            return int(flag), entry[1]
-        model = self._daqp.Model()
-        model.settings = DAQP_SETTINGS
-        sense = np.zeros(bu.shape[0], dtype=np.int32)
-        flag, _ = model.setup(qp.H, qp.f, A, bu, bl, sense)
-        if flag >= 0:
-            self._models[key] = (shape, model)
-        return int(flag), model
-
-
-_PACKAGES = {"osqp": "osqp", "quadprog": "quadprog"}
-
-
-class _Qpsolvers:
-    """OSQP or quadprog through ``qpsolvers.solve_problem`` (OSQP warm-started with
-    ``initvals``, the previous call's solution of the same level; quadprog takes none).
-
-    quadprog needs a strictly convex objective: where ``H`` is singular, ``eps ||x||^2``
-    is added, then the level is solved again with that term centred on the first
-    answer (one proximal step), which takes its bias from ``O(eps / sigma^2)`` to
-    ``O((eps / sigma^2)^2)``.
-    """
-
-    def __init__(self, solver: str) -> None:
-        self._qpsolvers = require("qpsolvers", "qpsolvers", solver)
-        if solver not in self._qpsolvers.available_solvers:
-            raise InvalidArgumentError(
-                "solver", f"an installed solver; {solver!r} needs `pip install {_PACKAGES[solver]}`", solver
-            )
-        self.solver = solver
-        self._last: dict[int, Array] = {}
-
-    def __call__(self, key: int, qp: LevelQP) -> Outcome:
-        eps = self._tikhonov(qp.H)
-        H = qp.H + eps * np.eye(qp.n)
-        out = self._solve(key, qp, H, qp.f)
-        if eps > 0.0 and out.x is not None:
-            out = self._solve(key, qp, H, qp.f - eps * out.x)
-        return out
-
-    def _solve(self, key: int, qp: LevelQP, H: Array, f: Array) -> Outcome:
-        G, h, index = qp.one_sided()
-        eq = (qp.E, qp.d) if qp.E.size else (None, None)
-        problem = self._qpsolvers.Problem(H, f, G if h.size else None, h if h.size else None, *eq)
-        try:
-            with warnings.catch_warnings():
-                warnings.simplefilter("ignore")
-                sol = self._qpsolvers.solve_problem(
-                    problem, self.solver, initvals=self._initvals(key, qp.n), **self._settings
-                )
-        except Exception as exc:
-            return Outcome(None, "failed", f"{type(exc).__name__}: {exc}")
-        status, code = self._exit(sol)
-        if status != "ok" or sol.x is None:
-            self._last.pop(key, None)
-            return Outcome(None, status if status != "ok" else "failed", code)
-        self._last[key] = np.array(sol.x)
-        multipliers = np.zeros(qp.n + qp.G.shape[0])
-        if sol.z is not None and h.size:
-            np.maximum.at(multipliers, index, np.abs(np.asarray(sol.z)))
-        return Outcome(self._last[key].copy(), "ok", code, multipliers)
-
-    def forget(self, key: int) -> bool:
-        return self._last.pop(key, None) is not None and self.solver == "osqp"
-
-    @property
-    def _settings(self) -> dict[str, Any]:
-        if self.solver == "osqp":
-            # OSQP 1.1 prints to stdout whenever polishing finds no active set: no polishing,
-            # the tight tolerance gives the accuracy instead
-            return {"eps_abs": EPS_ABS, "eps_rel": EPS_REL, "polishing": False, "max_iter": 100_000}
-        return {}
-
-    def _initvals(self, key: int, n: int) -> Array | None:
-        """The last solution of level ``key`` if it has ``n`` entries (OSQP reads ``n`` values
-        from whatever it is given: a shorter warm start is undefined behaviour)."""
-        x = self._last.get(key) if self.solver == "osqp" else None
-        return x if x is not None and x.shape == (n,) else None
-
-    def _tikhonov(self, H: Array) -> float:
-        """``eps`` to add to ``H`` (0 unless quadprog and ``H`` is numerically singular)."""
-        if self.solver != "quadprog":
-            return 0.0
-        eig = np.linalg.eigvalsh(H)
-        scale = max(1.0, float(eig[-1]))
-        return 0.0 if eig[0] > 1e3 * TIKHONOV * scale else TIKHONOV * scale
-
-    def _exit(self, sol: Any) -> tuple[Status, str]:
-        if self.solver == "osqp":
-            info = sol.extras.get("info")
-            if info is None:
-                return "failed", "no OSQP info"
-            text = f"{info.status} ({info.status_val})"
-            if info.status_val == 1:
-                return "ok", text
-            return ("infeasible" if "primal infeasible" in str(info.status) else "failed"), text
-        if sol.found:
-            return "ok", "found"
-        return "infeasible", "found=False (quadprog: constraints are inconsistent, no solution)"
-
-
-_LEVEL_SOLVERS: dict[str, Callable[[], LevelSolver]] = {
-    "proxqp": _Proxqp,
-    "daqp": _Daqp,
-    "osqp": lambda: _Qpsolvers("osqp"),
-    "quadprog": lambda: _Qpsolvers("quadprog"),
-}

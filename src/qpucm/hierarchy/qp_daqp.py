@@ -74,7 +74,7 @@ from .hqp import (
     scale_of,
     violation,
 )
-from .qp_cascade import daqp_code
+from .level_solvers import daqp_code
 
 RHO_SOFT = 1e-6
 """DAQP's soft-constraint weight ``rho`` in the hierarchical mode (see the module docstring)."""
@@ -363,18 +363,19 @@ class DaqpHierarchical:
         return failure(problem, x, "failed", f"{self.name} {label}: exit {daqp_code(flag)}{detail}", solved)
 
 
-class SingleSolve:
-    """The common case of :class:`DaqpHierarchical` in one hierarchical solve, without its layers.
+class DirectSolve:
+    """:class:`DaqpHierarchical` for the controller's common case, without its layers.
 
-    For a stack whose damped levels (if any) are last (so one DAQP solve holds it all, no
-    cut): stack, solve, check. Returns None whenever anything is unusual (a damped level in
-    the middle, a DAQP exit other than optimal, an infeasible point): the caller then takes
-    the full :class:`DaqpHierarchical` path, which retries and says what failed. Same
-    definition and same workspace reuse, so the same answer.
+    The same definition, cuts and workspace reuse (so the same answer), over plain arrays:
+    the levels cut after each damped one, each part in one DAQP solve, the levels above
+    fixed in its level 0. Returns None whenever anything is unusual (a DAQP exit other
+    than optimal, a non-finite or infeasible point): the caller then takes the full
+    :class:`DaqpHierarchical` path, which retries from a cold start and says what failed.
     """
 
     def __init__(self) -> None:
-        self._workspace = Workspace(require("daqp", "daqp", DaqpHierarchical.name))
+        self._daqp = require("daqp", "daqp", DaqpHierarchical.name)
+        self._workspaces: list[Workspace] = []
 
     def solve(
         self,
@@ -387,19 +388,36 @@ class SingleSolve:
     ) -> Array | None:
         """``x`` (n,) for the levels taking part (weight > 0, rows > 0; in priority order) under
         ``hard = (lower, upper, G, g_lower, g_upper)``, or None (see the class docstring)."""
-        if any(mu > 0.0 for mu in dampings[:-1]):
-            return None
         lower, upper, G, g_lower, g_upper = hard
-        min_norm = not (dampings and dampings[-1] > 0.0)
-        stack = Stack.build(
-            n, Js, targets, weights, dampings, G, g_upper, g_lower, lower, upper, scale_of(Js, n), min_norm
-        )
-        flag, x = self._workspace.solve(stack)
-        if flag not in OK_FLAGS or x is None or not math.isfinite(float(x.sum())):
-            return None
-        if violation(x, lower, upper, G, g_lower, g_upper) > FEASIBILITY_TOL:
-            return None
-        return np.clip(x, lower, upper)
+        S = scale_of(Js, n)
+        cuts = [i + 1 for i, mu in enumerate(dampings) if mu > 0.0]
+        if not cuts or cuts[-1] != len(Js):
+            cuts.append(len(Js))  # the last part ends with min ||x||
+        x = np.zeros(n)
+        C = np.zeros((0, n))
+        start = 0
+        for part, end in enumerate(cuts):
+            if C.shape[0] == n:
+                break  # nothing left to choose
+            min_norm = end == len(Js) and not (end and dampings[end - 1] > 0.0)
+            sl = slice(start, end)
+            stack = Stack.build(
+                n, Js[sl], targets[sl], weights[sl], dampings[sl], G, g_upper, g_lower, lower, upper, S, min_norm,
+                C, C @ x,
+            )  # fmt: skip
+            if part == len(self._workspaces):
+                self._workspaces.append(Workspace(self._daqp))
+            flag, x_new = self._workspaces[part].solve(stack)
+            if flag not in OK_FLAGS or x_new is None or not math.isfinite(float(x_new.sum())):
+                return None
+            if violation(x_new, lower, upper, G, g_lower, g_upper) > FEASIBILITY_TOL:
+                return None
+            x = np.clip(x_new, lower, upper)
+            if end < len(Js):
+                for J in Js[sl]:
+                    C = extend_basis(C, J)
+            start = end
+        return x
 
 
 def _usable(problem: HQPProblem, flag: int, x: Array | None) -> bool:

@@ -1,0 +1,369 @@
+"""One level's QP of the cascade (:mod:`.qp_cascade`), solved by ProxQP, OSQP, DAQP or quadprog.
+
+Each solver is driven through its own API, with one workspace per level kept across
+calls (a control loop solves the same shapes at every step): ProxQP and DAQP are
+updated in place and start from their previous working set or iterate; OSQP is set up
+once per shape with dense sparsity patterns, then only its numbers are updated (which
+keeps its previous iterate: a warm start); quadprog has no workspace (it is a dense
+active-set method without warm start) and is called directly.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any, Protocol
+
+import numpy as np
+
+from .._jit import kernel
+from .hqp import Array, Status, require
+
+if TYPE_CHECKING:
+    from collections.abc import Callable
+
+    from .qp_cascade import LevelQP
+
+EPS_ABS = 1e-12
+"""Absolute tolerance asked of the iterative solvers (ProxQP, OSQP)."""
+
+EPS_REL = 1e-11
+"""Relative tolerance asked of them: twists of mm/s against unit-sized Jacobians need
+both (1e-10 absolute alone left ProxQP 1e-5 relative off on the RCM/path stack)."""
+
+TIKHONOV = 1e-12
+"""quadprog needs a strictly convex objective: ``TIKHONOV ||x||^2`` (scaled) is added where needed."""
+
+
+@dataclass(frozen=True, eq=False)
+class Outcome:
+    """A level solver's answer.
+
+    Attributes:
+        x: the point (None if unusable).
+        status: "ok", "infeasible" or "failed".
+        code: the solver's exit code/flag, as text.
+        multipliers: ``(n + k,)`` absolute multipliers of the box then the ``G`` rows
+            (None if the solver gave none).
+    """
+
+    x: Array | None
+    status: Status
+    code: str
+    multipliers: Array | None = None
+
+
+class LevelSolver(Protocol):
+    """Solves one level's QP; ``key`` names the level, for workspace reuse and warm starts."""
+
+    def __call__(self, key: int, qp: LevelQP) -> Outcome: ...
+
+    def forget(self, key: int) -> bool:
+        """Drop the level's workspace and warm start; True if there was one."""
+        ...
+
+
+class Proxqp:
+    """ProxQP (proxsuite, dense, with box constraints): one workspace per level,
+    ``init`` per shape, then ``update`` + ``solve`` warm-started from that level's
+    previous result."""
+
+    def __init__(self) -> None:
+        proxsuite = require("proxsuite", "proxsuite", "proxqp")
+        self._proxqp = proxsuite.proxqp
+        self._qps: dict[int, tuple[tuple[int, int, int], Any]] = {}
+
+    def __call__(self, key: int, qp: LevelQP) -> Outcome:
+        try:
+            solver = self._workspace(key, qp)
+            solver.solve()
+        except Exception as exc:  # the solver's own errors are numerical trouble, not ours
+            self._qps.pop(key, None)
+            return Outcome(None, "failed", f"{type(exc).__name__}: {exc}")
+        res = solver.results
+        code = str(res.info.status.name)
+        if res.info.status == self._proxqp.PROXQP_SOLVED:
+            k = qp.G.shape[0]
+            z = np.abs(np.asarray(res.z))  # the rows of G first, then the box
+            return Outcome(np.array(res.x), "ok", code, np.concatenate([z[k:], z[:k]]))
+        infeasible = res.info.status == self._proxqp.PROXQP_PRIMAL_INFEASIBLE
+        return Outcome(None, "infeasible" if infeasible else "failed", code)
+
+    def forget(self, key: int) -> bool:
+        return self._qps.pop(key, None) is not None
+
+    def _workspace(self, key: int, qp: LevelQP) -> Any:
+        n, n_eq, n_in = qp.n, qp.E.shape[0], qp.G.shape[0]
+        data = {
+            "H": qp.H,
+            "g": qp.f,
+            "A": qp.E if n_eq else None,
+            "b": qp.d if n_eq else None,
+            "C": qp.G if n_in else None,
+            "l": qp.g_lower if n_in else None,
+            "u": qp.g_upper if n_in else None,
+            "l_box": qp.lower,
+            "u_box": qp.upper,
+        }
+        entry = self._qps.get(key)
+        if entry is not None and entry[0] == (n, n_eq, n_in):
+            entry[1].update(**data, update_preconditioner=True)
+            return entry[1]
+        solver = self._proxqp.dense.QP(n, n_eq, n_in, True)
+        solver.settings.eps_abs = EPS_ABS
+        solver.settings.eps_rel = EPS_REL
+        solver.settings.max_iter = 1_000
+        # residuals alone stop short on singular Hessians with active bounds (1e-4
+        # relative off on a level's objective was seen): also ask for the duality gap
+        solver.settings.check_duality_gap = True
+        solver.settings.eps_duality_gap_abs = EPS_ABS
+        solver.settings.eps_duality_gap_rel = EPS_REL
+        solver.settings.verbose = False
+        solver.settings.initial_guess = self._proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
+        solver.init(**data)
+        self._qps[key] = ((n, n_eq, n_in), solver)
+        return solver
+
+
+DAQP_EXITS = {
+    3: "a level failed; DAQP returned the point before it",
+    2: "SOFT_OPTIMAL",
+    1: "OPTIMAL",
+    -1: "INFEASIBLE",
+    -2: "CYCLE",
+    -3: "UNBOUNDED",
+    -4: "ITERLIMIT",
+    -5: "NONCONVEX",
+    -6: "OVERDETERMINED_INITIAL",
+    -7: "TIMELIMIT",
+    -8: "UNSUPPORTED",
+}
+
+
+def daqp_code(flag: int) -> str:
+    """``"-1 (INFEASIBLE)"``: DAQP's exit flag and its meaning."""
+    return f"{flag} ({DAQP_EXITS.get(flag, 'unknown')})"
+
+
+def with_rows(A: Array, bupper: Array, blower: Array) -> tuple[Array, Array, Array]:
+    """DAQP's ``Model.setup`` fails on an ``A`` without rows: give it one free row."""
+    if A.shape[0]:
+        return A, bupper, blower
+    free = np.zeros((1, A.shape[1]))
+    free[0, 0] = 1.0
+    return free, np.append(bupper, np.inf), np.append(blower, -np.inf)
+
+
+DAQP_SETTINGS = {"primal_tol": 1e-10, "eta_prox": 1e-12, "iter_limit": 10_000}
+"""DAQP settings of the cascade: tight primal feasibility (hard bounds met to 1e-10) and
+proximal iterations (singular Hessians) run to 1e-12 (the default stops near 1e-5)."""
+
+
+class Daqp:
+    """DAQP (``daqp.Model``): one workspace per level, ``setup`` per shape, then
+    ``update`` (which keeps the previous working set: a warm start) + ``solve``.
+    The singular Hessians of undamped levels are left to DAQP's automatic proximal
+    regularisation."""
+
+    def __init__(self) -> None:
+        self._daqp = require("daqp", "daqp", "daqp")
+        self._models: dict[int, tuple[tuple[int, ...], Any]] = {}
+
+    def __call__(self, key: int, qp: LevelQP) -> Outcome:
+        A, bu, bl = with_rows(
+            np.vstack([qp.G, qp.E]),
+            np.concatenate([qp.upper, qp.g_upper, qp.d]),
+            np.concatenate([qp.lower, qp.g_lower, qp.d]),
+        )
+        try:
+            flag, model = self._workspace(key, qp, A, bu, bl)
+            if flag >= 0:
+                x, _, flag, info = model.solve()
+        except Exception as exc:
+            self._models.pop(key, None)
+            return Outcome(None, "failed", f"{type(exc).__name__}: {exc}")
+        if flag < 0:
+            self._models.pop(key, None)  # a failed setup leaves no usable workspace
+            return Outcome(None, "infeasible" if flag == -1 else "failed", daqp_code(flag))
+        lam = np.abs(np.asarray(info["lam"]))  # the box (simple bounds) first, then the rows
+        return Outcome(np.array(x), "ok", daqp_code(flag), lam[: qp.n + qp.G.shape[0]])
+
+    def forget(self, key: int) -> bool:
+        return self._models.pop(key, None) is not None
+
+    def _workspace(self, key: int, qp: LevelQP, A: Array, bu: Array, bl: Array) -> tuple[int, Any]:
+        shape = A.shape
+        entry = self._models.get(key)
+        if entry is not None and entry[0] == shape:
+            flag = entry[1].update(H=qp.H, f=qp.f, A=A, bupper=bu, blower=bl)
+            return int(flag), entry[1]
+        model = self._daqp.Model()
+        model.settings = DAQP_SETTINGS
+        sense = np.zeros(bu.shape[0], dtype=np.int32)
+        flag, _ = model.setup(qp.H, qp.f, A, bu, bl, sense)
+        if flag >= 0:
+            self._models[key] = (shape, model)
+        return int(flag), model
+
+
+OSQP_SETTINGS = {
+    "eps_abs": EPS_ABS,
+    "eps_rel": EPS_REL,
+    "max_iter": 100_000,
+    # OSQP 1.1 prints to stdout whenever polishing finds no active set: no polishing,
+    # the tight tolerance gives the accuracy instead
+    "polishing": False,
+    "verbose": False,
+}
+
+
+class _OsqpWorkspace:
+    """An ``osqp.OSQP`` solver for one shape ``(n, equality rows, G rows)``: the rows
+    ``[E; I; G]``, with fixed sparsity patterns (dense ``E``, ``G`` and upper triangle of ``P``,
+    the identity's diagonal), so that the next problem of the same shape goes in by ``update``
+    (no new setup; the iterate is kept).
+
+    The identity's zeros are not stored: with them, OSQP's factorisation ordering changed
+    and the solves at this module's tolerances stalled at the iteration limit.
+    """
+
+    def __init__(self, osqp: Any, sparse: Any, qp: LevelQP) -> None:
+        n, m_eq, k = self.shape = (qp.n, qp.E.shape[0], qp.G.shape[0])
+        P_x, A_x, q, lower, upper = self._numbers(qp)
+        P_rows = np.concatenate([np.arange(j + 1) for j in range(n)])  # column j: rows 0..j
+        P = sparse.csc_matrix((P_x, P_rows, np.r_[0, np.cumsum(np.arange(1, n + 1))]), shape=(n, n))
+        per_column = m_eq + 1 + k  # E's rows, the identity's row j, G's rows
+        A_rows = np.concatenate([np.r_[np.arange(m_eq), m_eq + j, m_eq + n + np.arange(k)] for j in range(n)])
+        A_ptr = np.arange(0, per_column * n + 1, per_column)
+        A = sparse.csc_matrix((A_x, A_rows, A_ptr), shape=(m_eq + n + k, n))
+        self.solver = osqp.OSQP()
+        self.solver.setup(P, q, A, lower, upper, **OSQP_SETTINGS)
+
+    def solve(self, qp: LevelQP, fresh: bool) -> Any:
+        """OSQP's result for ``qp``; ``fresh``: this workspace was just set up for it."""
+        if not fresh:
+            P_x, A_x, q, lower, upper = self._numbers(qp)
+            self.solver.update(q=q, l=lower, u=upper, Px=P_x, Ax=A_x)
+        return self.solver.solve(raise_error=False)
+
+    def _numbers(self, qp: LevelQP) -> tuple[Array, Array, Array, Array, Array]:
+        """``P``'s and ``A``'s stored entries (column by column), ``q``, ``l``, ``u``."""
+        P_x, A_x, lower, upper = _osqp_numbers(qp.H, qp.E, qp.d, qp.lower, qp.upper, qp.G, qp.g_lower, qp.g_upper)
+        return P_x, A_x, qp.f, lower, upper
+
+
+@kernel
+def _osqp_numbers(
+    H: Array, E: Array, d: Array, lower: Array, upper: Array, G: Array, g_lower: Array, g_upper: Array
+) -> tuple[Array, Array, Array, Array]:
+    """:meth:`_OsqpWorkspace._numbers` compiled: ``H``'s upper triangle and ``[E; I; G]``'s pattern
+    column by column, and the bounds of ``[E; I; G]`` (``d`` on both sides of ``E``)."""
+    n, m_eq, k = H.shape[0], E.shape[0], G.shape[0]
+    P_x = np.zeros(n * (n + 1) // 2)
+    A_x = np.zeros(n * (m_eq + 1 + k))
+    p = a = 0
+    for j in range(n):
+        for i in range(j + 1):
+            P_x[p] = H[i, j]
+            p += 1
+        for i in range(m_eq):
+            A_x[a] = E[i, j]
+            a += 1
+        A_x[a] = 1.0
+        a += 1
+        for i in range(k):
+            A_x[a] = G[i, j]
+            a += 1
+    lo = np.concatenate((d, lower, g_lower))
+    up = np.concatenate((d, upper, g_upper))
+    return P_x, A_x, lo, up
+
+
+class Osqp:
+    """OSQP through its own API: one workspace per level and shape (see :class:`_OsqpWorkspace`);
+    each solve starts from that level's previous iterate."""
+
+    def __init__(self) -> None:
+        self._osqp = require("osqp", "osqp", "osqp")
+        self._sparse = require("scipy.sparse", "scipy", "osqp")
+        self._work: dict[int, _OsqpWorkspace] = {}
+
+    def __call__(self, key: int, qp: LevelQP) -> Outcome:
+        try:
+            work = self._work.get(key)
+            fresh = work is None or work.shape != (qp.n, qp.E.shape[0], qp.G.shape[0])
+            if fresh:
+                work = self._work[key] = _OsqpWorkspace(self._osqp, self._sparse, qp)
+            assert work is not None
+            res = work.solve(qp, fresh)
+        except Exception as exc:  # the solver's own errors are numerical trouble, not ours
+            self._work.pop(key, None)
+            if np.any(qp.lower > qp.upper) or np.any(qp.g_lower > qp.g_upper):  # refused by OSQP's checks
+                return Outcome(None, "infeasible", "primal infeasible (a lower bound above its upper one)")
+            return Outcome(None, "failed", f"{type(exc).__name__}: {exc}")
+        text = f"{res.info.status} ({res.info.status_val})"
+        if res.info.status_val != 1:  # OSQP_SOLVED
+            if fresh:  # else kept: forget() then says there was a warm start to drop
+                self._work.pop(key, None)
+            return Outcome(None, "infeasible" if "primal infeasible" in str(res.info.status) else "failed", text)
+        multipliers = np.abs(np.asarray(res.y)[qp.E.shape[0] :])  # the box rows, then G
+        return Outcome(np.array(res.x), "ok", text, multipliers)
+
+    def forget(self, key: int) -> bool:
+        return self._work.pop(key, None) is not None
+
+
+class Quadprog:
+    """quadprog (Goldfarb-Idnani, dense), called directly.
+
+    quadprog needs a strictly convex objective: where ``H`` is singular, ``eps ||x||^2``
+    is added, then the level is solved again with that term centred on the first
+    answer (one proximal step), which takes its bias from ``O(eps / sigma^2)`` to
+    ``O((eps / sigma^2)^2)``.
+    """
+
+    def __init__(self) -> None:
+        self._quadprog = require("quadprog", "quadprog", "quadprog")
+
+    def __call__(self, key: int, qp: LevelQP) -> Outcome:
+        eps = _tikhonov(qp.H)
+        H = qp.H + eps * np.eye(qp.n) if eps > 0.0 else qp.H
+        A, b, index = qp.one_sided()
+        # quadprog: min 1/2 x'Hx - a'x  s.t.  C'x >= rhs, the first meq of them equalities
+        n_eq = qp.E.shape[0]
+        C = np.vstack((qp.E, -A)).T if n_eq + b.size else None
+        rhs = np.concatenate((qp.d, -b)) if C is not None else None
+        out = self._solve(qp, H, qp.f, C, rhs, index)
+        if eps > 0.0 and out.x is not None:
+            out = self._solve(qp, H, qp.f - eps * out.x, C, rhs, index)
+        return out
+
+    def forget(self, key: int) -> bool:
+        return False  # nothing kept between calls
+
+    def _solve(self, qp: LevelQP, H: Array, f: Array, C: Array | None, rhs: Array | None, index: Any) -> Outcome:
+        n_eq = qp.E.shape[0]
+        try:
+            x, _, _, _, lagrangian, _ = self._quadprog.solve_qp(H, -f, C, rhs, n_eq)
+        except ValueError as exc:
+            if "inconsistent" in str(exc):
+                return Outcome(None, "infeasible", "found=False (quadprog: constraints are inconsistent, no solution)")
+            return Outcome(None, "failed", f"ValueError: {exc}")
+        multipliers = np.zeros(qp.n + qp.G.shape[0])
+        np.maximum.at(multipliers, index, np.abs(lagrangian[n_eq:]))
+        return Outcome(np.asarray(x), "ok", "found", multipliers)
+
+
+def _tikhonov(H: Array) -> float:
+    """``eps`` to add to ``H`` for quadprog (0 unless ``H`` is numerically singular)."""
+    eig = np.linalg.eigvalsh(H)
+    scale = max(1.0, float(eig[-1]))
+    return 0.0 if eig[0] > 1e3 * TIKHONOV * scale else TIKHONOV * scale
+
+
+LEVEL_SOLVERS: dict[str, Callable[[], LevelSolver]] = {
+    "proxqp": Proxqp,
+    "daqp": Daqp,
+    "osqp": Osqp,
+    "quadprog": Quadprog,
+}
+"""The cascade's solvers by name (see :data:`~qpucm.hierarchy.hqp.SOLVERS`)."""
