@@ -9,13 +9,15 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import ArrayLike
 
+from ._jit import kernel
 from ._validate import pose, vector
 from .command import SEVERITY, Command, Status, StepErrors
 from .errors import InvalidArgumentError
 from .geometry.incision import IncisionGeometry
 from .hierarchy import Phase, Projector, Region, region_of, task_stack
-from .hierarchy.backend import BACKENDS, Backend, make_backend
+from .hierarchy.backend import BACKENDS, Backend, BackendSolution, HQPBackend, explicit_bounds, make_backend
 from .hierarchy.hqp import HardConstraints
+from .inside_rcm import InsideRCM, supports
 from .scenario import Scenario
 from .tasks import ApproachTask, Bounds, PathFollowingTask, RCMTask, TaskRecord, UCMTask
 from .tasks.task import Array
@@ -63,15 +65,18 @@ class Controller:
         self.approach = ApproachTask(sc.tool, sc.incision, sc.gamma)
         self.path_following = PathFollowingTask(sc.tool, sc.incision, sc.path, sc.v_tis, sc.beta, sc.path_window)
         self.phase: Phase = "outside"
+        # the inside phase of the RCM mode in one compiled call (same results; see qpucm.inside_rcm)
+        hierarchy = getattr(self.backend, "hierarchy", None)
+        self._inside = (
+            InsideRCM(self.rcm, self.path_following, hierarchy.damping, hierarchy.projector)
+            if sc.mode == "rcm" and supports(self.rcm) and hierarchy is not None
+            else None
+        )
         self._stacks: dict[tuple[Phase, Region], tuple[str, ...]] = {}
         # the largest box inside the norm bounds of the twist
         self._box = np.r_[np.full(3, sc.max_linear_speed), np.full(3, sc.max_angular_speed)] / np.sqrt(3.0)
         self._neg_box = -self._box
-        self._neg_v_max = np.zeros(0) if self.robot is None else -self.robot.v_max
         self._v_max: list[float] = [] if self.robot is None else self.robot.v_max.tolist()
-        self._q_limits: tuple[list[float], list[float]] = (
-            ([], []) if self.robot is None else (self.robot.q_min.tolist(), self.robot.q_max.tolist())
-        )
 
     @property
     def start_state(self) -> pin.SE3 | Array:
@@ -86,49 +91,81 @@ class Controller:
     def step(self, state: pin.SE3 | ArrayLike) -> Command:
         """The command for ``state``: the pose ``oMe`` (no robot) or the joint configuration ``q``."""
         oMe, q, J_e = self._read_state(state)
+        events = _Events()
+        q_bounds = None
+        if q is not None and self.robot is not None:
+            r = self.robot
+            q_bounds = _joint_bounds(q, r.q_min, r.q_max, r.v_max, LIMIT_GAIN / self.scenario.dt)
+            if q_bounds[2] > 1e-12:
+                events.add("degraded", f"a joint is beyond its limit (by {q_bounds[2]:.3g})")
+        n = 6 if J_e is None else J_e.shape[1]
+        if self._inside is not None and self.phase == "inside":
+            stack, statuses, solution, region, errors = self._solve_inside_rcm(oMe, q_bounds, J_e, n)
+        else:
+            stack, statuses, solution, region, errors = self._solve(oMe, q_bounds, J_e, n, events)
+        for level in solution.levels:
+            if level.adaptive:
+                events.add("damped", f"{level.name}: damped near a singularity (sigma_min {level.sigma_min:.2g})")
+        for name, status in statuses:
+            if status not in ("ok", "end of path"):
+                events.add("degraded", f"{name}: {status}")
+        if solution.problem:
+            events.add("degraded", f"{self.backend.name}: {solution.problem}")
+        v, twist = self._bounded(solution.velocity, J_e, events)
+        return Command(v, twist, oMe, self.phase, region, stack, events.status, tuple(events.notes), errors)
+
+    def _solve(
+        self, oMe: pin.SE3, q_bounds: JointBounds | None, J_e: Array | None, n: int, events: _Events
+    ) -> tuple[tuple[str, ...], list[tuple[str, str]], BackendSolution, Region, StepErrors]:
+        """The step's stack, its records' ``(name, status)``, the backend's solution, the UCM region
+        and the errors (``q_bounds``: :func:`_joint_bounds` on a robot)."""
         g = self.rcm.geometry(oMe)
         records, e_app, d_pf = self._evaluate_tasks(oMe, g)
         if J_e is not None:  # chain every task with the robot's frame Jacobian (LOCAL)
             records = {name: _chained(rec, J_e) for name, rec in records.items()}
-        events = _Events()
-        if q is not None and self.robot is not None:
-            beyond = max(max(lo - x, x - hi) for x, lo, hi in zip(q.tolist(), *self._q_limits, strict=True))
-            if beyond > 1e-12:
-                events.add("degraded", f"a joint is beyond its limit (by {beyond:.3g})")
-
         ucm = "ucm" in records
         sc = self.scenario
         region: Region = region_of(g.d_norm, sc.d_min, sc.d_cri) if ucm else "-"
-        n = 6 if J_e is None else J_e.shape[1]
-        hard = self._hard_constraints(q, J_e, records.get("ucm")) if self.backend.enforces_limits else _NO_LIMITS
+        hard = self._hard_constraints(q_bounds, J_e, records.get("ucm")) if self.backend.enforces_limits else _NO_LIMITS
         stack = self._stack(region)
-        solution = self.backend.solve(self._records(stack, records, oMe, g, J_e), n, hard)
+        stacked = self._records(stack, records, oMe, g, J_e)
+        solution = self.backend.solve(stacked, n, hard)
         wall = records["ucm"].bounds if region == "safe" else None
         if wall is not None and g.d_norm + sc.dt * float(wall.G[0] @ solution.velocity) >= sc.d_cri:
             # the safe-region command would cross the wall within one period: alignment first now
             region = "critical"
             stack = self._stack(region)
-            solution = self.backend.solve(self._records(stack, records, oMe, g, J_e), n, hard)
+            stacked = self._records(stack, records, oMe, g, J_e)
+            solution = self.backend.solve(stacked, n, hard)
             events.notes.append("wall ahead: alignment first for this step")
+        weight = self.ucm.weight(g.d_norm) if ucm else math.nan
+        errors = StepErrors(g.angle, g.d_norm, d_pf, e_app, weight, self.path_following.tracker.s)
+        return stack, [(rec.name, rec.status) for rec in stacked], solution, region, errors
 
-        for level in solution.levels:
-            if level.adaptive:
-                events.add("damped", f"{level.name}: damped near a singularity (sigma_min {level.sigma_min:.2g})")
-        for name in stack:
-            if records[name].status not in ("ok", "end of path"):
-                events.add("degraded", f"{name}: {records[name].status}")
-        if solution.problem:
-            events.add("degraded", f"{self.backend.name}: {solution.problem}")
-        v, twist = self._bounded(solution.velocity, J_e, events)
-        errors = StepErrors(
-            g.angle,
-            g.d_norm,
-            d_pf,
-            e_app,
-            self.ucm.weight(g.d_norm) if ucm else math.nan,
-            self.path_following.tracker.s,
-        )
-        return Command(v, twist, oMe, self.phase, region, stack, events.status, tuple(events.notes), errors)
+    def _solve_inside_rcm(
+        self, oMe: pin.SE3, q_bounds: JointBounds | None, J_e: Array | None, n: int
+    ) -> tuple[tuple[str, ...], list[tuple[str, str]], BackendSolution, Region, StepErrors]:
+        """:meth:`_solve` for the inside phase of the RCM mode, by :class:`~qpucm.inside_rcm.InsideRCM`.
+
+        The level reports are built only when a level was damped or the general path is
+        taken (the step reads them only then)."""
+        assert self._inside is not None
+        hard = self._hard_constraints(q_bounds, J_e, None) if self.backend.enforces_limits else _NO_LIMITS
+        hqp = self.backend if isinstance(self.backend, HQPBackend) else None
+        bounds = explicit_bounds(hard, n) if hqp is not None and hqp.solves_stacks else None
+        ins = self._inside.evaluate(oMe.rotation, oMe.translation, J_e, hqp is None, bounds)
+        errors = StepErrors(ins.angle, ins.d_norm, ins.d_pf, math.nan, math.nan, self.path_following.tracker.s)
+        if ins.at_end:
+            self.phase = "done"
+            return self._stack("-"), [], self.backend.solve([], n, hard), "-", errors
+        statuses = [] if ins.rcm_status == "ok" else [("rcm", ins.rcm_status)]
+        x = None if hqp is None or ins.stack is None or bounds is None else hqp.solve_stack(ins.stack, bounds)
+        if hqp is None or x is not None:
+            reports = ins.reports() if ins.damped else ()
+            solution = BackendSolution(ins.velocity if x is None else x, reports)
+        else:  # a cut, no rows, or DAQP did not succeed: the general path retries and says why
+            solution = hqp.solve_with_reports(ins.records(), ins.reports(), n, hard)
+        return self._stack("-"), statuses, solution, "-", errors
 
     def _read_state(self, state: pin.SE3 | ArrayLike) -> tuple[pin.SE3, Array | None, Array | None]:
         """``(oMe, q, J_e)`` from a pose (no robot: q and J_e are None) or a joint configuration."""
@@ -210,7 +247,9 @@ class Controller:
             stack = self._stacks[key] = (*stack, "no_spin") if self.robot is not None and stack else stack
         return stack
 
-    def _hard_constraints(self, q: Array | None, J_e: Array | None, ucm: TaskRecord | None) -> HardConstraints:
+    def _hard_constraints(
+        self, q_bounds: JointBounds | None, J_e: Array | None, ucm: TaskRecord | None
+    ) -> HardConstraints:
         """Limits above every task (used by the "hqp" backend).
 
         The twist bounds ``|v_i| <= max_linear_speed / sqrt(3)``, ``|omega_i| <= max_angular_speed / sqrt(3)``
@@ -221,7 +260,7 @@ class Controller:
         """
         box, neg_box = self._box, self._neg_box
         wall = None if ucm is None else ucm.bounds
-        if self.robot is None or q is None or J_e is None:
+        if q_bounds is None or J_e is None:
             if wall is None:
                 return HardConstraints.checked_by_caller(neg_box, box, None, None, None)
             return HardConstraints.checked_by_caller(neg_box, box, wall.G, wall.upper, wall.lower)
@@ -230,14 +269,7 @@ class Controller:
         else:
             G = np.vstack((wall.G, J_e))
             upper, lower = np.concatenate((wall.upper, box)), np.concatenate((wall.lower, neg_box))
-        r, gain = self.robot, LIMIT_GAIN / self.scenario.dt
-        q_lower = np.maximum(self._neg_v_max, gain * (r.q_min - q))
-        q_upper = np.minimum(r.v_max, gain * (r.q_max - q))
-        stuck = q_lower > q_upper  # beyond a limit by more than one period at full speed: go back at full speed
-        if stuck.any():
-            back = np.where(q > r.q_max, -r.v_max, r.v_max)
-            q_lower, q_upper = np.where(stuck, back, q_lower), np.where(stuck, back, q_upper)
-        return HardConstraints.checked_by_caller(q_lower, q_upper, G, upper, lower)
+        return HardConstraints.checked_by_caller(q_bounds[0], q_bounds[1], G, upper, lower)
 
 
 #: Fraction of the distance to the UCM wall the tool may cover in one period: below 1 the
@@ -248,6 +280,29 @@ WALL_GAIN = 0.5
 LIMIT_GAIN = 0.2
 
 _NO_LIMITS = HardConstraints()
+
+#: ``(lower, upper, beyond)`` of :func:`_joint_bounds`.
+JointBounds = tuple[Array, Array, float]
+
+
+@kernel
+def _joint_bounds(q: Array, q_min: Array, q_max: Array, v_max: Array, gain: float) -> JointBounds:
+    """The joint velocity bounds of :meth:`Controller._hard_constraints` and how far [rad or m] the
+    farthest joint is beyond its position limits (<= 0 within them).
+
+    ``max(-v_max, gain (q_min - q)) <= qdot <= min(v_max, gain (q_max - q))``; a joint beyond a
+    limit by more than one period at full speed goes back at full speed."""
+    n = q.shape[0]
+    lower, upper = np.empty(n), np.empty(n)
+    beyond = -np.inf
+    for i in range(n):
+        beyond = max(beyond, q_min[i] - q[i], q[i] - q_max[i])
+        lower[i] = max(-v_max[i], gain * (q_min[i] - q[i]))
+        upper[i] = min(v_max[i], gain * (q_max[i] - q[i]))
+        if lower[i] > upper[i]:
+            lower[i] = upper[i] = -v_max[i] if q[i] > q_max[i] else v_max[i]
+    return lower, upper, beyond
+
 
 _NO_SPIN = TaskRecord("no_spin", np.zeros(3), np.hstack((np.zeros((3, 3)), np.eye(3))), np.zeros(3))
 

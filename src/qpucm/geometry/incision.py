@@ -65,17 +65,25 @@ def incision_geometry(tool: Tool, oMe: pin.SE3, incision_world: Vec3) -> Incisio
     out = np.empty(14)
     _incision_numbers(r, proj.point, proj.tangent, proj.curvature, out)
     r_norm, d_norm, p_norm, den, angle = out[9:14].tolist()
-    notes = []
-    if r_norm < COINCIDENT:
-        notes.append("undefined: the incision point coincides with O_e")
-    if proj.s < 0.0:
-        notes.append("the incision projects behind O_e on the tool line")
-    if den < NEAR_SINGULAR:
-        notes.append(f"near-singular: incision near the tool's axis of curvature (1 - d_rcm C_t = {den:.3g})")
-    status = "; ".join(notes) if notes else "ok"
+    status = geometry_status(r_norm, proj.s, den)
     return IncisionGeometry(
         r, r_norm, out[0:3], proj, out[3:6], d_norm, out[6:9], p_norm, max(den, MIN_DENOMINATOR), status, angle
     )
+
+
+def geometry_status(r_norm: float, s: float, denominator: float) -> str:
+    """ "ok", or what is degenerate: ``||V_er||`` [m], the projection's arc length ``s`` [m] and
+    ``1 - d_rcm C_t`` (not clamped)."""
+    if r_norm >= COINCIDENT and s >= 0.0 and denominator >= NEAR_SINGULAR:
+        return "ok"
+    notes = []
+    if r_norm < COINCIDENT:
+        notes.append("undefined: the incision point coincides with O_e")
+    if s < 0.0:
+        notes.append("the incision projects behind O_e on the tool line")
+    if denominator < NEAR_SINGULAR:
+        notes.append(f"near-singular: incision near the tool's axis of curvature (1 - d_rcm C_t = {denominator:.3g})")
+    return "; ".join(notes)
 
 
 @kernel

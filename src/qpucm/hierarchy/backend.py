@@ -13,7 +13,7 @@ from ..errors import InvalidArgumentError
 from ..tasks.task import Array, TaskRecord
 from .hqp import SOLVERS, HardConstraints, HierarchicalQP, Level
 from .projection import MIN_WEIGHT, LevelReport, ProjectionHierarchy, Projector
-from .qp_daqp import DirectSolve
+from .qp_daqp import DirectSolve, Stack
 
 Backend = Literal["projection", "hqp"]
 BACKENDS: tuple[Backend, ...] = ("projection", "hqp")
@@ -44,6 +44,7 @@ class ProjectionBackend:
     enforces_limits = False
 
     def __init__(self, projector: Projector = "exact") -> None:
+        #: the hierarchy that gives the velocity and the level reports
         self.hierarchy = ProjectionHierarchy(projector)
 
     def solve(self, records: Sequence[TaskRecord], n: int, hard: HardConstraints) -> BackendSolution:
@@ -64,11 +65,18 @@ class HQPBackend:
 
     def __init__(self, solver: str = "daqp-hierarchical") -> None:
         self.qp = HierarchicalQP(solver)
-        self._dampings = ProjectionHierarchy("exact")
+        #: the projection hierarchy whose reports give each level its damping
+        self.hierarchy = ProjectionHierarchy("exact")
         self._direct = DirectSolve() if self.qp.solver == "daqp-hierarchical" else None
 
     def solve(self, records: Sequence[TaskRecord], n: int, hard: HardConstraints) -> BackendSolution:
-        reports = self._dampings.solve(records, n, velocity=False).levels
+        return self.solve_with_reports(records, self.hierarchy.solve(records, n, velocity=False).levels, n, hard)
+
+    def solve_with_reports(
+        self, records: Sequence[TaskRecord], reports: Sequence[LevelReport], n: int, hard: HardConstraints
+    ) -> BackendSolution:
+        """:meth:`solve` given the projection hierarchy's reports of ``records`` (their dampings)."""
+        reports = tuple(reports)
         if self._direct is not None:
             x = self._direct_solve(records, reports, n, hard)
             if x is not None:
@@ -83,21 +91,25 @@ class HQPBackend:
         x = res.x if math.isfinite(float(res.x.sum())) else np.zeros(n)
         return BackendSolution(x, reports, "" if res.status == "ok" else f"{res.status}: {res.message}")
 
+    @property
+    def solves_stacks(self) -> bool:
+        """Whether :meth:`solve_stack` is available (the "daqp-hierarchical" solver)."""
+        return self._direct is not None
+
+    def solve_stack(self, stack: Stack, bounds: tuple[Array, Array, Array, Array, Array]) -> Array | None:
+        """The DAQP solve of a stack needing no cut (see :class:`~qpucm.hierarchy.qp_daqp.DirectSolve`)
+        under ``bounds`` (:func:`explicit_bounds`), or None (not "daqp-hierarchical", or no success)."""
+        if self._direct is None:
+            return None
+        return self._direct.solve_part(0, stack, bounds)
+
     def _direct_solve(
         self, records: Sequence[TaskRecord], reports: Sequence[LevelReport], n: int, hard: HardConstraints
     ) -> Array | None:
         """The DAQP solve of :class:`~qpucm.hierarchy.qp_daqp.DirectSolve`, or None (then the full path)."""
         assert self._direct is not None
         taking_part = [(r, rep) for r, rep in zip(records, reports, strict=True) if r.weight >= MIN_WEIGHT and r.rows]
-        G = np.zeros((0, n)) if hard.G is None else hard.G
-        k = G.shape[0]
-        bounds = (
-            np.full(n, -np.inf) if hard.lower is None else hard.lower,
-            np.full(n, np.inf) if hard.upper is None else hard.upper,
-            G,
-            np.full(k, -np.inf) if hard.g_lower is None else hard.g_lower,
-            np.full(k, np.inf) if hard.g_upper is None else hard.g_upper,
-        )
+        bounds = explicit_bounds(hard, n)
         return self._direct.solve(
             n,
             [r.jacobian for r, _ in taking_part],
@@ -106,6 +118,19 @@ class HQPBackend:
             [r.weight * rep.damping for r, rep in taking_part],
             bounds,
         )
+
+
+def explicit_bounds(hard: HardConstraints, n: int) -> tuple[Array, Array, Array, Array, Array]:
+    """``(lower, upper, G, g_lower, g_upper)`` of ``hard`` over ``n`` variables, ``+-inf`` where absent."""
+    G = np.zeros((0, n)) if hard.G is None else hard.G
+    k = G.shape[0]
+    return (
+        np.full(n, -np.inf) if hard.lower is None else hard.lower,
+        np.full(n, np.inf) if hard.upper is None else hard.upper,
+        G,
+        np.full(k, -np.inf) if hard.g_lower is None else hard.g_lower,
+        np.full(k, np.inf) if hard.g_upper is None else hard.g_upper,
+    )
 
 
 def make_backend(backend: str, solver: str | None, projector: str) -> HierarchyBackend:

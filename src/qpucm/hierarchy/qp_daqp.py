@@ -51,7 +51,6 @@ What the hierarchical mode turned out to do, checked on DAQP 0.11:
 
 from __future__ import annotations
 
-import math
 from typing import Any, NamedTuple
 
 import numpy as np
@@ -65,6 +64,7 @@ from .hqp import (
     HQPResult,
     Level,
     Status,
+    _violation_kernel,
     column_scale,
     extend_basis,
     failure,
@@ -72,7 +72,6 @@ from .hqp import (
     level_label,
     require,
     scale_of,
-    violation,
 )
 from .level_solvers import daqp_code
 
@@ -405,19 +404,40 @@ class DirectSolve:
                 n, Js[sl], targets[sl], weights[sl], dampings[sl], G, g_upper, g_lower, lower, upper, S, min_norm,
                 C, C @ x,
             )  # fmt: skip
-            if part == len(self._workspaces):
-                self._workspaces.append(Workspace(self._daqp))
-            flag, x_new = self._workspaces[part].solve(stack)
-            if flag not in OK_FLAGS or x_new is None or not math.isfinite(float(x_new.sum())):
+            x_part = self.solve_part(part, stack, hard)
+            if x_part is None:
                 return None
-            if violation(x_new, lower, upper, G, g_lower, g_upper) > FEASIBILITY_TOL:
-                return None
-            x = np.clip(x_new, lower, upper)
+            x = x_part
             if end < len(Js):
                 for J in Js[sl]:
                     C = extend_basis(C, J)
             start = end
         return x
+
+    def solve_part(self, part: int, stack: Stack, hard: tuple[Array, Array, Array, Array, Array]) -> Array | None:
+        """The solve of one part (``part`` 0 is a stack needing no cut), checked and clipped to the
+        box; None if DAQP did not succeed or the point is not feasible."""
+        if part == len(self._workspaces):
+            self._workspaces.append(Workspace(self._daqp))
+        flag, x = self._workspaces[part].solve(stack)
+        if flag not in OK_FLAGS or x is None:
+            return None
+        clipped = _feasible_clipped(x, *hard, FEASIBILITY_TOL)
+        return clipped if clipped.shape[0] else None
+
+
+@kernel
+def _feasible_clipped(
+    x: Array, lower: Array, upper: Array, G: Array, g_lower: Array, g_upper: Array, tol: float
+) -> Array:
+    """``x`` clipped to the box if it is finite and meets the hard constraints within ``tol``
+    (:func:`~qpucm.hierarchy.hqp.violation`), else an empty array."""
+    for i in range(x.shape[0]):
+        if not np.isfinite(x[i]):
+            return np.zeros(0)
+    if _violation_kernel(x, lower, upper, G, g_lower, g_upper) > tol:
+        return np.zeros(0)
+    return np.minimum(np.maximum(x, lower), upper)
 
 
 def _usable(problem: HQPProblem, flag: int, x: Array | None) -> bool:

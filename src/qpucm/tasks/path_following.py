@@ -109,12 +109,10 @@ class PathFollowingTask(Task):
         self.beta = negative("beta", beta)
         self.tracker: PathTracker = path.tracker(positive("window", window))
         self._tip = TipKinematics(tool, self.incision)
-        self.last: PathPoint | None = None
 
     def reset(self) -> None:
         """Put the progress back to the start of the path."""
         self.tracker.reset()
-        self.last = None
 
     def _project(self, oMe: pin.SE3, tracker: PathTracker) -> tuple[Array, PathPoint]:
         tip = self._tip.position(oMe)
@@ -140,7 +138,5 @@ class PathFollowingTask(Task):
             path._points, path._dirs, path._lens, path._arc, tr.window, tr._progress, tr._cursor,
             self.v_tis, self.beta, out,
         )  # fmt: skip
-        seg, at_end = int(out[25]), out[26] > 0.0
-        self.last = PathPoint(s=float(out[24]), point=out[27:30], tangent=path._dirs[seg], segment=seg, at_end=at_end)
-        status = "end of path" if at_end else "ok"
+        status = "end of path" if out[26] > 0.0 else "ok"
         return TaskRecord(self.name, out[0:3], out[6:24].reshape(3, 6), out[3:6], status=status)
