@@ -76,7 +76,6 @@ class Controller:
         # the largest box inside the norm bounds of the twist
         self._box = np.r_[np.full(3, sc.max_linear_speed), np.full(3, sc.max_angular_speed)] / np.sqrt(3.0)
         self._neg_box = -self._box
-        self._v_max: list[float] = [] if self.robot is None else self.robot.v_max.tolist()
 
     @property
     def start_state(self) -> pin.SE3 | Array:
@@ -219,15 +218,17 @@ class Controller:
         if not math.isfinite(sum(v.tolist())):
             v = np.zeros_like(v)
             events.add("failed", "non-finite velocity replaced by zero")
-        twist = v if J_e is None else J_e @ v
-        vx, vy, vz, wx, wy, wz = twist.tolist()
-        scale = min(
-            1.0, _room(sc.max_linear_speed, math.hypot(vx, vy, vz)), _room(sc.max_angular_speed, math.hypot(wx, wy, wz))
-        )
-        if self.robot is not None:
-            for vi, limit in zip(v.tolist(), self._v_max, strict=True):
-                if abs(vi) * scale > limit:
-                    scale = limit / abs(vi)
+        if J_e is None:
+            twist = v
+            vx, vy, vz, wx, wy, wz = twist.tolist()
+            scale = min(
+                1.0,
+                _room(sc.max_linear_speed, math.hypot(vx, vy, vz)),
+                _room(sc.max_angular_speed, math.hypot(wx, wy, wz)),
+            )
+        else:
+            assert self.robot is not None
+            twist, scale = _twist_and_scale(v, J_e, sc.max_linear_speed, sc.max_angular_speed, self.robot.v_max)
         if scale < 1.0:
             v, twist = v * scale, twist * scale
             events.add("saturated", f"velocity scaled to the speed bounds (by {scale:.3g})")
@@ -280,6 +281,25 @@ WALL_GAIN = 0.5
 LIMIT_GAIN = 0.2
 
 _NO_LIMITS = HardConstraints()
+
+
+@kernel
+def _twist_and_scale(v: Array, J_e: Array, max_linear: float, max_angular: float, v_max: Array) -> tuple[Array, float]:
+    """``(J_e v, scale)``: the largest ``scale <= 1`` that keeps the twist's linear and angular
+    norms within their bounds and every joint velocity within ``v_max`` (see :meth:`Controller._bounded`)."""
+    twist = J_e @ v
+    scale = 1.0
+    lin = np.sqrt(twist[0] ** 2 + twist[1] ** 2 + twist[2] ** 2)
+    ang = np.sqrt(twist[3] ** 2 + twist[4] ** 2 + twist[5] ** 2)
+    if lin > 0.0:
+        scale = min(scale, max_linear / lin)
+    if ang > 0.0:
+        scale = min(scale, max_angular / ang)
+    for i in range(v.shape[0]):
+        if abs(v[i]) * scale > v_max[i]:
+            scale = v_max[i] / abs(v[i])
+    return twist, scale
+
 
 #: ``(lower, upper, beyond)`` of :func:`_joint_bounds`.
 JointBounds = tuple[Array, Array, float]

@@ -55,6 +55,7 @@ class InsideStep(NamedTuple):
         rcm_status: the alignment's status (the incision geometry's).
         angle: RCM angle [rad]; d_norm: ``||d_rcm||`` [m]; d_pf: ``||d_pf||`` [m].
         at_end: the path's end was reached (the phase is then "done").
+        damped: the hierarchy's adaptive damping was switched on at a level.
     """
 
     J: Array
@@ -69,11 +70,7 @@ class InsideStep(NamedTuple):
     d_norm: float
     d_pf: float
     at_end: bool
-
-    @property
-    def damped(self) -> bool:
-        """Whether the hierarchy's adaptive damping was switched on at a level."""
-        return bool(self.info[:, 3].any())
+    damped: bool
 
     def records(self) -> list[TaskRecord]:
         """The stack's task records."""
@@ -115,7 +112,7 @@ class InsideRCM:
             path._points, path._dirs, path._lens, path._arc, self.tracker.window, pf.v_tis, pf.beta,
         )  # fmt: skip
         self._damping = (projector == "exact", damping.rcond, damping.atol, damping.threshold, damping.max_damping)
-        self._numbers = np.zeros(5)
+        self._numbers = np.zeros(8)
         self._no_robot = np.zeros((0, 6))
 
     def evaluate(
@@ -137,11 +134,10 @@ class InsideRCM:
             self._no_robot if J_e is None else J_e, robot, velocity, *self._damping,
             build, lower, upper, G, g_lower, g_upper, SCALE_SPREAD, J, t, e, v, info, self._numbers, pf,
         )  # fmt: skip
-        r_norm, s_tool, den, angle, d_norm = self._numbers.tolist()
-        d_pf = math.hypot(*pf[0:3].tolist())
+        r_norm, s_tool, den, angle, d_norm, d_pf, at_end, damped = self._numbers.tolist()
         stack = Stack(A, bu, bl, breaks, S, (A.shape, tuple(breaks.tolist()))) if A.shape[0] else None
         status = geometry_status(r_norm, s_tool, den)
-        return InsideStep(J, t, e, m, info, v, stack, status, angle, d_norm, d_pf, pf[26] > 0.0)
+        return InsideStep(J, t, e, m, info, v, stack, status, angle, d_norm, d_pf, at_end > 0.0, damped > 0.0)
 
 
 def supports(rcm: RCMTask) -> bool:
@@ -202,8 +198,8 @@ def _inside_rcm(
     Writes the rows ``J`` / targets ``t`` of the alignment [0:m], path following [2:5] and
     ``no_spin`` [5:8] (with a robot, chained: ``J J_e``), the errors ``e`` of the first two,
     the velocity ``v`` (if ``velocity``) and ``info`` of ``_hierarchy_kernel``, the geometry's
-    ``(||V_er||, s on the tool, 1 - d . kappa, angle, ||d_rcm||)`` to ``numbers`` and the path
-    task's buffer to ``pf``.
+    ``(||V_er||, s on the tool, 1 - d . kappa, angle, ||d_rcm||)``, ``||d_pf||``, at the end (1/0)
+    and damped (1/0) to ``numbers``, and the path task's buffer to ``pf``.
     """
     r = R.T @ (incision - p)  # the incision in R_e
     if radius > 0.0:  # CurvedTool.project
@@ -236,18 +232,22 @@ def _inside_rcm(
     t[2:5] = pf[3:6]
     J_pf = pf[6:24].copy().reshape((3, 6))
     J[2:5] = matmul(J_pf, J_e) if robot else J_pf
+    numbers[5] = np.sqrt(np.dot(pf[0:3], pf[0:3]))  # ||d_pf||
+    numbers[6] = pf[26]  # at the end
     none = np.zeros((0, v.shape[0]))
     if robot:
         J[5:8] = J_e[3:6]
         Js = (J[0:m].copy(), J[2:5].copy(), J[5:8].copy())
         ts = (t[0:m].copy(), t[2:5].copy(), np.zeros(3))
         _hierarchy_kernel(Js, ts, (0.0, 0.0, 0.0), exact, velocity, rcond, atol, threshold, max_damping, v, info)
+        numbers[7] = info[:, 3].max()  # a level was damped
         if build and m > 0 and info[0, 2] == 0.0 and info[1, 2] == 0.0:
             return (m, *_stack(Js, ts, info[:, 2].copy(), lower, upper, G, g_lower, g_upper, spread))
     else:
         Js2 = (J[0:m].copy(), J[2:5].copy())
         ts2 = (t[0:m].copy(), t[2:5].copy())
         _hierarchy_kernel(Js2, ts2, (0.0, 0.0), exact, velocity, rcond, atol, threshold, max_damping, v, info)
+        numbers[7] = info[:, 3].max()
         if build and m > 0 and info[0, 2] == 0.0:
             return (m, *_stack(Js2, ts2, info[:, 2].copy(), lower, upper, G, g_lower, g_upper, spread))
     return m, none, np.zeros(0), np.zeros(0), np.zeros(0, np.int32), np.ones(v.shape[0])
