@@ -153,7 +153,7 @@ class Controller:
         hqp = self.backend if isinstance(self.backend, HQPBackend) else None
         bounds = explicit_bounds(hard, n) if hqp is not None and hqp.solves_stacks else None
         ins = self._inside.evaluate(oMe.rotation, oMe.translation, J_e, hqp is None, bounds)
-        errors = StepErrors(ins.angle, ins.d_norm, ins.d_pf, math.nan, math.nan, self.path_following.tracker.s)
+        errors = StepErrors(ins.angle, ins.d_norm, ins.d_pf, math.nan, math.nan, ins.s)
         if ins.at_end:
             self.phase = "done"
             return self._stack("-"), [], self.backend.solve([], n, hard), "-", errors
@@ -215,10 +215,10 @@ class Controller:
     def _bounded(self, v: Array, J_e: Array | None, events: _Events) -> tuple[Array, Array]:
         """``(velocity, twist)`` finite and within the speed bounds (and the robot's velocity limits)."""
         sc = self.scenario
-        if not math.isfinite(sum(v.tolist())):
-            v = np.zeros_like(v)
-            events.add("failed", "non-finite velocity replaced by zero")
         if J_e is None:
+            if not math.isfinite(sum(v.tolist())):
+                v = np.zeros_like(v)
+                events.add("failed", "non-finite velocity replaced by zero")
             twist = v
             vx, vy, vz, wx, wy, wz = twist.tolist()
             scale = min(
@@ -229,6 +229,10 @@ class Controller:
         else:
             assert self.robot is not None
             twist, scale = _twist_and_scale(v, J_e, sc.max_linear_speed, sc.max_angular_speed, self.robot.v_max)
+            if math.isnan(scale):  # a non-finite velocity
+                v = np.zeros_like(v)
+                events.add("failed", "non-finite velocity replaced by zero")
+                twist, scale = np.zeros(6), 1.0
         if scale < 1.0:
             v, twist = v * scale, twist * scale
             events.add("saturated", f"velocity scaled to the speed bounds (by {scale:.3g})")
@@ -286,7 +290,11 @@ _NO_LIMITS = HardConstraints()
 @kernel
 def _twist_and_scale(v: Array, J_e: Array, max_linear: float, max_angular: float, v_max: Array) -> tuple[Array, float]:
     """``(J_e v, scale)``: the largest ``scale <= 1`` that keeps the twist's linear and angular
-    norms within their bounds and every joint velocity within ``v_max`` (see :meth:`Controller._bounded`)."""
+    norms within their bounds and every joint velocity within ``v_max`` (see :meth:`Controller._bounded`);
+    ``scale`` is NaN if ``v`` is not finite."""
+    for i in range(v.shape[0]):
+        if not np.isfinite(v[i]):
+            return np.zeros(6), np.nan
     twist = J_e @ v
     scale = 1.0
     lin = np.sqrt(twist[0] ** 2 + twist[1] ** 2 + twist[2] ** 2)

@@ -42,7 +42,8 @@ STACK_ROBOT = ("rcm", "path_following", "no_spin")
 
 
 class InsideStep(NamedTuple):
-    """One inside-phase evaluation, as arrays (records are built only if asked for).
+    """One inside-phase evaluation, as arrays (records are built only if asked for). ``J``,
+    ``target``, ``error`` and ``info`` are buffers the next evaluation overwrites.
 
     Attributes:
         J, target, error: the rows of the alignment [0:m], the path following [2:5] and ``no_spin``
@@ -56,6 +57,7 @@ class InsideStep(NamedTuple):
         angle: RCM angle [rad]; d_norm: ``||d_rcm||`` [m]; d_pf: ``||d_pf||`` [m].
         at_end: the path's end was reached (the phase is then "done").
         damped: the hierarchy's adaptive damping was switched on at a level.
+        s: the progress along the path [m].
     """
 
     J: Array
@@ -71,6 +73,7 @@ class InsideStep(NamedTuple):
     d_pf: float
     at_end: bool
     damped: bool
+    s: float
 
     def records(self) -> list[TaskRecord]:
         """The stack's task records."""
@@ -112,7 +115,9 @@ class InsideRCM:
             path._points, path._dirs, path._lens, path._arc, self.tracker.window, pf.v_tis, pf.beta,
         )  # fmt: skip
         self._damping = (projector == "exact", damping.rcond, damping.atol, damping.threshold, damping.max_damping)
-        self._numbers = np.zeros(8)
+        self._numbers = np.zeros(9)
+        self._pf = np.zeros(30)
+        self._buffers: dict[int, tuple[Array, Array, Array, Array]] = {}
         self._no_robot = np.zeros((0, 6))
 
     def evaluate(
@@ -124,20 +129,22 @@ class InsideRCM:
         also the ``hqp`` backend's DAQP stack."""
         robot = J_e is not None
         n = 6 if J_e is None else J_e.shape[1]
-        J, t, e, v = np.zeros((8, n)), np.zeros(8), np.zeros(5), np.zeros(n)
-        info = np.zeros((3 if robot else 2, 4))
-        pf = np.empty(30)
+        buffers = self._buffers.get(n)
+        if buffers is None:  # rows not written by the kernel stay zero (no_spin's target)
+            buffers = self._buffers[n] = (np.zeros((8, n)), np.zeros(8), np.zeros(5), np.zeros((2 + robot, 4)))
+        J, t, e, info = buffers
+        v = np.zeros(n)
         build = hard is not None
         lower, upper, G, g_lower, g_upper = hard if hard is not None else _NO_HARD
         m, A, bu, bl, breaks, S = _inside_rcm(
             R, p, *self._constants, self.tracker._progress, self.tracker._cursor,
             self._no_robot if J_e is None else J_e, robot, velocity, *self._damping,
-            build, lower, upper, G, g_lower, g_upper, SCALE_SPREAD, J, t, e, v, info, self._numbers, pf,
+            build, lower, upper, G, g_lower, g_upper, SCALE_SPREAD, J, t, e, v, info, self._numbers, self._pf,
         )  # fmt: skip
-        r_norm, s_tool, den, angle, d_norm, d_pf, at_end, damped = self._numbers.tolist()
+        r_norm, s_tool, den, angle, d_norm, d_pf, at_end, damped, s_path = self._numbers.tolist()
         stack = Stack(A, bu, bl, breaks, S, (A.shape, tuple(breaks.tolist()))) if A.shape[0] else None
         status = geometry_status(r_norm, s_tool, den)
-        return InsideStep(J, t, e, m, info, v, stack, status, angle, d_norm, d_pf, at_end > 0.0, damped > 0.0)
+        return InsideStep(J, t, e, m, info, v, stack, status, angle, d_norm, d_pf, at_end > 0.0, damped > 0.0, s_path)
 
 
 def supports(rcm: RCMTask) -> bool:
@@ -198,8 +205,8 @@ def _inside_rcm(
     Writes the rows ``J`` / targets ``t`` of the alignment [0:m], path following [2:5] and
     ``no_spin`` [5:8] (with a robot, chained: ``J J_e``), the errors ``e`` of the first two,
     the velocity ``v`` (if ``velocity``) and ``info`` of ``_hierarchy_kernel``, the geometry's
-    ``(||V_er||, s on the tool, 1 - d . kappa, angle, ||d_rcm||)``, ``||d_pf||``, at the end (1/0)
-    and damped (1/0) to ``numbers``, and the path task's buffer to ``pf``.
+    ``(||V_er||, s on the tool, 1 - d . kappa, angle, ||d_rcm||)``, ``||d_pf||``, at the end (1/0),
+    damped (1/0) and the path's progress to ``numbers``, and the path task's buffer to ``pf``.
     """
     r = R.T @ (incision - p)  # the incision in R_e
     if radius > 0.0:  # CurvedTool.project
@@ -234,6 +241,7 @@ def _inside_rcm(
     J[2:5] = matmul(J_pf, J_e) if robot else J_pf
     numbers[5] = np.sqrt(np.dot(pf[0:3], pf[0:3]))  # ||d_pf||
     numbers[6] = pf[26]  # at the end
+    numbers[8] = pf[24]  # the progress along the path
     none = np.zeros((0, v.shape[0]))
     if robot:
         J[5:8] = J_e[3:6]
