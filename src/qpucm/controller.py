@@ -15,7 +15,7 @@ from .command import SEVERITY, Command, Status, StepErrors
 from .errors import InvalidArgumentError
 from .geometry.incision import IncisionGeometry
 from .hierarchy import Phase, Projector, Region, region_of, task_stack
-from .hierarchy.backend import BACKENDS, Backend, BackendSolution, HQPBackend, explicit_bounds, make_backend
+from .hierarchy.backend import BACKENDS, Backend, BackendSolution, HQPBackend, make_backend
 from .hierarchy.hqp import HardConstraints
 from .inside_rcm import InsideRCM, supports
 from .scenario import Scenario
@@ -76,6 +76,13 @@ class Controller:
         # the largest box inside the norm bounds of the twist
         self._box = np.r_[np.full(3, sc.max_linear_speed), np.full(3, sc.max_angular_speed)] / np.sqrt(3.0)
         self._neg_box = -self._box
+        self._twist_bounds: tuple[Array, Array, Array, Array, Array] = (
+            self._neg_box,
+            self._box,
+            np.zeros((0, 6)),
+            np.zeros(0),
+            np.zeros(0),
+        )
 
     @property
     def start_state(self) -> pin.SE3 | Array:
@@ -149,22 +156,29 @@ class Controller:
         The level reports are built only when a level was damped or the general path is
         taken (the step reads them only then)."""
         assert self._inside is not None
-        hard = self._hard_constraints(q_bounds, J_e, None) if self.backend.enforces_limits else _NO_LIMITS
         hqp = self.backend if isinstance(self.backend, HQPBackend) else None
-        bounds = explicit_bounds(hard, n) if hqp is not None and hqp.solves_stacks else None
+        bounds: tuple[Array, Array, Array, Array, Array] | None = None  # as explicit_bounds gives them
+        if hqp is not None and hqp.solves_stacks:
+            bounds = self._twist_bounds
+            if q_bounds is not None and J_e is not None:  # joints, then the twist box on J_e v
+                bounds = (q_bounds[0], q_bounds[1], J_e, self._neg_box, self._box)
         ins = self._inside.evaluate(oMe.rotation, oMe.translation, J_e, hqp is None, bounds)
         errors = StepErrors(ins.angle, ins.d_norm, ins.d_pf, math.nan, math.nan, ins.s)
         if ins.at_end:
             self.phase = "done"
-            return self._stack("-"), [], self.backend.solve([], n, hard), "-", errors
+            return self._stack("-"), [], self.backend.solve([], n, self._hard(q_bounds, J_e)), "-", errors
         statuses = [] if ins.rcm_status == "ok" else [("rcm", ins.rcm_status)]
         x = None if hqp is None or ins.stack is None or bounds is None else hqp.solve_stack(ins.stack, bounds)
         if hqp is None or x is not None:
             reports = ins.reports() if ins.damped else ()
             solution = BackendSolution(ins.velocity if x is None else x, reports)
         else:  # a cut, no rows, or DAQP did not succeed: the general path retries and says why
-            solution = hqp.solve_with_reports(ins.records(), ins.reports(), n, hard)
+            solution = hqp.solve_with_reports(ins.records(), ins.reports(), n, self._hard(q_bounds, J_e))
         return self._stack("-"), statuses, solution, "-", errors
+
+    def _hard(self, q_bounds: JointBounds | None, J_e: Array | None) -> HardConstraints:
+        """The backend's hard constraints without the UCM wall (none if it enforces no limits)."""
+        return self._hard_constraints(q_bounds, J_e, None) if self.backend.enforces_limits else _NO_LIMITS
 
     def _read_state(self, state: pin.SE3 | ArrayLike) -> tuple[pin.SE3, Array | None, Array | None]:
         """``(oMe, q, J_e)`` from a pose (no robot: q and J_e are None) or a joint configuration."""
