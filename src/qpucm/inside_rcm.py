@@ -28,7 +28,7 @@ from .geometry.curved_tool import CurvedTool
 from .geometry.incision import COINCIDENT, MIN_DENOMINATOR, _incision_numbers, geometry_status
 from .geometry.straight_tool import StraightTool
 from .hierarchy.hqp import SCALE_SPREAD, _column_scale_kernel
-from .hierarchy.linalg import Damping, matmul
+from .hierarchy.linalg import Damping, matmul, matvec
 from .hierarchy.projection import LevelReport, _hierarchy_kernel
 from .hierarchy.qp_daqp import Stack, _assemble
 from .tasks import PathFollowingTask, RCMTask, TaskRecord
@@ -208,7 +208,7 @@ def _inside_rcm(
     ``(||V_er||, s on the tool, 1 - d . kappa, angle, ||d_rcm||)``, ``||d_pf||``, at the end (1/0),
     damped (1/0) and the path's progress to ``numbers``, and the path task's buffer to ``pf``.
     """
-    r = R.T @ (incision - p)  # the incision in R_e
+    r = matvec(R.T, incision - p)  # the incision in R_e
     if radius > 0.0:  # CurvedTool.project
         a = math.atan2(r[1], -(r[0] - radius))
         c, sn = math.cos(a), math.sin(a)

@@ -11,6 +11,7 @@ from numpy.typing import ArrayLike, NDArray
 from .._jit import kernel
 from .._validate import negative, positive
 from ..geometry.tool import Tool
+from ..hierarchy.linalg import matmul, matvec
 from ..paths import Path, PathPoint, PathTracker
 from ..paths.path import track
 from .incision_point import as_incision_frame
@@ -59,7 +60,7 @@ def _path_following_step(
     frame ``(rRo^T, r_p)``: advances the tracker (``progress``, ``cursor``) and writes to ``out``
     ``d_pf`` [0:3], ``v_t`` [3:6], the Jacobian ``rRe (I, -[V_et]x)`` [6:24] (row-major) and the
     tracker's ``(s, segment, at_end, point)`` [24:30]."""
-    q = rRo @ (R @ tip + p - r_p)
+    q = matvec(rRo, matvec(R, tip) + p - r_p)  # loops: a BLAS call costs more at 3 x 3
     track(q, pts, dirs, lens, arc, window, progress, cursor, out[24:30])
     d_pf = q - out[27:30]
     out[0:3] = d_pf
@@ -67,10 +68,10 @@ def _path_following_step(
         out[3:6] = 0.0
     else:
         out[3:6] = _tip_velocity(d_pf, dirs[int(out[25])], v_tis, beta)
-    rRe = rRo @ R
+    rRe = matmul(rRo, R)
     J = out[6:24].reshape((3, 6))
     J[:, :3] = rRe
-    J[:, 3:] = -rRe @ np.array([[0.0, -tip[2], tip[1]], [tip[2], 0.0, -tip[0]], [-tip[1], tip[0], 0.0]])
+    J[:, 3:] = -matmul(rRe, np.array([[0.0, -tip[2], tip[1]], [tip[2], 0.0, -tip[0]], [-tip[1], tip[0], 0.0]]))
 
 
 class PathFollowingTask(Task):
