@@ -208,7 +208,7 @@ class Daqp:
 OSQP_SETTINGS = {
     "eps_abs": EPS_ABS,
     "eps_rel": EPS_REL,
-    "max_iter": 100_000,
+    "max_iter": 4_000,  # OSQP's default; bounded time per level in a control loop (a failure: the level above)
     # OSQP 1.1 prints to stdout whenever polishing finds no active set: no polishing,
     # the tight tolerance gives the accuracy instead
     "polishing": False,
