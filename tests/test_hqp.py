@@ -244,6 +244,32 @@ def test_the_direct_daqp_path_gives_the_full_paths_answer() -> None:
     assert cut_somewhere > 20 and failed < 10, (cut_somewhere, failed)
 
 
+def test_a_level_in_the_null_space_of_the_levels_above_is_the_same_qp() -> None:
+    """``x = x0 + N z`` (OSQP's reduced levels): every ``z`` meets ``E x = d``; objective and rows agree."""
+    rng = np.random.default_rng(17)
+    for n, r, k in ((7, 5, 6), (6, 3, 0), (6, 5, 2)):
+        E = np.linalg.qr(rng.normal(size=(n, r)))[0].T  # orthonormal rows
+        A = rng.normal(size=(n, n))
+        qp = qp_cascade.LevelQP(
+            A.T @ A, rng.normal(size=n), E, rng.normal(size=r), -np.ones(n), np.ones(n),
+            rng.normal(size=(k, n)), -np.ones(k), np.ones(k),
+        )  # fmt: skip
+        x0, N, qp_z = level_solvers.in_null_space(qp)
+        assert N.shape == (n, n - r) and qp_z.E.shape == (0, n - r)
+        np.testing.assert_allclose(N.T @ N, np.eye(n - r), atol=1e-12)
+        np.testing.assert_allclose(E @ N, 0.0, atol=1e-12)
+        for _ in range(5):
+            z = rng.normal(size=n - r)
+            x = x0 + N @ z
+            np.testing.assert_allclose(E @ x, qp.d, atol=1e-12)
+            rows = np.concatenate((x, qp.G @ x))
+            np.testing.assert_allclose(qp_z.G @ z, rows - np.concatenate((x0, qp.G @ x0)), atol=1e-12)
+            np.testing.assert_allclose(qp_z.g_upper - qp_z.G @ z, np.r_[qp.upper, qp.g_upper] - rows, atol=1e-12)
+            # same objective up to a constant
+            full = 0.5 * x @ qp.H @ x + qp.f @ x - (0.5 * x0 @ qp.H @ x0 + qp.f @ x0)
+            np.testing.assert_allclose(0.5 * z @ qp_z.H @ z + qp_z.f @ z, full, rtol=1e-10, atol=1e-12)
+
+
 INFEASIBLE = {
     "lower > upper": HardConstraints(np.r_[1.0, -np.ones(5)], np.r_[0.0, np.ones(5)]),
     "rows against the box": HardConstraints(-np.ones(6), np.ones(6), np.ones((1, 6)), None, np.array([10.0])),

@@ -10,6 +10,7 @@ active-set method without warm start) and is called directly.
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any, Protocol
 
@@ -280,36 +281,112 @@ def _osqp_numbers(
 
 class Osqp:
     """OSQP through its own API: one workspace per level and shape (see :class:`_OsqpWorkspace`);
-    each solve starts from that level's previous iterate."""
+    each solve starts from that level's previous iterate.
+
+    A level whose equalities ``E x = d`` (the levels above) leave at most half of the variables
+    free is solved in their null space, ``x = E^T d + N z`` (:func:`in_null_space`): ADMM
+    handles such equality rows poorly (2,000 to 4,000 iterations were seen at this module's
+    tolerances with one variable left; 25 to 50 in the null space). With more left, the
+    reduction costs more than it saves.
+    """
 
     def __init__(self) -> None:
         self._osqp = require("osqp", "osqp", "osqp")
         self._sparse = require("scipy.sparse", "scipy", "osqp")
-        self._work: dict[int, _OsqpWorkspace] = {}
+        # per level, one workspace per shape met (the levels' shapes change as constraints are frozen and freed)
+        self._work: dict[tuple[int, tuple[int, int, int]], _OsqpWorkspace] = {}
+        self._shapes: dict[int, tuple[int, int, int]] = {}  # the last shape of each level
 
     def __call__(self, key: int, qp: LevelQP) -> Outcome:
+        if 2 * qp.E.shape[0] >= qp.n:  # at most half of the variables left
+            x0, N, qp_z = in_null_space(qp)
+            out = self._solve(key, qp_z)
+            if out.x is None or out.multipliers is None:
+                return out
+            # the reduced problem's rows are the box then G, its own bounds absent
+            return Outcome(x0 + N @ out.x, out.status, out.code, out.multipliers[qp_z.n :])
+        return self._solve(key, qp)
+
+    def _solve(self, key: int, qp: LevelQP) -> Outcome:
+        shape = self._shapes[key] = (qp.n, qp.E.shape[0], qp.G.shape[0])
         try:
-            work = self._work.get(key)
-            fresh = work is None or work.shape != (qp.n, qp.E.shape[0], qp.G.shape[0])
-            if fresh:
-                work = self._work[key] = _OsqpWorkspace(self._osqp, self._sparse, qp)
-            assert work is not None
+            work = self._work.get((key, shape))
+            fresh = work is None
+            if work is None:
+                work = self._work[key, shape] = _OsqpWorkspace(self._osqp, self._sparse, qp)
             res = work.solve(qp, fresh)
         except Exception as exc:  # the solver's own errors are numerical trouble, not ours
-            self._work.pop(key, None)
+            self._work.pop((key, shape), None)
             if np.any(qp.lower > qp.upper) or np.any(qp.g_lower > qp.g_upper):  # refused by OSQP's checks
                 return Outcome(None, "infeasible", "primal infeasible (a lower bound above its upper one)")
             return Outcome(None, "failed", f"{type(exc).__name__}: {exc}")
         text = f"{res.info.status} ({res.info.status_val})"
         if res.info.status_val != 1:  # OSQP_SOLVED
             if fresh:  # else kept: forget() then says there was a warm start to drop
-                self._work.pop(key, None)
+                self._work.pop((key, shape), None)
             return Outcome(None, "infeasible" if "primal infeasible" in str(res.info.status) else "failed", text)
         multipliers = np.abs(np.asarray(res.y)[qp.E.shape[0] :])  # the box rows, then G
         return Outcome(np.array(res.x), "ok", text, multipliers)
 
     def forget(self, key: int) -> bool:
-        return self._work.pop(key, None) is not None
+        return self._work.pop((key, self._shapes.get(key, (0, 0, 0))), None) is not None
+
+
+def in_null_space(qp: LevelQP) -> tuple[Array, Array, LevelQP]:
+    """``(x0, N, qp_z)``: ``qp`` over ``x = x0 + N z`` with ``x0 = E^T d`` and ``N`` an orthonormal
+    basis of the null space of ``E`` (orthonormal rows), so that ``E x = d`` for every ``z``.
+
+    ``qp_z`` has no equalities and no bounds of its own; its rows are the box rows then the
+    ``G`` rows of ``qp`` (``N`` and ``G N``, bounds shifted by ``x0``), so that its multipliers
+    are those of ``qp``'s box and rows, in that order.
+    """
+    x0, N, H, f, rows, lower, upper = _null_space_qp(
+        qp.H, qp.f, qp.E, qp.d, qp.lower, qp.upper, qp.G, qp.g_lower, qp.g_upper
+    )
+    m = N.shape[1]
+    none = np.full(m, np.inf)
+    qp_z = dataclasses.replace(
+        qp, H=H, f=f, E=np.zeros((0, m)), d=np.zeros(0), lower=-none, upper=none, G=rows, g_lower=lower, g_upper=upper
+    )
+    return x0, N, qp_z
+
+
+@kernel
+def _null_space_qp(
+    H: Array, f: Array, E: Array, d: Array, lower: Array, upper: Array, G: Array, g_lower: Array, g_upper: Array
+) -> tuple[Array, Array, Array, Array, Array, Array, Array]:
+    """:func:`in_null_space` compiled: ``(x0, N, H_z, f_z, rows, lower, upper)``. ``N``: Gram-Schmidt
+    on the columns of ``I - E^T E``, the largest remaining one first (twice, for orthogonality)."""
+    n, r = H.shape[0], E.shape[0]
+    m = n - r
+    x0 = E.T @ d
+    P = np.eye(n) - E.T @ E  # symmetric: its rows are its columns
+    B = np.zeros((m, n))  # N^T
+    for c in range(m):
+        best, best_norm = 0, -1.0
+        for j in range(n):
+            v = _orthogonalised(P[j].copy(), B, c)
+            norm = np.sqrt(np.dot(v, v))
+            if norm > best_norm:
+                best, best_norm = j, norm
+        v = _orthogonalised(P[best].copy(), B, c)
+        B[c] = v / np.sqrt(np.dot(v, v))
+    N = B.T.copy()
+    HN = H @ N
+    rows = np.vstack((N, G @ N))
+    gx0 = G @ x0
+    lo = np.concatenate((lower - x0, g_lower - gx0))
+    up = np.concatenate((upper - x0, g_upper - gx0))
+    return x0, N, N.T @ HN, N.T @ (H @ x0 + f), rows, lo, up
+
+
+@kernel
+def _orthogonalised(v: Array, B: Array, count: int) -> Array:
+    """``v`` without its parts along the first ``count`` rows of ``B`` (orthonormal), twice."""
+    for _ in range(2):
+        for k in range(count):
+            v -= np.dot(B[k], v) * B[k]
+    return v
 
 
 class Quadprog:
