@@ -23,8 +23,8 @@ def _controller(tool: qpucm.Tool, mode: str = "rcm") -> qpucm.Controller:
 
 def _bounded(cmd: qpucm.Command, sc: qpucm.Scenario) -> None:
     assert np.all(np.isfinite(cmd.velocity))
-    assert np.linalg.norm(cmd.velocity[:3]) <= sc.max_linear_speed * (1 + 1e-12)
-    assert np.linalg.norm(cmd.velocity[3:]) <= sc.max_angular_speed * (1 + 1e-12)
+    assert np.linalg.norm(cmd.velocity[:3]) <= sc.max_linear_speed * (1 + 1e-9)  # controller.SPEED_TOL
+    assert np.linalg.norm(cmd.velocity[3:]) <= sc.max_angular_speed * (1 + 1e-9)
 
 
 @pytest.mark.parametrize("phase", ["outside", "inside"])

@@ -17,7 +17,7 @@ from .geometry.incision import IncisionGeometry
 from .hierarchy import Phase, Projector, Region, region_of, task_stack
 from .hierarchy.backend import BACKENDS, Backend, BackendSolution, HQPBackend, make_backend
 from .hierarchy.hqp import HardConstraints
-from .inside_rcm import InsideRCM, supports
+from .inside import InsideRCM, InsideUCM, UCMRecords, reports, supports
 from .scenario import Scenario
 from .tasks import ApproachTask, Bounds, PathFollowingTask, RCMTask, TaskRecord, UCMTask
 from .tasks.task import Array
@@ -65,13 +65,16 @@ class Controller:
         self.approach = ApproachTask(sc.tool, sc.incision, sc.gamma)
         self.path_following = PathFollowingTask(sc.tool, sc.incision, sc.path, sc.v_tis, sc.beta, sc.path_window)
         self.phase: Phase = "outside"
-        # the inside phase of the RCM mode in one compiled call (same results; see qpucm.inside_rcm)
+        # the inside phase in one or two compiled calls (same results; see qpucm.inside)
         hierarchy = getattr(self.backend, "hierarchy", None)
-        self._inside = (
-            InsideRCM(self.rcm, self.path_following, hierarchy.damping, hierarchy.projector)
-            if sc.mode == "rcm" and supports(self.rcm) and hierarchy is not None
-            else None
-        )
+        self._inside: InsideRCM | None = None
+        if supports(self.rcm) and hierarchy is not None:
+            d, projector = hierarchy.damping, hierarchy.projector
+            self._inside = (
+                InsideRCM(self.rcm, self.path_following, d, projector)
+                if sc.mode == "rcm"
+                else InsideUCM(self.ucm, self.path_following, d, projector)
+            )
         self._stacks: dict[tuple[Phase, Region], tuple[str, ...]] = {}
         # the largest box inside the norm bounds of the twist
         self._box = np.r_[np.full(3, sc.max_linear_speed), np.full(3, sc.max_angular_speed)] / np.sqrt(3.0)
@@ -105,7 +108,9 @@ class Controller:
             if q_bounds[2] > 1e-12:
                 events.add("degraded", f"a joint is beyond its limit (by {q_bounds[2]:.3g})")
         n = 6 if J_e is None else J_e.shape[1]
-        if self._inside is not None and self.phase == "inside":
+        if isinstance(self._inside, InsideUCM) and self.phase == "inside":
+            stack, statuses, solution, region, errors = self._solve_inside_ucm(oMe, q_bounds, J_e, n, events)
+        elif self._inside is not None and self.phase == "inside":
             stack, statuses, solution, region, errors = self._solve_inside_rcm(oMe, q_bounds, J_e, n)
         else:
             stack, statuses, solution, region, errors = self._solve(oMe, q_bounds, J_e, n, events)
@@ -151,7 +156,7 @@ class Controller:
     def _solve_inside_rcm(
         self, oMe: pin.SE3, q_bounds: JointBounds | None, J_e: Array | None, n: int
     ) -> tuple[tuple[str, ...], list[tuple[str, str]], BackendSolution, Region, StepErrors]:
-        """:meth:`_solve` for the inside phase of the RCM mode, by :class:`~qpucm.inside_rcm.InsideRCM`.
+        """:meth:`_solve` for the inside phase of the RCM mode, by :class:`~qpucm.inside.InsideRCM`.
 
         The level reports are built only when a level was damped or the general path is
         taken (the step reads them only then)."""
@@ -175,6 +180,66 @@ class Controller:
         else:  # a cut, no rows, or DAQP did not succeed: the general path retries and says why
             solution = hqp.solve_with_reports(ins.records(), ins.reports(), n, self._hard(q_bounds, J_e))
         return self._stack("-"), statuses, solution, "-", errors
+
+    def _solve_inside_ucm(
+        self, oMe: pin.SE3, q_bounds: JointBounds | None, J_e: Array | None, n: int, events: _Events
+    ) -> tuple[tuple[str, ...], list[tuple[str, str]], BackendSolution, Region, StepErrors]:
+        """:meth:`_solve` for the inside phase of the UCM mode, by :class:`~qpucm.inside.InsideUCM`."""
+        inside = self._inside
+        assert isinstance(inside, InsideUCM)
+        sc, ucm = self.scenario, self.ucm
+        rec = inside.records(oMe.rotation, oMe.translation, J_e)
+        if rec.at_end:
+            self.phase = "done"
+            errors = StepErrors(rec.angle, rec.d_norm, rec.d_pf, math.nan, math.nan, rec.s)
+            return self._stack("-"), [], self.backend.solve([], n, self._hard(q_bounds, J_e)), "-", errors
+        region = region_of(rec.d_norm, sc.d_min, sc.d_cri)
+        bound = ucm.bound_gain * (ucm.d_cri - ucm.margin - rec.d_norm)
+        if q_bounds is None or J_e is None:  # the hard constraints as explicit_bounds gives them, the wall first
+            bounds = (self._neg_box, self._box, rec.wall[None, :], _NO_LOWER, np.array([bound]))
+        else:
+            G = np.vstack((rec.wall, J_e))
+            bounds = (q_bounds[0], q_bounds[1], G, np.r_[-np.inf, self._neg_box], np.r_[bound, self._box])
+        stack = self._stack(region)
+        solution = self._inside_ucm_solution(rec, stack, n, bounds, bound, q_bounds, J_e)
+        if region == "safe" and rec.d_norm + sc.dt * float(rec.wall @ solution.velocity) >= sc.d_cri:
+            # the safe-region command would cross the wall within one period: alignment first now
+            region = "critical"
+            stack = self._stack(region)
+            solution = self._inside_ucm_solution(rec, stack, n, bounds, bound, q_bounds, J_e)
+            events.notes.append("wall ahead: alignment first for this step")
+        errors = StepErrors(rec.angle, rec.d_norm, rec.d_pf, math.nan, rec.alpha, rec.s)
+        statuses = [] if rec.status == "ok" else [("ucm" if "ucm" in stack else "rcm", rec.status)]
+        return stack, statuses, solution, region, errors
+
+    def _inside_ucm_solution(
+        self,
+        rec: UCMRecords,
+        stack: tuple[str, ...],
+        n: int,
+        bounds: tuple[Array, Array, Array, Array, Array],
+        bound: float,
+        q_bounds: JointBounds | None,
+        J_e: Array | None,
+    ) -> BackendSolution:
+        """The backend's solution for ``stack`` from the compiled records (the general path's
+        records only if DAQP's direct path does not take it)."""
+        inside = self._inside
+        assert isinstance(inside, InsideUCM)
+        levels = inside.levels(rec, stack)
+        hqp = self.backend if isinstance(self.backend, HQPBackend) else None
+        v, info = inside.hierarchy(levels, n, velocity=hqp is None)
+        damped = bool(info[:, 3].max() > 0.0)
+        if hqp is None:
+            return BackendSolution(v, reports(stack, info) if damped else ())
+        dstack = inside.stack(levels, info, bounds) if hqp.solves_stacks else None
+        x = None if dstack is None else hqp.solve_stack(dstack, bounds)
+        if x is not None:
+            return BackendSolution(x, reports(stack, info) if damped else ())
+        records = rec.records(stack, self.ucm.damping, bound)
+        wall = next(r for r in records if r.name == "ucm") if "ucm" in stack else rec.records(("ucm",), 0.0, bound)[0]
+        hard = self._hard_constraints(q_bounds, J_e, wall)
+        return hqp.solve_with_reports(records, reports(stack, info), n, hard)
 
     def _hard(self, q_bounds: JointBounds | None, J_e: Array | None) -> HardConstraints:
         """The backend's hard constraints without the UCM wall (none if it enforces no limits)."""
@@ -247,7 +312,7 @@ class Controller:
                 v = np.zeros_like(v)
                 events.add("failed", "non-finite velocity replaced by zero")
                 twist, scale = np.zeros(6), 1.0
-        if scale < 1.0:
+        if scale < 1.0 - SPEED_TOL:
             v, twist = v * scale, twist * scale
             events.add("saturated", f"velocity scaled to the speed bounds (by {scale:.3g})")
         return v, twist
@@ -294,11 +359,16 @@ class Controller:
 #: Fraction of the distance to the UCM wall the tool may cover in one period: below 1 the
 #: first-order bound keeps a margin for the second-order error of the step.
 WALL_GAIN = 0.5
+#: A velocity beyond its bounds by at most this fraction is not scaled: the ``hqp`` backend meets
+#: its rows to the solvers' tolerance, and its twist box touches the norm bound when all three
+#: components bind.
+SPEED_TOL = 1e-9
 #: Fraction of the distance to a position limit a joint may cover in one period: below 1 the
 #: joint slows down before the limit, so the others take over its motion gradually.
 LIMIT_GAIN = 0.2
 
 _NO_LIMITS = HardConstraints()
+_NO_LOWER = np.array([-np.inf])
 
 
 @kernel

@@ -236,7 +236,8 @@ class Cascade:
                 return failure(problem, S * y, _status(out), f"{self.name} {label}: {why}", len(problem.levels))
             assert out.x is not None
             y = out.x
-        return HQPResult(S * y, "ok", "", len(problem.levels))
+        # within the box to the solver's tolerance: exactly in it (as the DAQP path does)
+        return HQPResult(np.clip(S * y, problem.lower, problem.upper), "ok", "", len(problem.levels))
 
     def _level(self, key: int, qp: LevelQP) -> Outcome:
         """Solve a level; if a warm-started solve fails, once more from a cold start."""

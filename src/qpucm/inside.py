@@ -1,0 +1,464 @@
+"""The inside phase of the RCM mode in one compiled call: the controller's fast path.
+
+Inside the incision in RCM mode the stack is fixed: the alignment, the path
+following and, on a robot, ``no_spin``. :class:`InsideRCM` evaluates the incision
+geometry, the three records, their chaining with the robot's frame Jacobian and the
+projection hierarchy (the velocity, or only the level dampings the ``hqp`` backend
+reads) in one kernel, :func:`_inside_rcm`, which calls the compiled functions the task
+objects use (:func:`~qpucm.geometry.incision._incision_numbers`,
+:func:`~qpucm.tasks.path_following._path_following_step`,
+:func:`~qpucm.tasks.rcm._reduced_record`, :func:`~qpucm.hierarchy.projection._hierarchy_kernel`).
+
+One call instead of about twenty through Python is most of a control step's cost at
+these sizes (see ``benchmarks/``). The results are the task objects' (to round-off:
+a few products are summed in another order), which ``tests/test_inside.py`` checks
+over whole runs.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ._jit import kernel
+from .geometry.curved_tool import CurvedTool
+from .geometry.incision import COINCIDENT, MIN_DENOMINATOR, _incision_numbers, geometry_status
+from .geometry.straight_tool import StraightTool
+from .hierarchy.hqp import SCALE_SPREAD, _column_scale_kernel
+from .hierarchy.linalg import Damping, matmul, matvec
+from .hierarchy.projection import MIN_WEIGHT, LevelReport, _hierarchy_kernel
+from .hierarchy.qp_daqp import Stack, _assemble
+from .tasks import Bounds, PathFollowingTask, RCMTask, TaskRecord, UCMTask
+from .tasks.path_following import _path_following_step
+from .tasks.rcm import _reduced_record
+from .tasks.task import Array
+
+#: Task names of the inside RCM stack, without and with a robot.
+STACK = ("rcm", "path_following")
+STACK_ROBOT = ("rcm", "path_following", "no_spin")
+
+
+class InsideStep(NamedTuple):
+    """One inside-phase evaluation, as arrays (records are built only if asked for). ``J``,
+    ``target``, ``error`` and ``info`` are buffers the next evaluation overwrites.
+
+    Attributes:
+        J, target, error: the rows of the alignment [0:m], the path following [2:5] and ``no_spin``
+            [5:8] (chained with the robot's Jacobian on a robot; ``error`` has the first two).
+        m: the alignment's row count (2, or 0 when the incision is at ``O_e``).
+        info: ``(rank, sigma_min, damping, adaptive)`` per level, from the projection hierarchy.
+        velocity: its velocity (n,) (zeros if only the reports were asked for).
+        stack: the DAQP problem of the ``hqp`` backend when one solve holds it (see
+            :class:`~qpucm.hierarchy.qp_daqp.DirectSolve`), else None.
+        rcm_status: the alignment's status (the incision geometry's).
+        angle: RCM angle [rad]; d_norm: ``||d_rcm||`` [m]; d_pf: ``||d_pf||`` [m].
+        at_end: the path's end was reached (the phase is then "done").
+        damped: the hierarchy's adaptive damping was switched on at a level.
+        s: the progress along the path [m].
+    """
+
+    J: Array
+    target: Array
+    error: Array
+    m: int
+    info: Array
+    velocity: Array
+    stack: Stack | None
+    rcm_status: str
+    angle: float
+    d_norm: float
+    d_pf: float
+    at_end: bool
+    damped: bool
+    s: float
+
+    def records(self) -> list[TaskRecord]:
+        """The stack's task records."""
+        J, t, e, m = self.J, self.target, self.error, self.m
+        records = [
+            TaskRecord("rcm", e[:m], J[:m], t[:m], status=self.rcm_status),
+            TaskRecord("path_following", e[2:5], J[2:5], t[2:5], status="end of path" if self.at_end else "ok"),
+        ]
+        if self.info.shape[0] == 3:
+            records.append(TaskRecord("no_spin", np.zeros(3), J[5:8], t[5:8]))
+        return records
+
+    def reports(self) -> tuple[LevelReport, ...]:
+        """The projection hierarchy's report of each level."""
+        return tuple(
+            LevelReport(name, int(rank), sigma, mu, adaptive > 0.0)
+            for name, (rank, sigma, mu, adaptive) in zip(STACK_ROBOT, self.info.tolist(), strict=False)
+        )
+
+
+class InsideRCM:
+    """The compiled inside-phase RCM evaluation of ``rcm`` and ``path_following``.
+
+    Args:
+        rcm, path_following: the controller's tasks (their tool, incision, path and tracker).
+        damping: the projection hierarchy's damping settings.
+        projector: "exact" or "paper".
+    """
+
+    def __init__(self, rcm: RCMTask, path_following: PathFollowingTask, damping: Damping, projector: str) -> None:
+        if not supports(rcm):
+            raise ValueError(f"{type(self).__name__} needs a StraightTool or a CurvedTool")
+        self.tracker = path_following.tracker
+        pf, path = path_following, path_following.path
+        radius = rcm.tool.radius if isinstance(rcm.tool, CurvedTool) else 0.0
+        self._constants = (
+            np.array(rcm.incision.translation, dtype=float), radius, rcm.lam,
+            pf._tip.rRo, np.array(pf.incision.translation, dtype=float), pf._tip.tip,
+            path._points, path._dirs, path._lens, path._arc, self.tracker.window, pf.v_tis, pf.beta,
+        )  # fmt: skip
+        self._damping = (projector == "exact", damping.rcond, damping.atol, damping.threshold, damping.max_damping)
+        self._numbers = np.zeros(9)
+        self._pf = np.zeros(30)
+        self._buffers: dict[int, tuple[Array, Array, Array, Array, Array]] = {}
+        self._no_robot = np.zeros((0, 6))
+
+    def _buffers_for(self, n: int, levels: int) -> tuple[Array, Array, Array, Array, Array]:
+        """``(J, t, e, info, wall)`` for ``n`` variables; rows the kernels do not write stay zero
+        (``no_spin``'s target)."""
+        buffers = self._buffers.get(n)
+        if buffers is None:
+            buffers = self._buffers[n] = (
+                np.zeros((8, n)),
+                np.zeros(8),
+                np.zeros(5),
+                np.zeros((levels, 4)),
+                np.zeros(n),
+            )
+        return buffers
+
+    def evaluate(
+        self, R: Array, p: Array, J_e: Array | None, velocity: bool, hard: tuple[Array, ...] | None
+    ) -> InsideStep:
+        """The inside step at the pose ``(R, p)`` of R_e (``J_e``: the robot's 6 x n frame Jacobian in
+        R_e, None without a robot); advances the path tracker. ``velocity=False``: the reports only;
+        ``hard`` (``lower, upper, G, g_lower, g_upper``, see :func:`~qpucm.hierarchy.backend.explicit_bounds`):
+        also the ``hqp`` backend's DAQP stack."""
+        robot = J_e is not None
+        n = 6 if J_e is None else J_e.shape[1]
+        J, t, e, info, wall = self._buffers_for(n, 3 if robot else 2)
+        v = np.zeros(n)
+        build = hard is not None
+        lower, upper, G, g_lower, g_upper = hard if hard is not None else _NO_HARD
+        m, A, bu, bl, breaks, S = _inside_rcm(
+            R, p, *self._constants, self.tracker._progress, self.tracker._cursor,
+            self._no_robot if J_e is None else J_e, robot, velocity, *self._damping,
+            build, lower, upper, G, g_lower, g_upper, SCALE_SPREAD, J, t, e, wall, v, info, self._numbers, self._pf,
+        )  # fmt: skip
+        r_norm, s_tool, den, angle, d_norm, d_pf, at_end, damped, s_path = self._numbers.tolist()
+        stack = Stack(A, bu, bl, breaks, S, (A.shape, tuple(breaks.tolist()))) if A.shape[0] else None
+        status = geometry_status(r_norm, s_tool, den)
+        return InsideStep(J, t, e, m, info, v, stack, status, angle, d_norm, d_pf, at_end > 0.0, damped > 0.0, s_path)
+
+
+class UCMRecords(NamedTuple):
+    """The inside-phase records of the UCM mode, as arrays (buffers the next evaluation overwrites).
+
+    Attributes:
+        J, target, error, m: as :class:`InsideStep` (the alignment rows serve the ``rcm`` and the
+            weighted ``ucm`` levels).
+        wall: the wall row ``d/dt ||d_rcm|| = wall @ v`` (n,).
+        alpha: the UCM weight ``alpha_obs(||d_rcm||)``.
+        status: the incision geometry's status.
+        angle, d_norm, d_pf, at_end, s: as :class:`InsideStep`.
+    """
+
+    J: Array
+    target: Array
+    error: Array
+    m: int
+    wall: Array
+    alpha: float
+    status: str
+    angle: float
+    d_norm: float
+    d_pf: float
+    at_end: bool
+    s: float
+
+    def records(self, stack: tuple[str, ...], damping: float, bound: float) -> list[TaskRecord]:
+        """The task records of ``stack``, as the tasks give them (``damping``: the UCM level's,
+        ``bound``: the wall's upper bound on ``wall @ v``)."""
+        J, t, e, m = self.J, self.target, self.error, self.m
+        wall = Bounds(self.wall[None, :].copy(), np.array([-np.inf]), np.array([bound]))
+        made = {
+            "rcm": lambda: TaskRecord("rcm", e[:m], J[:m], t[:m], status=self.status),
+            "ucm": lambda: TaskRecord("ucm", e[:m], J[:m], t[:m], damping, self.alpha, wall, self.status),
+            "path_following": lambda: TaskRecord("path_following", e[2:5], J[2:5], t[2:5]),
+            "no_spin": lambda: TaskRecord("no_spin", np.zeros(3), J[5:8], t[5:8]),
+        }
+        return [made[name]() for name in stack]
+
+
+def reports(names: tuple[str, ...], info: Array) -> tuple[LevelReport, ...]:
+    """The :class:`LevelReport` of each level from ``_hierarchy_kernel``'s ``info``."""
+    return tuple(
+        LevelReport(name, int(rank), sigma, mu, adaptive > 0.0)
+        for name, (rank, sigma, mu, adaptive) in zip(names, info.tolist(), strict=True)
+    )
+
+
+class InsideUCM(InsideRCM):
+    """The compiled inside-phase evaluation of the UCM mode: the records in one call
+    (:meth:`records`), then the hierarchy of the region's stack in another (:meth:`solve`),
+    as often as the controller asks (a second time when the wall is ahead).
+
+    Args:
+        ucm, path_following: the controller's tasks.
+        damping, projector: as :class:`InsideRCM`.
+    """
+
+    def __init__(self, ucm: UCMTask, path_following: PathFollowingTask, damping: Damping, projector: str) -> None:
+        super().__init__(ucm, path_following, damping, projector)
+        self.ucm = ucm
+
+    def records(self, R: Array, p: Array, J_e: Array | None) -> UCMRecords:
+        """The records at the pose ``(R, p)`` of R_e (``J_e`` as :meth:`InsideRCM.evaluate`);
+        advances the path tracker."""
+        robot = J_e is not None
+        n = 6 if J_e is None else J_e.shape[1]
+        J, t, e, _, wall = self._buffers_for(n, 3 if robot else 2)
+        m = _inside_records(
+            R, p, *self._constants, self.tracker._progress, self.tracker._cursor,
+            self._no_robot if J_e is None else J_e, robot, J, t, e, wall, self._numbers, self._pf,
+        )  # fmt: skip
+        r_norm, s_tool, den, angle, d_norm, d_pf, at_end, _, s_path = self._numbers.tolist()
+        status = geometry_status(r_norm, s_tool, den)
+        return UCMRecords(J, t, e, m, wall, self.ucm.weight(d_norm), status, angle, d_norm, d_pf, at_end > 0.0, s_path)
+
+    def levels(self, rec: UCMRecords, stack: tuple[str, ...]) -> list[tuple[Array, Array, float, float]]:
+        """``(J, target, weight, damping)`` of each level of ``stack`` (names as
+        :func:`~qpucm.hierarchy.task_stack`, and ``no_spin``), as their task records have them."""
+        J, t, m = rec.J, rec.target, rec.m
+        rows = {
+            "rcm": (J[0:m], t[0:m], 1.0, 0.0),
+            "ucm": (J[0:m], t[0:m], rec.alpha, self.ucm.damping),
+            "path_following": (J[2:5], t[2:5], 1.0, 0.0),
+            "no_spin": (J[5:8], t[5:8], 1.0, 0.0),
+        }
+        return [rows[name] for name in stack]
+
+    def hierarchy(self, levels: list[tuple[Array, Array, float, float]], n: int, velocity: bool) -> tuple[Array, Array]:
+        """The projection hierarchy of ``levels``: ``(v, info)`` as ``_hierarchy_kernel`` gives them
+        (``v`` zero if not ``velocity``)."""
+        v, info = np.zeros(n), np.zeros((len(levels), 4))
+        fixed = tuple(mu / w if w >= MIN_WEIGHT else -1.0 for _, _, w, mu in levels)  # -1: skipped
+        _hierarchy_kernel(
+            tuple(np.ascontiguousarray(J) for J, _, _, _ in levels), tuple(t.copy() for _, t, _, _ in levels),
+            fixed, self._damping[0], velocity, *self._damping[1:], v, info,
+        )  # fmt: skip
+        return v, info
+
+    @staticmethod
+    def stack(
+        levels: list[tuple[Array, Array, float, float]], info: Array, hard: tuple[Array, Array, Array, Array, Array]
+    ) -> Stack | None:
+        """The ``hqp`` backend's single-solve DAQP stack of ``levels`` (with the dampings of
+        ``info``), or None if one solve does not hold them (a damped level above another)."""
+        taking = [(J, t, w, w * mu) for (J, t, w, _), mu in zip(levels, info[:, 2].tolist(), strict=True)
+                  if w >= MIN_WEIGHT and J.shape[0]]  # fmt: skip
+        if not taking or any(mu > 0.0 for _, _, _, mu in taking[:-1]):
+            return None
+        A, bu, bl, breaks, S = _stack(
+            tuple(np.ascontiguousarray(J) for J, _, _, _ in taking), tuple(t.copy() for _, t, _, _ in taking),
+            np.array([w for _, _, w, _ in taking]), np.array([mu for _, _, _, mu in taking]),
+            *hard, SCALE_SPREAD,
+        )  # fmt: skip
+        return Stack(A, bu, bl, breaks, S, (A.shape, tuple(breaks.tolist())))
+
+
+def supports(rcm: RCMTask) -> bool:
+    """Whether :class:`InsideRCM` handles this task's tool (the two built-in ones)."""
+    return type(rcm.tool) in (StraightTool, CurvedTool)
+
+
+_NO_HARD = (np.zeros(0), np.zeros(0), np.zeros((0, 0)), np.zeros(0), np.zeros(0))
+
+
+@kernel
+def _inside_records(
+    R: Array,
+    p: Array,
+    incision: Array,
+    radius: float,
+    lam: float,
+    rRo: Array,
+    r_p: Array,
+    tip: Array,
+    pts: Array,
+    dirs: Array,
+    lens: Array,
+    arc: Array,
+    window: float,
+    v_tis: float,
+    beta: float,
+    progress: Array,
+    cursor: NDArray[np.int64],
+    J_e: Array,
+    robot: bool,
+    J: Array,
+    t: Array,
+    e: Array,
+    wall: Array,
+    numbers: Array,
+    pf: Array,
+) -> int:
+    """The records of the inside phase at the pose ``(R, p)``; returns the alignment's row count
+    (2, or 0 when the incision is at ``O_e``).
+
+    Writes the rows ``J`` / targets ``t`` of the alignment [0:m], path following [2:5] and
+    ``no_spin`` [5:8] (with a robot, chained: ``J J_e``), the errors ``e`` of the first two, the
+    UCM wall row ``d/dt ||d_rcm||`` (chained) to ``wall``, the geometry's ``(||V_er||, s on the
+    tool, 1 - d . kappa, angle, ||d_rcm||)``, ``||d_pf||``, at the end (1/0) and the path's
+    progress to ``numbers`` [0:7] and [8], and the path task's buffer to ``pf``.
+    """
+    r = matvec(R.T, incision - p)  # the incision in R_e
+    if radius > 0.0:  # CurvedTool.project
+        a = math.atan2(r[1], -(r[0] - radius))
+        c, sn = math.cos(a), math.sin(a)
+        point = np.array([radius * (1.0 - c), radius * sn, 0.0])
+        tangent = np.array([sn, c, 0.0])
+        curvature = np.array([c / radius, -sn / radius, 0.0])
+        s = radius * a
+    else:  # StraightTool.project
+        s = r[1]
+        point = np.array([0.0, s, 0.0])
+        tangent = np.array([0.0, 1.0, 0.0])
+        curvature = np.zeros(3)
+    geo = np.empty(14)
+    _incision_numbers(r, point, tangent, curvature, geo)
+    r_norm, den, d_norm = geo[9], geo[12], geo[10]
+    numbers[0], numbers[1], numbers[2], numbers[3], numbers[4] = r_norm, s, den, geo[13], d_norm
+    m = 0
+    if r_norm >= COINCIDENT:
+        rows, e2 = _reduced_record(
+            geo[0:3].copy(), geo[6:9].copy(), r, tangent, curvature, r_norm, geo[11], max(den, MIN_DENOMINATOR)
+        )
+        m = 2
+        e[0:2] = e2
+        t[0:2] = -lam * e2
+        J[0:2] = matmul(rows, J_e) if robot else rows
+    row = np.zeros((1, 6))  # UCMTask._distance_row: n^T A, n = d_rcm / ||d_rcm||, A = (-I, [V_er]x)
+    if d_norm >= COINCIDENT:
+        nd = geo[3:6] / d_norm
+        row[0, 0:3] = -nd
+        row[0, 3], row[0, 4], row[0, 5] = (
+            nd[1] * r[2] - nd[2] * r[1], nd[2] * r[0] - nd[0] * r[2], nd[0] * r[1] - nd[1] * r[0]
+        )  # fmt: skip
+    wall[:] = matmul(row, J_e)[0] if robot else row[0]
+    _path_following_step(R, p, rRo, r_p, tip, pts, dirs, lens, arc, window, progress, cursor, v_tis, beta, pf)
+    e[2:5] = pf[0:3]
+    t[2:5] = pf[3:6]
+    J_pf = pf[6:24].copy().reshape((3, 6))
+    J[2:5] = matmul(J_pf, J_e) if robot else J_pf
+    if robot:
+        J[5:8] = J_e[3:6]
+    numbers[5] = np.sqrt(np.dot(pf[0:3], pf[0:3]))  # ||d_pf||
+    numbers[6] = pf[26]  # at the end
+    numbers[8] = pf[24]  # the progress along the path
+    return m
+
+
+@kernel
+def _inside_rcm(
+    R: Array,
+    p: Array,
+    incision: Array,
+    radius: float,
+    lam: float,
+    rRo: Array,
+    r_p: Array,
+    tip: Array,
+    pts: Array,
+    dirs: Array,
+    lens: Array,
+    arc: Array,
+    window: float,
+    v_tis: float,
+    beta: float,
+    progress: Array,
+    cursor: NDArray[np.int64],
+    J_e: Array,
+    robot: bool,
+    velocity: bool,
+    exact: bool,
+    rcond: float,
+    atol: float,
+    threshold: float,
+    max_damping: float,
+    build: bool,
+    lower: Array,
+    upper: Array,
+    G: Array,
+    g_lower: Array,
+    g_upper: Array,
+    spread: float,
+    J: Array,
+    t: Array,
+    e: Array,
+    wall: Array,
+    v: Array,
+    info: Array,
+    numbers: Array,
+    pf: Array,
+) -> tuple[int, Array, Array, Array, NDArray[np.int32], Array]:
+    """:meth:`InsideRCM.evaluate` compiled: :func:`_inside_records`, then the hierarchy of the RCM
+    stack: ``(m, A, bupper, blower, break_points, S)``, ``m`` the alignment's row count, then the
+    DAQP stack of :meth:`~qpucm.hierarchy.qp_daqp.Stack.build` if ``build`` and one solve holds
+    the problem (every level has rows; no level but the last damped), else an ``A`` without rows.
+
+    Also writes the velocity ``v`` (if ``velocity``) and ``info`` of ``_hierarchy_kernel``, and
+    damped (1/0) to ``numbers[7]``.
+    """
+    m = _inside_records(
+        R, p, incision, radius, lam, rRo, r_p, tip, pts, dirs, lens, arc, window, v_tis, beta, progress, cursor,
+        J_e, robot, J, t, e, wall, numbers, pf,
+    )  # fmt: skip
+    none = np.zeros((0, v.shape[0]))
+    if robot:
+        Js = (J[0:m].copy(), J[2:5].copy(), J[5:8].copy())
+        ts = (t[0:m].copy(), t[2:5].copy(), np.zeros(3))
+        _hierarchy_kernel(Js, ts, (0.0, 0.0, 0.0), exact, velocity, rcond, atol, threshold, max_damping, v, info)
+        numbers[7] = info[:, 3].max()  # a level was damped
+        if build and m > 0 and info[0, 2] == 0.0 and info[1, 2] == 0.0:
+            return (m, *_stack(Js, ts, np.ones(3), info[:, 2].copy(), lower, upper, G, g_lower, g_upper, spread))
+    else:
+        Js2 = (J[0:m].copy(), J[2:5].copy())
+        ts2 = (t[0:m].copy(), t[2:5].copy())
+        _hierarchy_kernel(Js2, ts2, (0.0, 0.0), exact, velocity, rcond, atol, threshold, max_damping, v, info)
+        numbers[7] = info[:, 3].max()
+        if build and m > 0 and info[0, 2] == 0.0:
+            return (m, *_stack(Js2, ts2, np.ones(2), info[:, 2].copy(), lower, upper, G, g_lower, g_upper, spread))
+    return m, none, np.zeros(0), np.zeros(0), np.zeros(0, np.int32), np.ones(v.shape[0])
+
+
+@kernel
+def _stack(
+    Js: tuple[Array, ...],
+    ts: tuple[Array, ...],
+    weights: Array,
+    dampings: Array,
+    lower: Array,
+    upper: Array,
+    G: Array,
+    g_lower: Array,
+    g_upper: Array,
+    spread: float,
+) -> tuple[Array, Array, Array, NDArray[np.int32], Array]:
+    """The single-solve DAQP stack of :class:`~qpucm.hierarchy.qp_daqp.DirectSolve` for the levels
+    ``Js`` (all taking part) with their weights and dampings, and its column scale ``S``:
+    ``(A, bupper, blower, breaks, S)``."""
+    n = Js[0].shape[1]
+    S = _column_scale_kernel(Js, spread)
+    A, bu, bl, breaks = _assemble(
+        G, g_upper, g_lower, np.zeros((0, n)), np.zeros(0), Js, ts, weights, dampings,
+        len(Js), lower, upper, S, not dampings[-1] > 0.0,
+    )  # fmt: skip
+    return A, bu, bl, breaks, S
