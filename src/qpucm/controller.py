@@ -79,6 +79,9 @@ class Controller:
         # the largest box inside the norm bounds of the twist
         self._box = np.r_[np.full(3, sc.max_linear_speed), np.full(3, sc.max_angular_speed)] / np.sqrt(3.0)
         self._neg_box = -self._box
+        self._wall_and_neg_box = np.concatenate(
+            ((-np.inf,), self._neg_box)
+        )  # the UCM wall's lower bound, then the box's
         self._twist_bounds: tuple[Array, Array, Array, Array, Array] = (
             self._neg_box,
             self._box,
@@ -195,11 +198,14 @@ class Controller:
             return self._stack("-"), [], self.backend.solve([], n, self._hard(q_bounds, J_e)), "-", errors
         region = region_of(rec.d_norm, sc.d_min, sc.d_cri)
         bound = ucm.bound_gain * (ucm.d_cri - ucm.margin - rec.d_norm)
-        if q_bounds is None or J_e is None:  # the hard constraints as explicit_bounds gives them, the wall first
-            bounds = (self._neg_box, self._box, rec.wall[None, :], _NO_LOWER, np.array([bound]))
-        else:
-            G = np.vstack((rec.wall, J_e))
-            bounds = (q_bounds[0], q_bounds[1], G, np.r_[-np.inf, self._neg_box], np.r_[bound, self._box])
+        bounds = None  # the hard constraints as explicit_bounds gives them, the wall first (hqp only)
+        if self.backend.enforces_limits:
+            if q_bounds is None or J_e is None:
+                bounds = (self._neg_box, self._box, rec.wall[None, :], _NO_LOWER, np.array([bound]))
+            else:
+                G = np.vstack((rec.wall, J_e))
+                upper = np.concatenate(((bound,), self._box))
+                bounds = (q_bounds[0], q_bounds[1], G, self._wall_and_neg_box, upper)
         stack = self._stack(region)
         solution = self._inside_ucm_solution(rec, stack, n, bounds, bound, q_bounds, J_e)
         if region == "safe" and rec.d_norm + sc.dt * float(rec.wall @ solution.velocity) >= sc.d_cri:
@@ -217,7 +223,7 @@ class Controller:
         rec: UCMRecords,
         stack: tuple[str, ...],
         n: int,
-        bounds: tuple[Array, Array, Array, Array, Array],
+        bounds: tuple[Array, Array, Array, Array, Array] | None,
         bound: float,
         q_bounds: JointBounds | None,
         J_e: Array | None,
@@ -228,12 +234,14 @@ class Controller:
         assert isinstance(inside, InsideUCM)
         levels = inside.levels(rec, stack)
         hqp = self.backend if isinstance(self.backend, HQPBackend) else None
-        v, info = inside.hierarchy(levels, n, velocity=hqp is None)
-        damped = bool(info[:, 3].max() > 0.0)
+        v, info, damped = inside.hierarchy(levels, n, velocity=hqp is None)
         if hqp is None:
             return BackendSolution(v, reports(stack, info) if damped else ())
-        dstack = inside.stack(levels, info, bounds) if hqp.solves_stacks else None
-        x = None if dstack is None else hqp.solve_stack(dstack, bounds)
+        x = None
+        if hqp.solves_stacks and bounds is not None:
+            taking = inside.taking_part(levels, info)
+            dstack = inside.stack(taking, bounds)
+            x = hqp.solve_stack(dstack, bounds) if dstack is not None else hqp.solve_levels(n, taking, bounds)
         if x is not None:
             return BackendSolution(x, reports(stack, info) if damped else ())
         records = rec.records(stack, self.ucm.damping, bound)

@@ -245,29 +245,41 @@ class InsideUCM(InsideRCM):
         }
         return [rows[name] for name in stack]
 
-    def hierarchy(self, levels: list[tuple[Array, Array, float, float]], n: int, velocity: bool) -> tuple[Array, Array]:
+    def hierarchy(
+        self, levels: list[tuple[Array, Array, float, float]], n: int, velocity: bool
+    ) -> tuple[Array, Array, bool]:
         """The projection hierarchy of ``levels``: ``(v, info)`` as ``_hierarchy_kernel`` gives them
-        (``v`` zero if not ``velocity``)."""
+        (``v`` zero if not ``velocity``), and whether a level was damped."""
         v, info = np.zeros(n), np.zeros((len(levels), 4))
         fixed = tuple(mu / w if w >= MIN_WEIGHT else -1.0 for _, _, w, mu in levels)  # -1: skipped
-        _hierarchy_kernel(
-            tuple(np.ascontiguousarray(J) for J, _, _, _ in levels), tuple(t.copy() for _, t, _, _ in levels),
+        _hierarchy_kernel(  # the rows are contiguous slices of the record buffers
+            tuple(J for J, _, _, _ in levels), tuple(t for _, t, _, _ in levels),
             fixed, self._damping[0], velocity, *self._damping[1:], v, info,
         )  # fmt: skip
-        return v, info
+        return v, info, any(row[3] > 0.0 for row in info.tolist())
+
+    @staticmethod
+    def taking_part(
+        levels: list[tuple[Array, Array, float, float]], info: Array
+    ) -> list[tuple[Array, Array, float, float]]:
+        """The levels that take part in the ``hqp`` backend's problem (weight, rows), each with the
+        damping it gets there (its weight times the hierarchy's damping in ``info``)."""
+        return [
+            (J, t, w, w * mu)
+            for (J, t, w, _), mu in zip(levels, info[:, 2].tolist(), strict=True)
+            if w >= MIN_WEIGHT and J.shape[0]
+        ]
 
     @staticmethod
     def stack(
-        levels: list[tuple[Array, Array, float, float]], info: Array, hard: tuple[Array, Array, Array, Array, Array]
+        taking: list[tuple[Array, Array, float, float]], hard: tuple[Array, Array, Array, Array, Array]
     ) -> Stack | None:
-        """The ``hqp`` backend's single-solve DAQP stack of ``levels`` (with the dampings of
-        ``info``), or None if one solve does not hold them (a damped level above another)."""
-        taking = [(J, t, w, w * mu) for (J, t, w, _), mu in zip(levels, info[:, 2].tolist(), strict=True)
-                  if w >= MIN_WEIGHT and J.shape[0]]  # fmt: skip
+        """The single-solve DAQP stack of the levels ``taking`` part (:meth:`taking_part`), or None
+        if one solve does not hold them (a damped level above another)."""
         if not taking or any(mu > 0.0 for _, _, _, mu in taking[:-1]):
             return None
         A, bu, bl, breaks, S = _stack(
-            tuple(np.ascontiguousarray(J) for J, _, _, _ in taking), tuple(t.copy() for _, t, _, _ in taking),
+            tuple(J for J, _, _, _ in taking), tuple(t for _, t, _, _ in taking),
             np.array([w for _, _, w, _ in taking]), np.array([mu for _, _, _, mu in taking]),
             *hard, SCALE_SPREAD,
         )  # fmt: skip

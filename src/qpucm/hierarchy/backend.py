@@ -103,6 +103,22 @@ class HQPBackend:
             return None
         return self._direct.solve_part(0, stack, bounds)
 
+    def solve_levels(
+        self,
+        n: int,
+        levels: Sequence[tuple[Array, Array, float, float]],
+        bounds: tuple[Array, Array, Array, Array, Array],
+    ) -> Array | None:
+        """DAQP's direct path (:class:`~qpucm.hierarchy.qp_daqp.DirectSolve`, cut after each damped
+        level) for ``levels`` ``(J, target, weight, damping)`` that all take part, under ``bounds``
+        (:func:`explicit_bounds`); None if the solver is not "daqp-hierarchical" or it did not succeed."""
+        if self._direct is None:
+            return None
+        return self._direct.solve(
+            n, [J for J, _, _, _ in levels], [t for _, t, _, _ in levels], [w for _, _, w, _ in levels],
+            [mu for _, _, _, mu in levels], bounds,
+        )  # fmt: skip
+
     def _direct_solve(
         self, records: Sequence[TaskRecord], reports: Sequence[LevelReport], n: int, hard: HardConstraints
     ) -> Array | None:
