@@ -1,18 +1,21 @@
-"""The inside phase of the RCM mode in one compiled call: the controller's fast path.
+"""The inside phase in one or two compiled calls: the controller's fast path.
 
 Inside the incision in RCM mode the stack is fixed: the alignment, the path
 following and, on a robot, ``no_spin``. :class:`InsideRCM` evaluates the incision
 geometry, the three records, their chaining with the robot's frame Jacobian and the
 projection hierarchy (the velocity, or only the level dampings the ``hqp`` backend
-reads) in one kernel, :func:`_inside_rcm`, which calls the compiled functions the task
-objects use (:func:`~qpucm.geometry.incision._incision_numbers`,
+reads, and then the DAQP problem) in one kernel, :func:`_inside_rcm`. In UCM mode the
+stack depends on the region (and may be solved twice when the wall is ahead):
+:class:`InsideUCM` computes the records in one call (:func:`_inside_records`) and each
+stack's hierarchy in another. The kernels call the compiled functions the task objects
+use (:func:`~qpucm.geometry.incision._incision_numbers`,
 :func:`~qpucm.tasks.path_following._path_following_step`,
 :func:`~qpucm.tasks.rcm._reduced_record`, :func:`~qpucm.hierarchy.projection._hierarchy_kernel`).
 
-One call instead of about twenty through Python is most of a control step's cost at
-these sizes (see ``benchmarks/``). The results are the task objects' (to round-off:
-a few products are summed in another order), which ``tests/test_inside.py`` checks
-over whole runs.
+One or two calls instead of about twenty through Python are most of a control step's
+cost at these sizes (see ``benchmarks/``). The results are the task objects' (to
+round-off: a few products are summed in another order), which ``tests/test_inside.py``
+checks over whole runs. Tools other than the two built-in ones take the general path.
 """
 
 from __future__ import annotations
