@@ -17,7 +17,7 @@ from .geometry.incision import IncisionGeometry
 from .hierarchy import Phase, Projector, Region, region_of, task_stack
 from .hierarchy.backend import BACKENDS, Backend, BackendSolution, HQPBackend, make_backend
 from .hierarchy.hqp import HardConstraints
-from .inside import InsideRCM, InsideUCM, UCMRecords, reports, supports
+from .inside import InsidePhase, InsideRCM, InsideUCM, UCMRecords, reports, supports
 from .scenario import Scenario
 from .tasks import ApproachTask, Bounds, PathFollowingTask, RCMTask, TaskRecord, UCMTask
 from .tasks.task import Array
@@ -67,7 +67,7 @@ class Controller:
         self.phase: Phase = "outside"
         # the inside phase in one or two compiled calls (same results; see qpucm.inside)
         hierarchy = getattr(self.backend, "hierarchy", None)
-        self._inside: InsideRCM | None = None
+        self._inside: InsidePhase | None = None
         if supports(self.rcm) and hierarchy is not None:
             d, projector = hierarchy.damping, hierarchy.projector
             self._inside = (
@@ -113,7 +113,7 @@ class Controller:
         n = 6 if J_e is None else J_e.shape[1]
         if isinstance(self._inside, InsideUCM) and self.phase == "inside":
             stack, statuses, solution, region, errors = self._solve_inside_ucm(oMe, q_bounds, J_e, n, events)
-        elif self._inside is not None and self.phase == "inside":
+        elif isinstance(self._inside, InsideRCM) and self.phase == "inside":
             stack, statuses, solution, region, errors = self._solve_inside_rcm(oMe, q_bounds, J_e, n)
         else:
             stack, statuses, solution, region, errors = self._solve(oMe, q_bounds, J_e, n, events)
@@ -163,7 +163,7 @@ class Controller:
 
         The level reports are built only when a level was damped or the general path is
         taken (the step reads them only then)."""
-        assert self._inside is not None
+        assert isinstance(self._inside, InsideRCM)
         hqp = self.backend if isinstance(self.backend, HQPBackend) else None
         bounds: tuple[Array, Array, Array, Array, Array] | None = None  # as explicit_bounds gives them
         if hqp is not None and hqp.solves_stacks:

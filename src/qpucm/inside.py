@@ -39,8 +39,7 @@ from .tasks.path_following import _path_following_step
 from .tasks.rcm import _reduced_record
 from .tasks.task import Array
 
-#: Task names of the inside RCM stack, without and with a robot.
-STACK = ("rcm", "path_following")
+#: Task names of the inside RCM stack with a robot (without one: the first two).
 STACK_ROBOT = ("rcm", "path_following", "no_spin")
 
 
@@ -97,11 +96,12 @@ class InsideStep(NamedTuple):
         )
 
 
-class InsideRCM:
-    """The compiled inside-phase RCM evaluation of ``rcm`` and ``path_following``.
+class InsidePhase:
+    """What both modes' compiled inside phase keep: the tasks' constants and the buffers.
 
     Args:
-        rcm, path_following: the controller's tasks (their tool, incision, path and tracker).
+        rcm: the controller's alignment task (RCM or UCM: its tool, incision and gain).
+        path_following: the controller's path task (its path and tracker).
         damping: the projection hierarchy's damping settings.
         projector: "exact" or "paper".
     """
@@ -136,6 +136,10 @@ class InsideRCM:
                 np.zeros(n),
             )
         return buffers
+
+
+class InsideRCM(InsidePhase):
+    """The compiled inside phase of the RCM mode: one call for the step (:meth:`evaluate`)."""
 
     def evaluate(
         self, R: Array, p: Array, J_e: Array | None, velocity: bool, hard: tuple[Array, ...] | None
@@ -208,14 +212,14 @@ def reports(names: tuple[str, ...], info: Array) -> tuple[LevelReport, ...]:
     )
 
 
-class InsideUCM(InsideRCM):
-    """The compiled inside-phase evaluation of the UCM mode: the records in one call
-    (:meth:`records`), then the hierarchy of the region's stack in another (:meth:`solve`),
-    as often as the controller asks (a second time when the wall is ahead).
+class InsideUCM(InsidePhase):
+    """The compiled inside phase of the UCM mode: the records in one call (:meth:`records`), then
+    the hierarchy of the region's stack in another (:meth:`hierarchy`; :meth:`stack` for DAQP), as
+    often as the controller asks (a second time when the wall is ahead).
 
     Args:
         ucm, path_following: the controller's tasks.
-        damping, projector: as :class:`InsideRCM`.
+        damping, projector: as :class:`InsidePhase`.
     """
 
     def __init__(self, ucm: UCMTask, path_following: PathFollowingTask, damping: Damping, projector: str) -> None:
@@ -290,7 +294,7 @@ class InsideUCM(InsideRCM):
 
 
 def supports(rcm: RCMTask) -> bool:
-    """Whether :class:`InsideRCM` handles this task's tool (the two built-in ones)."""
+    """Whether the compiled inside phase handles this task's tool (the two built-in ones)."""
     return type(rcm.tool) in (StraightTool, CurvedTool)
 
 
