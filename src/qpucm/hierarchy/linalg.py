@@ -105,14 +105,25 @@ def jacobi_svd(A: Array) -> tuple[Array, Array, Array]:
 def damped_pinv_kernel(
     A: Array, fixed: float, rcond: float, atol: float, threshold: float, max_damping: float
 ) -> tuple[Array, float, int, float, bool]:
-    """:func:`damped_pinv` compiled: ``(A^#, sigma_min, rank, mu, adaptive)``.
+    """:func:`damped_pinv` compiled: ``(A^#, sigma_min, rank, mu, adaptive)``."""
+    inv, _, sigma_min, rank, mu, adaptive = damped_pinv_pair(A, fixed, rcond, atol, threshold, max_damping)
+    return inv, sigma_min, rank, mu, adaptive
+
+
+@kernel
+def damped_pinv_pair(
+    A: Array, fixed: float, rcond: float, atol: float, threshold: float, max_damping: float
+) -> tuple[Array, Array, float, int, float, bool]:
+    """``(A^#, A^#_fixed, sigma_min, rank, mu, adaptive)``: :func:`damped_pinv_kernel` and, from the
+    same SVD, the inverse with the fixed damping alone (the same array when no adaptive damping).
 
     With :func:`jacobi_svd` (``A = U S W^T``, ``B = W S``):
     ``A^# = W diag(s / (s^2 + mu^2)) U^T = B diag(1 / (s^2 + mu^2)) U^T`` over the kept ``s``.
     """
     m, n = A.shape
     if m == 0:
-        return np.zeros((n, 0)), np.inf, 0, fixed, False
+        none = np.zeros((n, 0))
+        return none, none, np.inf, 0, fixed, False
     B, U, s = jacobi_svd(A)
     floor = max(rcond * s.max(), atol)
     k = 0
@@ -122,11 +133,22 @@ def damped_pinv_kernel(
             k += 1
             sigma_min = min(sigma_min, s[j])
     if k == 0:
-        return np.zeros((n, m)), 0.0, 0, fixed, False
+        zero = np.zeros((n, m))
+        return zero, zero, 0.0, 0, fixed, False
     mu2 = fixed * fixed
     adaptive = sigma_min < threshold
-    if adaptive:
-        mu2 += max_damping * max_damping * (1.0 - (sigma_min / threshold) ** 2)
+    if not adaptive:
+        inv = _svd_inverse(B, U, s, floor, mu2)
+        return inv, inv, sigma_min, k, np.sqrt(mu2), False
+    mu2_adaptive = mu2 + max_damping * max_damping * (1.0 - (sigma_min / threshold) ** 2)
+    inv = _svd_inverse(B, U, s, floor, mu2_adaptive)
+    return inv, _svd_inverse(B, U, s, floor, mu2), sigma_min, k, np.sqrt(mu2_adaptive), True
+
+
+@kernel
+def _svd_inverse(B: Array, U: Array, s: Array, floor: float, mu2: float) -> Array:
+    """``B diag(1 / (s^2 + mu2)) U^T`` over the singular values above ``floor``."""
+    n, m = B.shape
     inv = np.zeros((n, m))
     for j in range(m):
         if s[j] > floor:
@@ -135,7 +157,7 @@ def damped_pinv_kernel(
                 ba = B[a, j] * c
                 for b in range(m):
                     inv[a, b] += ba * U[b, j]
-    return inv, sigma_min, k, np.sqrt(mu2), adaptive
+    return inv
 
 
 @kernel

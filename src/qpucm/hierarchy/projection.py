@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import dataclasses
 from collections.abc import Sequence
 from typing import Literal, NamedTuple
 
@@ -11,7 +10,7 @@ import numpy as np
 from .._jit import kernel
 from .._validate import choice
 from ..tasks.task import TaskRecord
-from .linalg import Array, Damping, damped_pinv_kernel, matmul, matvec
+from .linalg import Array, Damping, damped_pinv_pair, matmul, matvec
 
 Projector = Literal["exact", "paper"]
 PROJECTORS: tuple[Projector, ...] = ("exact", "paper")
@@ -62,7 +61,6 @@ class ProjectionHierarchy:
     def __init__(self, projector: Projector = "exact", damping: Damping | None = None) -> None:
         self.projector = choice("projector", projector, PROJECTORS)
         self.damping = Damping() if damping is None else damping
-        self._undamped = dataclasses.replace(self.damping, threshold=0.0)
 
     def solve(self, levels: Sequence[TaskRecord], n: int = 6, velocity: bool = True) -> Solution:
         """The velocity (n,) meeting ``levels`` in priority order (first is highest).
@@ -123,15 +121,13 @@ def _hierarchy_kernel(
             info[lv, 1], info[lv, 2] = np.inf, fixed[lv]
             continue
         A = matmul(Jl, P) if exact else Jl
-        inv, sigma, rank, mu, adaptive = damped_pinv_kernel(A, fixed[lv], rcond, atol, threshold, max_damping)
+        inv, keep, sigma, rank, mu, adaptive = damped_pinv_pair(A, fixed[lv], rcond, atol, threshold, max_damping)
         info[lv, 0], info[lv, 1], info[lv, 2], info[lv, 3] = rank, sigma, mu, 1.0 if adaptive else 0.0
         if exact:
             if velocity:
                 v += matvec(inv, x - matvec(Jl, v))
-            # the null space left below excludes what this level asked for, damped or not
-            keep = inv
-            if adaptive:
-                keep = damped_pinv_kernel(A, fixed[lv], rcond, atol, 0.0, max_damping)[0]
+            # the null space left below excludes what this level asked for, damped or not: the
+            # projector uses the inverse without the adaptive damping (``keep``)
             P -= matmul(keep, A)
         else:
             v += matvec(P, matvec(inv, x))
