@@ -356,7 +356,8 @@ def _null_space_qp(
     H: Array, f: Array, E: Array, d: Array, lower: Array, upper: Array, G: Array, g_lower: Array, g_upper: Array
 ) -> tuple[Array, Array, Array, Array, Array, Array, Array]:
     """:func:`in_null_space` compiled: ``(x0, N, H_z, f_z, rows, lower, upper)``. ``N``: Gram-Schmidt
-    on the columns of ``I - E^T E``, the largest remaining one first (twice, for orthogonality)."""
+    on the columns of ``I - E^T E``, the largest remaining one first (twice, for orthogonality);
+    ``np.linalg.svd(E)`` gives the same basis but cost OSQP's Panda step about 20 us more here."""
     n, r = H.shape[0], E.shape[0]
     m = n - r
     x0 = E.T @ d
