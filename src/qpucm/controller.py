@@ -16,7 +16,7 @@ from .errors import InvalidArgumentError
 from .geometry.incision import IncisionGeometry
 from .hierarchy import Phase, Projector, Region, region_of, task_stack
 from .hierarchy.backend import BACKENDS, Backend, BackendSolution, HQPBackend, make_backend
-from .hierarchy.hqp import HardConstraints
+from .hierarchy.hqp import ExplicitBounds, HardConstraints
 from .inside import InsidePhase, InsideRCM, InsideUCM, UCMRecords, reports, supports
 from .scenario import Scenario
 from .tasks import ApproachTask, Bounds, PathFollowingTask, RCMTask, TaskRecord, UCMTask
@@ -82,7 +82,7 @@ class Controller:
         self._wall_and_neg_box = np.concatenate(
             ((-np.inf,), self._neg_box)
         )  # the UCM wall's lower bound, then the box's
-        self._twist_bounds: tuple[Array, Array, Array, Array, Array] = (
+        self._twist_bounds: ExplicitBounds = (
             self._neg_box,
             self._box,
             np.zeros((0, 6)),
@@ -165,7 +165,7 @@ class Controller:
         taken (the step reads them only then)."""
         assert isinstance(self._inside, InsideRCM)
         hqp = self.backend if isinstance(self.backend, HQPBackend) else None
-        bounds: tuple[Array, Array, Array, Array, Array] | None = None  # as explicit_bounds gives them
+        bounds: ExplicitBounds | None = None  # as explicit_bounds gives them
         if hqp is not None and hqp.solves_stacks:
             bounds = self._twist_bounds
             if q_bounds is not None and J_e is not None:  # joints, then the twist box on J_e v
@@ -223,7 +223,7 @@ class Controller:
         rec: UCMRecords,
         stack: tuple[str, ...],
         n: int,
-        bounds: tuple[Array, Array, Array, Array, Array] | None,
+        bounds: ExplicitBounds | None,
         bound: float,
         q_bounds: JointBounds | None,
         J_e: Array | None,

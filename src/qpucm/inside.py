@@ -21,7 +21,7 @@ checks over whole runs. Tools other than the two built-in ones take the general 
 from __future__ import annotations
 
 import math
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
@@ -30,7 +30,7 @@ from ._jit import kernel
 from .geometry.curved_tool import CurvedTool
 from .geometry.incision import COINCIDENT, MIN_DENOMINATOR, _incision_numbers, geometry_status
 from .geometry.straight_tool import StraightTool
-from .hierarchy.hqp import SCALE_SPREAD, _column_scale_kernel
+from .hierarchy.hqp import SCALE_SPREAD, ExplicitBounds, _column_scale_kernel
 from .hierarchy.linalg import Damping, matmul, matvec
 from .hierarchy.projection import MIN_WEIGHT, LevelReport, _hierarchy_kernel
 from .hierarchy.qp_daqp import Stack, _assemble
@@ -77,23 +77,18 @@ class InsideStep(NamedTuple):
     damped: bool
     s: float
 
+    @property
+    def names(self) -> tuple[str, ...]:
+        """The levels' names."""
+        return STACK_ROBOT[: self.info.shape[0]]
+
     def records(self) -> list[TaskRecord]:
         """The stack's task records."""
-        J, t, e, m = self.J, self.target, self.error, self.m
-        records = [
-            TaskRecord("rcm", e[:m], J[:m], t[:m], status=self.rcm_status),
-            TaskRecord("path_following", e[2:5], J[2:5], t[2:5], status="end of path" if self.at_end else "ok"),
-        ]
-        if self.info.shape[0] == 3:
-            records.append(TaskRecord("no_spin", np.zeros(3), J[5:8], t[5:8]))
-        return records
+        return _task_records(self.names, self.J, self.target, self.error, self.m, self.rcm_status, self.at_end)
 
     def reports(self) -> tuple[LevelReport, ...]:
         """The projection hierarchy's report of each level."""
-        return tuple(
-            LevelReport(name, int(rank), sigma, mu, adaptive > 0.0)
-            for name, (rank, sigma, mu, adaptive) in zip(STACK_ROBOT, self.info.tolist(), strict=False)
-        )
+        return reports(self.names, self.info)
 
 
 class InsidePhase:
@@ -112,6 +107,8 @@ class InsidePhase:
         self.tracker = path_following.tracker
         pf, path = path_following, path_following.path
         radius = rcm.tool.radius if isinstance(rcm.tool, CurvedTool) else 0.0
+        #: what the kernels read of the tasks: the incision in the world, the tool's radius (0: straight),
+        #: lambda; the path task's incision frame, tip, path arrays, window, tissue speed and return gain
         self._constants = (
             np.array(rcm.incision.translation, dtype=float), radius, rcm.lam,
             pf._tip.rRo, np.array(pf.incision.translation, dtype=float), pf._tip.tip,
@@ -120,10 +117,10 @@ class InsidePhase:
         self._damping = (projector == "exact", damping.rcond, damping.atol, damping.threshold, damping.max_damping)
         self._numbers = np.zeros(9)
         self._pf = np.zeros(30)
-        self._buffers: dict[int, tuple[Array, Array, Array, Array, Array]] = {}
+        self._buffers: dict[int, ExplicitBounds] = {}
         self._no_robot = np.zeros((0, 6))
 
-    def _buffers_for(self, n: int, levels: int) -> tuple[Array, Array, Array, Array, Array]:
+    def _buffers_for(self, n: int, levels: int) -> ExplicitBounds:
         """``(J, t, e, info, wall)`` for ``n`` variables; rows the kernels do not write stay zero
         (``no_spin``'s target)."""
         buffers = self._buffers.get(n)
@@ -142,7 +139,7 @@ class InsideRCM(InsidePhase):
     """The compiled inside phase of the RCM mode: one call for the step (:meth:`evaluate`)."""
 
     def evaluate(
-        self, R: Array, p: Array, J_e: Array | None, velocity: bool, hard: tuple[Array, ...] | None
+        self, R: Array, p: Array, J_e: Array | None, velocity: bool, hard: ExplicitBounds | None
     ) -> InsideStep:
         """The inside step at the pose ``(R, p)`` of R_e (``J_e``: the robot's 6 x n frame Jacobian in
         R_e, None without a robot); advances the path tracker. ``velocity=False``: the reports only;
@@ -152,12 +149,11 @@ class InsideRCM(InsidePhase):
         n = 6 if J_e is None else J_e.shape[1]
         J, t, e, info, wall = self._buffers_for(n, 3 if robot else 2)
         v = np.zeros(n)
-        build = hard is not None
-        lower, upper, G, g_lower, g_upper = hard if hard is not None else _NO_HARD
         m, A, bu, bl, breaks, S = _inside_rcm(
-            R, p, *self._constants, self.tracker._progress, self.tracker._cursor,
-            self._no_robot if J_e is None else J_e, robot, velocity, *self._damping,
-            build, lower, upper, G, g_lower, g_upper, SCALE_SPREAD, J, t, e, wall, v, info, self._numbers, self._pf,
+            R, p, self._constants, self.tracker._progress, self.tracker._cursor,
+            self._no_robot if J_e is None else J_e, robot, velocity, self._damping,
+            hard is not None, _NO_HARD if hard is None else hard, SCALE_SPREAD, J, t, e, wall, v, info,
+            self._numbers, self._pf,
         )  # fmt: skip
         r_norm, s_tool, den, angle, d_norm, d_pf, at_end, damped, s_path = self._numbers.tolist()
         stack = Stack(A, bu, bl, breaks, S, (A.shape, tuple(breaks.tolist()))) if A.shape[0] else None
@@ -193,15 +189,35 @@ class UCMRecords(NamedTuple):
     def records(self, stack: tuple[str, ...], damping: float, bound: float) -> list[TaskRecord]:
         """The task records of ``stack``, as the tasks give them (``damping``: the UCM level's,
         ``bound``: the wall's upper bound on ``wall @ v``)."""
-        J, t, e, m = self.J, self.target, self.error, self.m
         wall = Bounds(self.wall[None, :].copy(), np.array([-np.inf]), np.array([bound]))
-        made = {
-            "rcm": lambda: TaskRecord("rcm", e[:m], J[:m], t[:m], status=self.status),
-            "ucm": lambda: TaskRecord("ucm", e[:m], J[:m], t[:m], damping, self.alpha, wall, self.status),
-            "path_following": lambda: TaskRecord("path_following", e[2:5], J[2:5], t[2:5]),
-            "no_spin": lambda: TaskRecord("no_spin", np.zeros(3), J[5:8], t[5:8]),
-        }
-        return [made[name]() for name in stack]
+        return _task_records(
+            stack, self.J, self.target, self.error, self.m, self.status, self.at_end, (damping, self.alpha, wall)
+        )
+
+
+def _task_records(
+    names: tuple[str, ...],
+    J: Array,
+    t: Array,
+    e: Array,
+    m: int,
+    status: str,
+    at_end: bool,
+    ucm: tuple[float, float, Bounds] | None = None,
+) -> list[TaskRecord]:
+    """The task records ``names`` from the kernels' rows (see :class:`InsideStep`): the alignment's
+    status is the geometry's; ``ucm``: the UCM level's ``(damping, weight, wall bounds)``."""
+    made = {
+        "rcm": lambda: TaskRecord("rcm", e[:m], J[:m], t[:m], status=status),
+        "path_following": lambda: TaskRecord(
+            "path_following", e[2:5], J[2:5], t[2:5], status="end of path" if at_end else "ok"
+        ),
+        "no_spin": lambda: TaskRecord("no_spin", np.zeros(3), J[5:8], t[5:8]),
+    }
+    if ucm is not None:
+        damping, weight, wall = ucm
+        made["ucm"] = lambda: TaskRecord("ucm", e[:m], J[:m], t[:m], damping, weight, wall, status)
+    return [made[name]() for name in names]
 
 
 def reports(names: tuple[str, ...], info: Array) -> tuple[LevelReport, ...]:
@@ -233,7 +249,7 @@ class InsideUCM(InsidePhase):
         n = 6 if J_e is None else J_e.shape[1]
         J, t, e, _, wall = self._buffers_for(n, 3 if robot else 2)
         m = _inside_records(
-            R, p, *self._constants, self.tracker._progress, self.tracker._cursor,
+            R, p, self._constants, self.tracker._progress, self.tracker._cursor,
             self._no_robot if J_e is None else J_e, robot, J, t, e, wall, self._numbers, self._pf,
         )  # fmt: skip
         r_norm, s_tool, den, angle, d_norm, d_pf, at_end, _, s_path = self._numbers.tolist()
@@ -278,9 +294,7 @@ class InsideUCM(InsidePhase):
         ]
 
     @staticmethod
-    def stack(
-        taking: list[tuple[Array, Array, float, float]], hard: tuple[Array, Array, Array, Array, Array]
-    ) -> Stack | None:
+    def stack(taking: list[tuple[Array, Array, float, float]], hard: ExplicitBounds) -> Stack | None:
         """The single-solve DAQP stack of the levels ``taking`` part (:meth:`taking_part`), or None
         if one solve does not hold them (a damped level above another)."""
         if not taking or any(mu > 0.0 for _, _, _, mu in taking[:-1]):
@@ -298,26 +312,14 @@ def supports(rcm: RCMTask) -> bool:
     return type(rcm.tool) in (StraightTool, CurvedTool)
 
 
-_NO_HARD = (np.zeros(0), np.zeros(0), np.zeros((0, 0)), np.zeros(0), np.zeros(0))
+_NO_HARD: ExplicitBounds = (np.zeros(0), np.zeros(0), np.zeros((0, 0)), np.zeros(0), np.zeros(0))
 
 
 @kernel
 def _inside_records(
     R: Array,
     p: Array,
-    incision: Array,
-    radius: float,
-    lam: float,
-    rRo: Array,
-    r_p: Array,
-    tip: Array,
-    pts: Array,
-    dirs: Array,
-    lens: Array,
-    arc: Array,
-    window: float,
-    v_tis: float,
-    beta: float,
+    constants: tuple[Any, ...],
     progress: Array,
     cursor: NDArray[np.int64],
     J_e: Array,
@@ -336,8 +338,10 @@ def _inside_records(
     ``no_spin`` [5:8] (with a robot, chained: ``J J_e``), the errors ``e`` of the first two, the
     UCM wall row ``d/dt ||d_rcm||`` (chained) to ``wall``, the geometry's ``(||V_er||, s on the
     tool, 1 - d . kappa, angle, ||d_rcm||)``, ``||d_pf||``, at the end (1/0) and the path's
-    progress to ``numbers`` [0:7] and [8], and the path task's buffer to ``pf``.
+    progress to ``numbers`` [0:7] and [8], and the path task's buffer to ``pf``. ``constants``: see
+    :attr:`InsidePhase._constants`; ``progress``, ``cursor``: the path tracker's state.
     """
+    incision, radius, lam, rRo, r_p, tip, pts, dirs, lens, arc, window, v_tis, beta = constants
     r = matvec(R.T, incision - p)  # the incision in R_e
     if radius > 0.0:  # CurvedTool.project
         a = math.atan2(r[1], -(r[0] - radius))
@@ -389,35 +393,15 @@ def _inside_records(
 def _inside_rcm(
     R: Array,
     p: Array,
-    incision: Array,
-    radius: float,
-    lam: float,
-    rRo: Array,
-    r_p: Array,
-    tip: Array,
-    pts: Array,
-    dirs: Array,
-    lens: Array,
-    arc: Array,
-    window: float,
-    v_tis: float,
-    beta: float,
+    constants: tuple[Any, ...],
     progress: Array,
     cursor: NDArray[np.int64],
     J_e: Array,
     robot: bool,
     velocity: bool,
-    exact: bool,
-    rcond: float,
-    atol: float,
-    threshold: float,
-    max_damping: float,
+    damping: tuple[bool, float, float, float, float],
     build: bool,
-    lower: Array,
-    upper: Array,
-    G: Array,
-    g_lower: Array,
-    g_upper: Array,
+    hard: ExplicitBounds,
     spread: float,
     J: Array,
     t: Array,
@@ -434,12 +418,12 @@ def _inside_rcm(
     the problem (every level has rows; no level but the last damped), else an ``A`` without rows.
 
     Also writes the velocity ``v`` (if ``velocity``) and ``info`` of ``_hierarchy_kernel``, and
-    damped (1/0) to ``numbers[7]``.
+    damped (1/0) to ``numbers[7]``. ``damping``: ``(exact, rcond, atol, threshold, max_damping)``;
+    ``hard``: ``(lower, upper, G, g_lower, g_upper)``.
     """
-    m = _inside_records(
-        R, p, incision, radius, lam, rRo, r_p, tip, pts, dirs, lens, arc, window, v_tis, beta, progress, cursor,
-        J_e, robot, J, t, e, wall, numbers, pf,
-    )  # fmt: skip
+    m = _inside_records(R, p, constants, progress, cursor, J_e, robot, J, t, e, wall, numbers, pf)
+    exact, rcond, atol, threshold, max_damping = damping
+    lower, upper, G, g_lower, g_upper = hard
     none = np.zeros((0, v.shape[0]))
     if robot:
         Js = (J[0:m].copy(), J[2:5].copy(), J[5:8].copy())

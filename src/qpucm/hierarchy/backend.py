@@ -11,7 +11,7 @@ import numpy as np
 from .._validate import choice
 from ..errors import InvalidArgumentError
 from ..tasks.task import Array, TaskRecord
-from .hqp import SOLVERS, HardConstraints, HierarchicalQP, Level
+from .hqp import SOLVERS, ExplicitBounds, HardConstraints, HierarchicalQP, Level
 from .projection import MIN_WEIGHT, LevelReport, ProjectionHierarchy, Projector
 from .qp_daqp import DirectSolve, Stack
 
@@ -96,7 +96,7 @@ class HQPBackend:
         """Whether :meth:`solve_stack` is available (the "daqp-hierarchical" solver)."""
         return self._direct is not None
 
-    def solve_stack(self, stack: Stack, bounds: tuple[Array, Array, Array, Array, Array]) -> Array | None:
+    def solve_stack(self, stack: Stack, bounds: ExplicitBounds) -> Array | None:
         """The DAQP solve of a stack needing no cut (see :class:`~qpucm.hierarchy.qp_daqp.DirectSolve`)
         under ``bounds`` (:func:`explicit_bounds`), or None (not "daqp-hierarchical", or no success)."""
         if self._direct is None:
@@ -107,7 +107,7 @@ class HQPBackend:
         self,
         n: int,
         levels: Sequence[tuple[Array, Array, float, float]],
-        bounds: tuple[Array, Array, Array, Array, Array],
+        bounds: ExplicitBounds,
     ) -> Array | None:
         """DAQP's direct path (:class:`~qpucm.hierarchy.qp_daqp.DirectSolve`, cut after each damped
         level) for ``levels`` ``(J, target, weight, damping)`` that all take part, under ``bounds``
@@ -136,7 +136,7 @@ class HQPBackend:
         )
 
 
-def explicit_bounds(hard: HardConstraints, n: int) -> tuple[Array, Array, Array, Array, Array]:
+def explicit_bounds(hard: HardConstraints, n: int) -> ExplicitBounds:
     """``(lower, upper, G, g_lower, g_upper)`` of ``hard`` over ``n`` variables, ``+-inf`` where absent."""
     G = np.zeros((0, n)) if hard.G is None else hard.G
     k = G.shape[0]

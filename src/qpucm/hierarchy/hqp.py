@@ -52,6 +52,9 @@ from .linalg import jacobi_svd, matmul
 
 Array = NDArray[np.float64]
 Status = Literal["ok", "infeasible", "failed"]
+#: The hard constraints as ``(lower, upper, G, g_lower, g_upper)``, every bound explicit (``+-inf``
+#: where there is none): what the compiled checks and DAQP's direct path read.
+ExplicitBounds = tuple[Array, Array, Array, Array, Array]
 
 SOLVERS: tuple[str, ...] = ("daqp-hierarchical", "proxqp", "osqp", "daqp", "quadprog")
 """The solver names :class:`HierarchicalQP` accepts (the first is the default)."""

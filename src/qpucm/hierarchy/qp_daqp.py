@@ -60,6 +60,7 @@ from .._jit import kernel
 from .hqp import (
     FEASIBILITY_TOL,
     Array,
+    ExplicitBounds,
     HQPProblem,
     HQPResult,
     Level,
@@ -383,7 +384,7 @@ class DirectSolve:
         targets: list[Array],
         weights: list[float],
         dampings: list[float],
-        hard: tuple[Array, Array, Array, Array, Array],
+        hard: ExplicitBounds,
     ) -> Array | None:
         """``x`` (n,) for the levels taking part (weight > 0, rows > 0; in priority order) under
         ``hard = (lower, upper, G, g_lower, g_upper)``, or None (see the class docstring)."""
@@ -414,7 +415,7 @@ class DirectSolve:
             start = end
         return x
 
-    def solve_part(self, part: int, stack: Stack, hard: tuple[Array, Array, Array, Array, Array]) -> Array | None:
+    def solve_part(self, part: int, stack: Stack, hard: ExplicitBounds) -> Array | None:
         """The solve of one part (``part`` 0 is a stack needing no cut), checked and clipped to the
         box; None if DAQP did not succeed or the point is not feasible."""
         if part == len(self._workspaces):
