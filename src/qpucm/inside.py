@@ -20,16 +20,15 @@ checks over whole runs. Tools other than the two built-in ones take the general 
 
 from __future__ import annotations
 
-import math
 from typing import Any, NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
 
 from ._jit import kernel
-from .geometry.curved_tool import CurvedTool
+from .geometry.curved_tool import CurvedTool, arc_projection
 from .geometry.incision import COINCIDENT, MIN_DENOMINATOR, _incision_numbers, geometry_status
-from .geometry.straight_tool import StraightTool
+from .geometry.straight_tool import StraightTool, line_projection
 from .hierarchy.hqp import SCALE_SPREAD, ExplicitBounds, _column_scale_kernel
 from .hierarchy.linalg import Damping, matmul, matvec
 from .hierarchy.projection import MIN_WEIGHT, LevelReport, _hierarchy_kernel
@@ -343,18 +342,10 @@ def _inside_records(
     """
     incision, radius, lam, rRo, r_p, tip, pts, dirs, lens, arc, window, v_tis, beta = constants
     r = matvec(R.T, incision - p)  # the incision in R_e
-    if radius > 0.0:  # CurvedTool.project
-        a = math.atan2(r[1], -(r[0] - radius))
-        c, sn = math.cos(a), math.sin(a)
-        point = np.array([radius * (1.0 - c), radius * sn, 0.0])
-        tangent = np.array([sn, c, 0.0])
-        curvature = np.array([c / radius, -sn / radius, 0.0])
-        s = radius * a
-    else:  # StraightTool.project
-        s = r[1]
-        point = np.array([0.0, s, 0.0])
-        tangent = np.array([0.0, 1.0, 0.0])
-        curvature = np.zeros(3)
+    if radius > 0.0:
+        s, point, tangent, curvature = arc_projection(r, radius)
+    else:
+        s, point, tangent, curvature = line_projection(r)
     geo = np.empty(14)
     _incision_numbers(r, point, tangent, curvature, geo)
     r_norm, den, d_norm = geo[9], geo[12], geo[10]

@@ -6,6 +6,7 @@ import math
 
 import numpy as np
 
+from .._jit import kernel
 from .._validate import positive
 from ..errors import InvalidArgumentError
 from .tool import Tool, ToolPoint, Vec3
@@ -52,12 +53,17 @@ class CurvedTool(Tool):
         point is equally close: the angle ``atan2`` then returns 0 (the ``O_e``
         end) and the caller reports the singularity.
         """
-        r = self.radius
-        qx, qy = float(p[0]) - r, float(p[1])  # in-plane offset from the centre
-        a = math.atan2(qy, -qx)  # angle of the arc from O_e, in (-pi, pi]
-        c, sn = math.cos(a), math.sin(a)
-        point = np.array([r * (1.0 - c), r * sn, 0.0])
-        tangent = np.array([sn, c, 0.0])
-        curvature = np.array([c / r, -sn / r, 0.0])
-        s = r * a
+        s, point, tangent, curvature = arc_projection(np.asarray(p, dtype=float), self.radius)
         return ToolPoint(s, point, tangent, curvature, 0.0 <= s <= self._length)
+
+
+@kernel
+def arc_projection(p: Vec3, radius: float) -> tuple[float, Vec3, Vec3, Vec3]:
+    """:meth:`CurvedTool.project` compiled: ``(s, point, tangent, curvature)`` on the circle of
+    ``radius`` through ``O_e`` centred at ``(radius, 0, 0)``."""
+    a = math.atan2(p[1], -(p[0] - radius))  # angle of the arc from O_e, in (-pi, pi]
+    c, sn = math.cos(a), math.sin(a)
+    point = np.array([radius * (1.0 - c), radius * sn, 0.0])
+    tangent = np.array([sn, c, 0.0])
+    curvature = np.array([c / radius, -sn / radius, 0.0])
+    return radius * a, point, tangent, curvature

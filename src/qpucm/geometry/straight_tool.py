@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .._jit import kernel
 from .._validate import positive
 from .tool import Tool, ToolPoint, Vec3
 
@@ -32,5 +33,11 @@ class StraightTool(Tool):
         return np.array([0.0, float(s), 0.0])
 
     def project(self, p: Vec3) -> ToolPoint:
-        s = float(p[1])
+        s = float(p[1])  # line_projection, in plain Python: cheaper here than a compiled call
         return ToolPoint(s, np.array([0.0, s, 0.0]), _Y, _ZERO, 0.0 <= s <= self._length)
+
+
+@kernel
+def line_projection(p: Vec3) -> tuple[float, Vec3, Vec3, Vec3]:
+    """:meth:`StraightTool.project` compiled: ``(s, point, tangent, curvature)`` on the ``y`` axis."""
+    return p[1], np.array([0.0, p[1], 0.0]), np.array([0.0, 1.0, 0.0]), np.zeros(3)
