@@ -1,4 +1,4 @@
-"""The public surface of DESIGN.md."""
+"""The public surface of docs/design.md."""
 
 from __future__ import annotations
 

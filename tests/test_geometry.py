@@ -1,4 +1,4 @@
-"""Tool geometry: the conventions of DESIGN.md and the projection protocol."""
+"""Tool geometry: the conventions of docs/design.md and the projection protocol."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Finite-difference checks of every task Jacobian (DESIGN.md: relative error <= 1e-5).
+"""Finite-difference checks of every task Jacobian (docs/design.md: relative error <= 1e-5).
 
 Every concrete Task subclass must have an entry in FEATURES, or the registry test fails.
 """

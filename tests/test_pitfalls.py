@@ -1,4 +1,4 @@
-"""DESIGN.md's numerical pitfalls: each test fails without its remedy."""
+"""docs/design.md's numerical pitfalls: each test fails without its remedy."""
 
 from __future__ import annotations
 
@@ -131,4 +131,4 @@ def test_paper_projector_stalls_where_the_exact_one_does_not(name: str) -> None:
     exact = qpucm.simulate(sc)
     paper = qpucm.simulate(sc, projector="paper")
     assert exact.completed and exact.metrics["pf_mm"]["median"] < 0.01
-    assert paper.metrics["pf_mm"]["median"] > 0.1  # the tip sits off the path (DESIGN.md)
+    assert paper.metrics["pf_mm"]["median"] > 0.1  # the tip sits off the path (docs/design.md)

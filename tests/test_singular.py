@@ -1,4 +1,4 @@
-"""DESIGN.md erratum 7: singular configurations give a finite, bounded twist and say so."""
+"""docs/design.md erratum 7: singular configurations give a finite, bounded twist and say so."""
 
 from __future__ import annotations
 

@@ -23,7 +23,7 @@ def summary(x: np.ndarray) -> dict[str, float]:
 
 
 def compute_metrics(traj: Trajectory, completed: bool, robot: Robot | None = None) -> dict[str, Any]:
-    """The DESIGN.md metrics: for each of ``rcm_angle_deg``, ``ucm_lateral_mm`` (``||d_rcm||``)
+    """The docs/design.md metrics: for each of ``rcm_angle_deg``, ``ucm_lateral_mm`` (``||d_rcm||``)
     and ``pf_mm`` (``||d_pf||``), median / mean / std / max over the inside phase; plus
     ``joint_limit_violation`` (the largest excursion of a joint beyond its position limits
     over the whole run, in the joint's unit [m or rad]; 0 without a robot), ``steps``,

@@ -1,7 +1,7 @@
 """Where the incision point sits relative to the tool: the shared RCM/UCM geometry.
 
 Computed once per control step from the end-effector pose and read by the RCM
-and UCM tasks (paper eqs 6-39, with DESIGN.md errata 1, 2 and 7).
+and UCM tasks (paper eqs 6-39, with docs/design.md errata 1, 2 and 7).
 """
 
 from __future__ import annotations

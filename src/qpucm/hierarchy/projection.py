@@ -43,7 +43,7 @@ class Solution(NamedTuple):
 class ProjectionHierarchy:
     """Strict priorities by null-space projection, over ``n`` variables (a twist or joint velocities).
 
-    ``projector="exact"`` is the successive form (DESIGN.md erratum 4)::
+    ``projector="exact"`` is the successive form (docs/design.md erratum 4)::
 
         v_i = v_{i-1} + (J_i P_{i-1})^# (x_i - J_i v_{i-1}),   P_i = P_{i-1} - (J_i P_{i-1})^# J_i P_{i-1}
 

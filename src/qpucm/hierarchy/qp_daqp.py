@@ -32,7 +32,7 @@ What the hierarchical mode turned out to do, checked on DAQP 0.11:
 - it is still a regularised solve: a direction whose singular value (in what the
   levels above leave, after scaling) is below about 1e-3 is damped rather than met
   (``rho / sigma^2`` is no longer small); the cascade meets it exactly. Task records
-  are reduced and damped near singularities (DESIGN.md), which keeps them clear of it;
+  are reduced and damped near singularities (docs/design.md), which keeps them clear of it;
 - smaller ``rho`` is worse, not better: the working-set factorisation degrades as
   ``1/rho`` (hard bounds violated by 2e-8 at ``rho`` 1e-9, 2e-7 at 1e-10) and
   infeasible levels start to fail. A second, proximal pass (``f = -x``) fails on

@@ -88,7 +88,7 @@ def _reduced_record(
 
 
 def reduced_alignment_record(g: IncisionGeometry) -> tuple[Array, Array]:
-    """The two meaningful rows of the alignment task (DESIGN.md, numerical pitfalls): ``(B^T L_ercm, B^T e_rcm)``.
+    """The two meaningful rows of the alignment task (docs/design.md, numerical pitfalls): ``(B^T L_ercm, B^T e_rcm)``.
 
     ``e_rcm`` is normal to ``u_er`` by construction, and its rate along ``u_er`` is
     ``-e_rcm . d u_er/dt``: second order, the tiny third singular value. Rows in a

@@ -23,7 +23,7 @@ class UCMTask(RCMTask):
     ``-lam e_rcm``, weighted by ``alpha_obs(||d_rcm||)`` (eq 42: rows and target
     scaled together) and solved with a fixed ``damping``: the command is then
     continuous in ``alpha_obs`` and the task vanishes in the free region
-    (DESIGN.md pitfalls).
+    (docs/design.md pitfalls).
 
     Bound row (for the QP backend): ``d/dt ||d_rcm|| <= bound_gain (d_cri - margin - ||d_rcm||)``
     with ``d/dt ||d_rcm|| = n^T A v_e`` (``n = d_rcm / ||d_rcm||``; the tangential part

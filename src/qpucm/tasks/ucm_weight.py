@@ -26,7 +26,7 @@ def _smoothstep(x: float) -> float:
 class UCMWeight:
     """``alpha_obs(||d_rcm||)``: 0 in the free region, 1 from ``d_max`` on.
 
-    ``kind="smooth"`` (default, DESIGN.md erratum 6) rises as a C-infinity sigmoid
+    ``kind="smooth"`` (default, docs/design.md erratum 6) rises as a C-infinity sigmoid
     from 0 at ``d_min`` to 1 at ``d_max``. ``kind="paper"`` is eq 43 as printed,
     ``sigma_max / (1 + exp(sigma_step (d - sigma_min)))`` between ``d_min`` and
     ``d_max``; it jumps at both ends for most parameters. Its defaults
