@@ -6,12 +6,17 @@ the other, with ``time.perf_counter_ns`` around each call; the table gives the m
 and the 99th percentile over ``--steps`` steps after ``--warmup`` steps, and every
 median as a ratio to the fastest of Pink's solvers measured in the same run.
 
+- **whole runs**: the mean of ``Controller.step`` over whole closed-loop runs (outside and
+  inside phases together: total time over steps) of ``paper-rcm-helix`` and ``paper-ucm-murocs``,
+  a user stack of four levels (rcm, an inequality, path following, posture) on the Panda, and
+  ``simulate()``'s overhead per step over ``Controller.step``;
 - **controller step**: ``Controller.step(state)`` in the inside phase (task evaluation,
   hierarchy solve, limits and checks: what a control loop calls once per period), and
   separately the simulator's integration (``oMe exp6(v dt)`` or ``pin.integrate``);
-- **Pink**: ``Configuration.update(q)`` + a moving ``FrameTask`` target + ``solve_ik`` on
-  the same Panda (frame task on R_e, posture task, the model's configuration and velocity
-  limits), with quadprog, daqp and proxqp;
+- **Pink** in its plain use (the reference of every ratio): a ``FrameTask`` on R_e with a
+  moving target and a ``PostureTask``, the model's configuration and velocity limits, then
+  ``solve_ik`` and ``Configuration.integrate_inplace``, on the same Panda, with quadprog, daqp and
+  proxqp; beside it the heavier variant (``Configuration.update(q)`` from the integrated ``q``);
 - **floor**: Pinocchio's frame Jacobian and placement of R_e plus one DAQP solve of the
   hierarchical QP the "hqp" backend builds for the Panda in the RCM inside phase;
 - scaling with the number of priority levels and of joints; memory over many steps.
@@ -140,14 +145,112 @@ def time_pink(solver: str, steps: int, warmup: int) -> Timing:
     return Timing(f"Pink solve_ik ({solver})", np.array(out) / 1e3)
 
 
+def time_pink_plain(solver: str, steps: int, warmup: int) -> Timing:
+    """Pink in its plain use: frame and posture tasks, ``solve_ik``, ``integrate_inplace``."""
+    import pink
+    from pink.tasks import FrameTask, PostureTask
+
+    sc = scenarios.load(MODES["rcm"])
+    robot, q = place_for("panda", sc)
+    model = robot.model
+    conf = pink.Configuration(model, model.createData(), q)
+    frame = FrameTask(TOOL_MOUNT, position_cost=1.0, orientation_cost=1.0)
+    posture = PostureTask(cost=1e-3)
+    frame.set_target_from_configuration(conf)
+    posture.set_target(q)
+    start = conf.get_transform_frame_to_world(TOOL_MOUNT).copy()
+    target = start.copy()
+    tasks = [frame, posture]
+    out: list[int] = []
+    clock = time.perf_counter_ns
+    for k in range(steps + warmup):
+        angle = 2.0 * math.pi * k * sc.dt / 5.0  # a 2 mm circle in 5 s
+        target.translation = start.translation + 2e-3 * np.array([math.cos(angle) - 1.0, math.sin(angle), 0.0])
+        t0 = clock()
+        frame.set_target(target)
+        v = pink.solve_ik(conf, tasks, sc.dt, solver=solver, safety_break=False)
+        conf.integrate_inplace(v, sc.dt)
+        t1 = clock()
+        if k >= warmup:
+            out.append(t1 - t0)
+    return Timing(f"Pink plain: solve_ik + integrate_inplace ({solver})", np.array(out) / 1e3)
+
+
+class AbovePlane(qpucm.Task):
+    """A user's inequality task (as tests/test_extension.py): the tool tip stays above a plane,
+    ``d/dt h >= -gain h`` with ``h = n . (O_t - p0)`` [m] in the world."""
+
+    name = "above_plane"
+    has_equality_rows = False
+    has_inequality_rows = True
+
+    def __init__(self, sc: qpucm.Scenario, depth: float, gain: float = 5.0) -> None:
+        self.tip = np.asarray(sc.tool.tip, dtype=float)
+        self.point = sc.incision.act(np.array([0.0, depth, 0.0]))
+        self.normal = -sc.incision.rotation[:, 1]
+        self.gain = gain
+
+    def evaluate(self, k: qpucm.Kinematics) -> qpucm.TaskRecord:
+        G = (self.normal @ k.oMe.rotation) @ np.hstack((np.eye(3), -pin.skew(self.tip)))
+        h = float(self.normal @ (k.oMe.act(self.tip) - self.point))
+        bounds = qpucm.Bounds(G[None, :], np.array([-self.gain * h]), np.array([np.inf]))
+        return qpucm.TaskRecord(self.name, np.array([h]), np.zeros((0, 6)), np.zeros(0), bounds=bounds)
+
+
+def user_stack(sc: qpucm.Scenario) -> tuple[qpucm.Scenario, dict[str, qpucm.Task]]:
+    """``sc`` with a user stack of four levels inside: rcm, an inequality, path following, posture."""
+    stack = qpucm.Stack(inside=(("rcm",), ("above_plane",), ("path_following",), ("posture",)), on_robot=())
+    return sc.replace(stack=stack), {"above_plane": AbovePlane(sc, depth=40e-3)}
+
+
+def time_whole_runs(
+    scenario: str, backend: str, solver: str | None, robot: str | None, steps: int, user: bool = False
+) -> tuple[float, int, float]:
+    """``(mean us per Controller.step, steps timed, simulate() overhead us per step)`` over whole
+    closed-loop runs (repeated until at least ``steps`` steps), after one untimed run."""
+    sc = scenarios.load(scenario)
+    tasks: dict[str, qpucm.Task] | None = None
+    if user:
+        sc, tasks = user_stack(sc)
+    ctrl = Controller(sc, backend=backend, solver=solver, robot=robot, tasks=tasks)  # type: ignore[arg-type]
+    model = None if ctrl.robot is None else ctrl.robot.model
+    clock = time.perf_counter_ns
+    total = count = 0
+    for run in range(1000):
+        ctrl.reset()
+        state = ctrl.start_state
+        for _ in range(int(sc.duration / sc.dt) + 1):
+            t0 = clock()
+            cmd = ctrl.step(state)
+            t1 = clock()
+            if run:
+                total += t1 - t0
+                count += 1
+            if cmd.phase == "done":
+                break
+            dx = cmd.velocity * sc.dt
+            state = cmd.oMe * pin.exp6(dx) if model is None else pin.integrate(model, state, dx)
+        if run and count >= steps:
+            break
+    mean = total / count / 1e3
+    # simulate(): the same runs with the integration, the trajectory's rows and the metrics
+    sim_total = sim_steps = 0
+    while sim_steps < min(steps, count):
+        t0 = clock()
+        res = qpucm.simulate(sc, backend=backend, solver=solver, robot=robot, tasks=tasks)  # type: ignore[arg-type]
+        sim_total += clock() - t0
+        sim_steps += len(res.trajectory)
+    return mean, count, sim_total / sim_steps / 1e3 - mean
+
+
 def time_floor(steps: int, warmup: int) -> Timing:
     """Frame Jacobian + placement of R_e and one DAQP solve of the Panda's RCM hierarchy."""
     from qpucm.hierarchy import qp_daqp
 
-    captured: list[qp_daqp.Stack] = []
+    captured: list[qp_daqp.DaqpProblem] = []
     original = qp_daqp.Workspace.solve
 
-    def capture(self: qp_daqp.Workspace, stack: qp_daqp.Stack) -> tuple[int, np.ndarray | None]:
+    def capture(self: qp_daqp.Workspace, stack: qp_daqp.DaqpProblem) -> tuple[int, np.ndarray | None]:
         captured.append(stack)
         return original(self, stack)
 
@@ -221,7 +324,7 @@ def time_levels(count: int, backend: str, steps: int, warmup: int, n: int = 18) 
         solve = lambda: h.solve(recs, n)  # noqa: E731
     else:
         b = HQPBackend(backend)
-        solve = lambda: b.solve(recs, n, box)  # noqa: E731
+        solve = lambda: b.solve([[r] for r in recs], box)  # noqa: E731
     out: list[int] = []
     clock = time.perf_counter_ns
     for k in range(steps + warmup):
@@ -279,20 +382,49 @@ def main(argv: list[str] | None = None) -> int:
     print(f"{steps} timed steps per case after {warmup} warm-up steps; times in microseconds.")
     print(f"Load average at the start: {_load()}.\n")
 
-    pink_rows = []
+    pink_rows, heavy_rows = [], []
     try:
         for solver in PINK_SOLVERS:
-            pink_rows.append(time_pink(solver, steps, warmup))
+            pink_rows.append(time_pink_plain(solver, steps, warmup))
+        for solver in PINK_SOLVERS:
+            heavy_rows.append(time_pink(solver, steps, warmup))
     except ImportError:
         print("Pink is not installed (`pip install qpucm[bench]`): ratios are left out.\n")
     ref = min((t.median for t in pink_rows), default=math.nan)
+    ref_mean = min((float(np.mean(t.step)) for t in pink_rows), default=math.nan)
     floor = time_floor(steps, warmup)
 
     print("## Anchors\n")
-    print("| anchor | median | p99 | / Pink |")
-    print("|---|---:|---:|---:|")
-    for t in [*pink_rows, floor]:
-        print(f"| {t.label} | {t.median:.1f} | {t.p99:.1f} | {_ratio(t.median, ref)} |")
+    print("Ratios: to the fastest of Pink's plain use (its median here, its mean in the whole-run table).\n")
+    print("| anchor | median | mean | p99 | / Pink |")
+    print("|---|---:|---:|---:|---:|")
+    for t in [*pink_rows, *heavy_rows, floor]:
+        mean = float(np.mean(t.step)) if t.step.size else math.nan
+        print(f"| {t.label} | {t.median:.1f} | {mean:.1f} | {t.p99:.1f} | {_ratio(t.median, ref)} |")
+
+    print("\n## Whole closed-loop runs\n")
+    print("`Controller.step` mean over whole runs (outside and inside phases: total time over steps), after one")
+    print("untimed run; `simulate()` overhead: its time per step minus that mean (integration, rows, metrics).\n")
+    print("| run | backend | robot | steps | step mean | / Pink mean | simulate() overhead |")
+    print("|---|---|---|---:|---:|---:|---:|")
+    whole_steps = max(steps, 50) if not args.quick else 50
+    for scenario, backend, solver, robot, user in (
+        (MODES["rcm"], "hqp", "daqp-hierarchical", "panda", False),
+        ("paper-ucm-murocs", "hqp", "daqp-hierarchical", "panda", False),
+        (MODES["rcm"], "projection", None, None, False),
+        ("paper-ucm-murocs", "projection", None, None, False),
+        (MODES["rcm"], "hqp", "daqp-hierarchical", None, False),
+        ("paper-ucm-murocs", "hqp", "daqp-hierarchical", None, False),
+        (MODES["rcm"], "hqp", "daqp-hierarchical", "panda", True),
+    ):
+        mean, count, overhead = time_whole_runs(scenario, backend, solver, robot, whole_steps, user)
+        label = f"{scenario}" + (" (user stack: rcm, plane, path, posture)" if user else "")
+        name = f"{backend} {solver or ''}".strip()
+        print(
+            f"| {label} | {name} | {robot or 'none'} | {count} | {mean:.1f} | {_ratio(mean, ref_mean)} | "
+            f"{overhead:.1f} |",
+            flush=True,
+        )
 
     print("\n## Controller step, inside phase\n")
     print("`step` is `Controller.step` (tasks + hierarchy + limits); `integr.` the simulator's integration.\n")

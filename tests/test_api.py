@@ -36,7 +36,7 @@ def test_rcm_task_returns_the_three_printed_rows() -> None:
     task = qpucm.RCMTask(qpucm.StraightTool(0.1), np.array([0.0, 0.08, 0.001]))
     assert task.error(pin.SE3.Identity()).shape == (3,)
     assert task.jacobian(pin.SE3.Identity()).shape == (3, 6)
-    assert task.evaluate(pin.SE3.Identity()).jacobian.shape == (2, 6)
+    assert task.evaluate(qpucm.Kinematics(pin.SE3.Identity())).jacobian.shape == (2, 6)
 
 
 def test_controller_step_and_simulate_metrics() -> None:

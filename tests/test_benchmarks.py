@@ -20,6 +20,7 @@ def test_bench_step_quick_run_prints_every_table() -> None:
     assert out.returncode == 0, out.stderr[-2000:]
     for heading in (
         "## Anchors",
+        "## Whole closed-loop runs",
         "## Controller step, inside phase",
         "## Scaling with the number of priority levels",
         "## Scaling with the number of joints",
@@ -27,7 +28,10 @@ def test_bench_step_quick_run_prints_every_table() -> None:
         "## Whole scenario",
     ):
         assert heading in out.stdout
-    assert "Pink solve_ik (daqp)" in out.stdout  # the peer is measured, not skipped
+    assert "Pink plain: solve_ik + integrate_inplace (daqp)" in out.stdout  # the peer is measured, not skipped
+    assert "Pink solve_ik (daqp)" in out.stdout
+    whole = [line for line in out.stdout.splitlines() if line.startswith(("| paper-rcm-helix", "| paper-ucm-murocs"))]
+    assert len(whole) == 7 and all("nan" not in row for row in whole)
     rows = [line for line in out.stdout.splitlines() if line.startswith(("| rcm |", "| ucm |"))]
     assert len(rows) == 2 * (3 * 6 + 1)  # 2 modes x 3 robots x 6 hqp/projection, + the paper projector
     assert all("nan" not in row for row in rows)

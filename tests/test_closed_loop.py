@@ -51,7 +51,7 @@ def test_rcm_task_alone_drives_its_error_down() -> None:
     oMe = sc.start
     errors = []
     for _ in range(200):
-        rec = task.evaluate(oMe)
+        rec = task.evaluate(qpucm.Kinematics(oMe))
         errors.append(np.linalg.norm(rec.error))
         oMe = oMe * pin.exp6(h.solve([rec]).velocity * 0.01)
     assert np.all(np.diff(errors) < 0)

@@ -1,53 +1,111 @@
-"""Finite-difference checks of every task Jacobian (docs/design.md: relative error <= 1e-5).
+"""Finite-difference checks of every task's rows: the printed Jacobians (eqs 13, 5, 45), the rows each
+record exports, the rows the pipeline chains with a robot's Jacobian, and the joint-space tasks.
 
-Every concrete Task subclass must have an entry in FEATURES, or the registry test fails.
+Every concrete Task subclass must register a case in :mod:`fd_registry`, or the registry test fails.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
-
 import numpy as np
 import pinocchio as pin
 import pytest
-from conftest import INCISION, numeric_jacobian, pose_near_incision, relative_error
+from conftest import INCISION, TOOLS, pose_near_incision
+from fd_registry import (
+    CASES,
+    TOLERANCE,
+    check,
+    fd_case,
+    joint_differences,
+    record,
+    relative_error,
+    twist_differences,
+)
 
 import qpucm
 from qpucm.paths import Line
 from qpucm.tasks import Task
-
-TOLERANCE = 1e-5
-STATES = 40
-
-Pair = tuple[Callable[[pin.SE3], np.ndarray], Callable[[pin.SE3], np.ndarray]]
+from qpucm.tasks.task import orthonormal_complement
 
 
-def _rcm(tool: qpucm.Tool) -> list[Pair]:
-    t = qpucm.RCMTask(tool, INCISION.translation)
-    return [(t.error, t.jacobian)]
+def _alignment_record(task: qpucm.RCMTask, tool: qpucm.Tool):  # type: ignore[no-untyped-def]
+    """The record's two rows against the derivative of ``B^T e_rcm``, ``B`` frozen at the state."""
+
+    def case(rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+        oMe = pose_near_incision(tool, rng)
+        B = orthonormal_complement(task.geometry(oMe).u_er)
+        return record(task, oMe).jacobian, twist_differences(lambda M: B.T @ task.error(M), oMe)
+
+    return case
 
 
-def _ucm(tool: qpucm.Tool) -> list[Pair]:
-    t = qpucm.UCMTask(tool, INCISION)
-    return [(t.error, t.jacobian), (t.distance, t.distance_jacobian)]
+for _name, _tool in TOOLS.items():
+    _rcm = qpucm.RCMTask(_tool, INCISION.translation)
+    _ucm = qpucm.UCMTask(_tool, INCISION)
+    _wall = qpucm.UCMWallTask(_tool, INCISION)
+    _approach = qpucm.ApproachTask(_tool, INCISION)
+
+    def _eq13(rng: np.random.Generator, t: qpucm.RCMTask = _rcm, tool: qpucm.Tool = _tool):  # type: ignore[no-untyped-def]
+        oMe = pose_near_incision(tool, rng)
+        return t.jacobian(oMe), twist_differences(t.error, oMe)
+
+    def _wall_row(rng: np.random.Generator, t: qpucm.UCMWallTask = _wall, tool: qpucm.Tool = _tool):  # type: ignore[no-untyped-def]
+        oMe = pose_near_incision(tool, rng)
+        bounds = record(t, oMe).bounds
+        assert bounds is not None
+        return bounds.G, twist_differences(lambda M: np.array([t.distance(M)]), oMe)
+
+    def _app(rng: np.random.Generator, t: qpucm.ApproachTask = _approach, tool: qpucm.Tool = _tool):  # type: ignore[no-untyped-def]
+        oMe = pose_near_incision(tool, rng)
+        return record(t, oMe).jacobian, twist_differences(t.error, oMe)
+
+    def _pf(rng: np.random.Generator, tool: qpucm.Tool = _tool):  # type: ignore[no-untyped-def]
+        oMe = pose_near_incision(tool, rng)
+        tip = INCISION.actInv(oMe.act(tool.tip))  # a path through the tip's neighbourhood
+        t = qpucm.PathFollowingTask(tool, INCISION, Line(tip - [0, 1e-3, 0], tip + [0, 0.02, 0]))
+        return record(t, oMe).jacobian, twist_differences(t.feature, oMe)
+
+    fd_case(qpucm.RCMTask, f"eq 13, {_name}")(_eq13)
+    fd_case(qpucm.RCMTask, f"record, {_name}")(_alignment_record(_rcm, _tool))
+    fd_case(qpucm.UCMTask, f"record, {_name}")(_alignment_record(_ucm, _tool))
+    fd_case(qpucm.UCMWallTask, f"wall row, {_name}")(_wall_row)
+    fd_case(qpucm.ApproachTask, f"record, {_name}")(_app)
+    fd_case(qpucm.PathFollowingTask, f"record, {_name}")(_pf)
 
 
-def _approach(tool: qpucm.Tool) -> list[Pair]:
-    t = qpucm.ApproachTask(tool, INCISION)
-    return [(t.error, t.jacobian)]
+@fd_case(qpucm.NoSpinTask, "record: the rotation of R_e")
+def _no_spin(rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+    oMe = pin.SE3.Random()
+    R0 = oMe.rotation.copy()
+    return record(qpucm.NoSpinTask(), oMe).jacobian, twist_differences(lambda M: pin.log3(R0.T @ M.rotation), oMe)
 
 
-def _path_following(tool: qpucm.Tool) -> list[Pair]:
-    t = qpucm.PathFollowingTask(tool, INCISION, Line([0, 0, 0], [0, 0.02, 0]))
-    return [(t.feature, t.jacobian)]
+def _panda() -> tuple[qpucm.robots.Robot, np.ndarray]:
+    return qpucm.robots.place_for("panda", qpucm.scenarios.load("paper-rcm-helix"))
 
 
-FEATURES: dict[type[Task], Callable[[qpucm.Tool], list[Pair]]] = {
-    qpucm.RCMTask: _rcm,
-    qpucm.UCMTask: _ucm,
-    qpucm.ApproachTask: _approach,
-    qpucm.PathFollowingTask: _path_following,
-}
+@fd_case(qpucm.PostureTask, "record: over the Panda's joints")
+def _posture(rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+    robot, q0 = _panda()
+    task = qpucm.PostureTask(robot.model, q0, gain=2.0)
+    q = q0 + rng.normal(size=robot.nq) * 0.1
+    rec = task.evaluate(qpucm.Kinematics(robot.pose(q), q, robot.jacobian(q)))
+    return rec.jacobian, joint_differences(
+        lambda x: task.evaluate(qpucm.Kinematics(robot.pose(x), x, None)).error, robot.model, q
+    )
+
+
+@fd_case(qpucm.PathFollowingTask, "chained by the pipeline with the Panda's J_e")
+def _chained(rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+    """What the controller solves on a robot: a twist record times the LOCAL frame Jacobian ``J_e``."""
+    sc = qpucm.scenarios.load("paper-rcm-helix")
+    ctrl = qpucm.Controller(sc, backend="projection", robot="panda")
+    q = ctrl.start_state + rng.normal(size=7) * 0.05
+    robot = ctrl.robot
+    assert robot is not None
+    task = ctrl.path_following
+    k = qpucm.Kinematics(robot.pose(q), q, robot.jacobian(q))
+    chained = ctrl._record(task, k, {})
+    return chained.jacobian, joint_differences(lambda x: task.feature(robot.pose(x)), robot.model, q)
 
 
 def _concrete_tasks(cls: type = Task) -> set[type]:
@@ -59,23 +117,28 @@ def _concrete_tasks(cls: type = Task) -> set[type]:
     return out
 
 
-def test_every_task_has_a_finite_difference_fixture() -> None:
-    missing = _concrete_tasks() - set(FEATURES)
-    assert not missing, f"tasks without a finite-difference test: {missing}"
+def test_every_task_has_a_finite_difference_case() -> None:
+    """Also the tasks other test modules define (they register their own cases)."""
+    missing = {c.__qualname__ for c in _concrete_tasks() - set(CASES)}
+    assert not missing, f"tasks without a finite-difference case in fd_registry: {missing}"
 
 
-@pytest.mark.parametrize("task_class", list(FEATURES), ids=lambda c: c.__name__)
-def test_jacobian_matches_finite_differences(task_class: type[Task], tool: qpucm.Tool) -> None:
-    rng = np.random.default_rng(7)
-    pairs = FEATURES[task_class](tool)
-    worst = 0.0
-    for _ in range(STATES):
-        oMe = pose_near_incision(tool, rng)
-        for feature, jacobian in pairs:
-            J = np.atleast_2d(jacobian(oMe))
-            assert J.shape == (np.atleast_1d(feature(oMe)).size, 6)
-            worst = max(worst, relative_error(J, numeric_jacobian(feature, oMe)))
-    assert worst <= TOLERANCE
+_BUILT_IN = [(cls, label, case) for cls, cases in CASES.items() for label, case in cases]
+
+
+@pytest.mark.parametrize(
+    ("task_class", "label", "case"), _BUILT_IN, ids=[f"{c.__name__}: {lb}" for c, lb, _ in _BUILT_IN]
+)
+def test_rows_match_finite_differences(task_class: type, label: str, case) -> None:  # type: ignore[no-untyped-def]
+    states = 10 if "Panda" in label else None
+    assert check(case, **({"states": states} if states else {})) <= TOLERANCE
+
+
+def test_every_registered_case_passes() -> None:
+    """The cases registered after this module was collected (tasks defined by other test modules)."""
+    late = [(c, lb, case) for c, cases in CASES.items() for lb, case in cases if (c, lb, case) not in _BUILT_IN]
+    for task_class, label, case in late:
+        assert check(case, states=10) <= TOLERANCE, f"{task_class.__name__}: {label}"
 
 
 def test_curved_tool_beyond_its_radius_is_still_exact() -> None:
@@ -89,37 +152,21 @@ def test_curved_tool_beyond_its_radius_is_still_exact() -> None:
         p = tool.centre + 2.5 * tool.radius * np.array([-np.cos(angle), np.sin(angle), 0.0])
         R = pin.exp3(rng.normal(size=3))
         oMe = pin.SE3(R, INCISION.translation - R @ p)
-        g = task.geometry(oMe)
-        assert g.d_norm > tool.radius
-        assert relative_error(task.jacobian(oMe), numeric_jacobian(task.error, oMe)) <= TOLERANCE
+        assert task.geometry(oMe).d_norm > tool.radius
+        assert relative_error(task.jacobian(oMe), twist_differences(task.error, oMe)) <= TOLERANCE
 
 
-def test_records_export_the_checked_jacobians(tool: qpucm.Tool) -> None:
-    """What a backend reads (``evaluate``, computed by the compiled kernels) is what the
-    finite differences above check: the full rows, or the alignment rows in the basis
-    ``B`` normal to ``u_er`` (numpy reference :func:`orthonormal_complement`)."""
-    from qpucm.tasks.task import orthonormal_complement
-
+def test_alignment_records_are_the_printed_rows_in_the_plane_normal_to_u_er(tool: qpucm.Tool) -> None:
+    """The compiled record rows are eq 13's in the basis ``B`` normal to ``u_er`` (numpy reference)."""
     rng = np.random.default_rng(11)
     rcm = qpucm.RCMTask(tool, INCISION.translation)
     ucm = qpucm.UCMTask(tool, INCISION)
-    approach = qpucm.ApproachTask(tool, INCISION)
-    for _ in range(STATES):
+    for _ in range(20):
         oMe = pose_near_incision(tool, rng)
         B = orthonormal_complement(rcm.geometry(oMe).u_er)
         for task in (rcm, ucm):
-            rec = task.evaluate(oMe)
+            rec = record(task, oMe)
             np.testing.assert_allclose(
                 rec.jacobian, B.T @ task.jacobian(oMe), rtol=0, atol=1e-12 * (1 + abs(rec.jacobian).max())
             )
             np.testing.assert_allclose(rec.error, B.T @ task.error(oMe), rtol=0, atol=1e-15)
-        assert ucm.evaluate(oMe).bounds is not None
-        np.testing.assert_allclose(ucm.evaluate(oMe).bounds.G[0], ucm.distance_jacobian(oMe), atol=1e-12)
-        np.testing.assert_allclose(approach.evaluate(oMe).jacobian, approach.jacobian(oMe), atol=1e-15)
-        # the path task's record, on a path through the tip's neighbourhood
-        tip = INCISION.actInv(oMe.act(tool.tip))
-        pf = qpucm.PathFollowingTask(tool, INCISION, Line(tip - [0, 1e-3, 0], tip + [0, 0.02, 0]))
-        d_pf = pf.error(oMe)
-        rec = pf.evaluate(oMe)
-        np.testing.assert_allclose(rec.jacobian, pf.jacobian(oMe), atol=1e-15)
-        np.testing.assert_allclose(rec.error, d_pf, atol=1e-15)

@@ -30,12 +30,12 @@ def test_alignment_rows_are_reduced_to_the_two_well_posed_ones() -> None:
         L, e = rcm.jacobian(oMe), rcm.error(oMe)
         s = np.linalg.svd(L, compute_uv=False)
         assert 0 < s[2] < 1e-2 * s[0]  # the tiny but non-zero third singular value
-        pf_rec = pf.evaluate(oMe)
+        pf_rec = pf.evaluate(qpucm.Kinematics(oMe))
         # without the remedy: three rows, plain pseudo-inverse -> the secondary solve explodes
         v_full = ProjectionHierarchy("exact", PLAIN).solve([TaskRecord("rcm", e, L, -e), pf_rec]).velocity
         assert np.linalg.norm(v_full[:3]) > 1.0  # metres per second
         # with it: bounded, and the path task is met exactly
-        rec = rcm.evaluate(oMe)
+        rec = rcm.evaluate(qpucm.Kinematics(oMe))
         assert rec.rows == 2
         v = ProjectionHierarchy("exact", PLAIN).solve([rec, pf_rec]).velocity
         assert np.linalg.norm(v[:3]) < 0.05
@@ -55,8 +55,8 @@ def test_tip_at_the_incision_is_damped_not_a_jump() -> None:
     sc, oMe = _tip_at_incision(1e-5)
     ctrl = qpucm.Controller(sc)
     ctrl.phase = "inside"
-    rec_rcm = ctrl.rcm.evaluate(oMe)
-    rec_pf = ctrl.path_following.evaluate(oMe)
+    rec_rcm = ctrl.rcm.evaluate(qpucm.Kinematics(oMe))
+    rec_pf = ctrl.path_following.evaluate(qpucm.Kinematics(oMe))
     # without damping the first inside step asks for a huge rotation
     v_plain = ProjectionHierarchy("exact", PLAIN).solve([rec_rcm, rec_pf]).velocity
     assert np.linalg.norm(v_plain[3:]) > 50.0  # rad/s
@@ -119,7 +119,7 @@ def test_ucm_command_is_continuous_and_free_in_the_free_region() -> None:
     # in the free region the tool is free: the command is the path task's alone
     ctrl.path_following.reset()
     oMe = at(0.5 * sc.d_min)
-    pf = ctrl.path_following.evaluate(oMe)
+    pf = ctrl.path_following.evaluate(qpucm.Kinematics(oMe))
     ctrl.path_following.reset()
     v = ctrl.step(oMe).velocity
     np.testing.assert_allclose(v, ProjectionHierarchy("exact").solve([pf]).velocity, atol=1e-15)

@@ -55,7 +55,7 @@ def test_near_singular_curvature_keeps_a_finite_jacobian() -> None:
     for eps in (1e-3, 1e-6, 1e-9, 0.0):
         oMe = pin.SE3(np.eye(3), -(tool.centre + np.array([eps, 0.0, 0.0])))
         assert np.all(np.isfinite(task.jacobian(oMe)))
-        assert np.all(np.isfinite(task.evaluate(oMe).jacobian))
+        assert np.all(np.isfinite(task.evaluate(qpucm.Kinematics(oMe)).jacobian))
 
 
 def test_ucm_far_outside_the_wall_switches_to_alignment_first() -> None:

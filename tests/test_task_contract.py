@@ -28,13 +28,13 @@ class TaskContract:
         return self.at_zero() * pin.exp6(np.array([1e-3, -5e-4, 2e-4, 0.02, -0.01, 0.03]))
 
     def test_record_shapes(self) -> None:
-        rec = self.make().evaluate(self.away())
+        rec = self.make().evaluate(qpucm.Kinematics(self.away()))
         assert rec.jacobian.shape == (rec.rows, 6) and rec.rows == self.rows
         assert rec.error.shape == rec.target.shape == (rec.rows,)
         assert np.all(np.isfinite(rec.jacobian))
 
     def test_zero_error_gives_zero_command(self) -> None:
-        rec = self.make().evaluate(self.at_zero())
+        rec = self.make().evaluate(qpucm.Kinematics(self.at_zero()))
         np.testing.assert_allclose(rec.error, 0.0, atol=1e-12)
         np.testing.assert_allclose(qpucm.ProjectionHierarchy().solve([rec]).velocity, 0.0, atol=1e-12)
 
@@ -42,7 +42,7 @@ class TaskContract:
         task, oMe, h = self.make(), self.away(), qpucm.ProjectionHierarchy()
         norms = []
         for _ in range(100):
-            rec = task.evaluate(oMe)
+            rec = task.evaluate(qpucm.Kinematics(oMe))
             norms.append(np.linalg.norm(rec.error))
             oMe = oMe * pin.exp6(h.solve([rec]).velocity * 0.01)
         assert np.all(np.diff(norms) < 0) and norms[-1] < 0.5 * norms[0]
@@ -81,7 +81,7 @@ class TestPathFollowingTask(TaskContract):
     def test_zero_error_gives_zero_command(self) -> None:
         # on the path the command is the advance at v_tis alone, with no return velocity
         task = qpucm.PathFollowingTask(TOOL, INCISION, self._path(), v_tis=2e-3, beta=-2.0)
-        rec = task.evaluate(self.at_zero())
+        rec = task.evaluate(qpucm.Kinematics(self.at_zero()))
         np.testing.assert_allclose(rec.error, 0.0, atol=1e-12)
         np.testing.assert_allclose(rec.target, [0.0, 2e-3, 0.0], atol=1e-15)
 
@@ -90,7 +90,7 @@ class TestUCMTask(TaskContract):
     rows = 2
 
     def make(self) -> Task:
-        return qpucm.UCMTask(TOOL, INCISION, lam=1.0, d_min=1e-4, d_max=2e-4, d_cri=3e-4)
+        return qpucm.UCMTask(TOOL, INCISION, lam=1.0, d_min=1e-4, d_max=2e-4)
 
     def at_zero(self) -> pin.SE3:
         return qpucm.aligned_start(TOOL, INCISION, offset=-5e-3)

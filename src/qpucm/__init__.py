@@ -11,36 +11,57 @@ from .controller import BACKENDS, Controller
 from .errors import InvalidArgumentError, QpucmError, UnknownNameError
 from .geometry import CurvedTool, SplineTool, StraightTool, Tool, ToolPoint
 from .hierarchy import ProjectionHierarchy
+from .kinematics import Kinematics
 from .scenario import PaperFigures, Scenario, aligned_start
 from .sensor import PoseSensor
 from .sim import Result, Trajectory, simulate
-from .tasks import ApproachTask, PathFollowingTask, RCMTask, TaskRecord, UCMTask
+from .stack import PAPER_STACK, Stack
+from .tasks import (
+    ApproachTask,
+    Bounds,
+    NoSpinTask,
+    PathFollowingTask,
+    PostureTask,
+    RCMTask,
+    Task,
+    TaskRecord,
+    UCMTask,
+    UCMWallTask,
+)
 
 __version__ = "0.1.0"
 
 __all__ = [
     "ApproachTask",
     "BACKENDS",
+    "Bounds",
     "Command",
     "Controller",
     "CurvedTool",
     "InvalidArgumentError",
+    "Kinematics",
+    "NoSpinTask",
+    "PAPER_STACK",
     "PaperFigures",
     "PathFollowingTask",
     "PoseSensor",
+    "PostureTask",
     "ProjectionHierarchy",
     "QpucmError",
     "RCMTask",
     "Result",
     "Scenario",
     "SplineTool",
+    "Stack",
     "StepErrors",
     "StraightTool",
+    "Task",
     "TaskRecord",
     "Tool",
     "ToolPoint",
     "Trajectory",
     "UCMTask",
+    "UCMWallTask",
     "UnknownNameError",
     "__version__",
     "aligned_start",

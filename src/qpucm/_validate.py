@@ -13,6 +13,7 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import ArrayLike, NDArray
 
+from ._jit import kernel
 from .errors import InvalidArgumentError
 
 
@@ -93,23 +94,34 @@ def pose(name: str, value: object) -> pin.SE3:
         if H.shape != (4, 4):
             raise InvalidArgumentError(name, "a pinocchio.SE3 or a 4x4 homogeneous matrix", value)
         M = pin.SE3(H)
-    # in plain floats: this check runs at every control step
-    (a, b, c), (d, e, f), (g, h, i) = M.rotation.tolist()
-    x, y, z = M.translation.tolist()
-    if not math.isfinite(a + b + c + d + e + f + g + h + i + x + y + z):
-        raise InvalidArgumentError(name, "a pose with finite entries (no NaN or inf)", value)
-    gram = (  # R^T R - I, entry by entry (columns (a d g), (b e h), (c f i))
-        a * a + d * d + g * g - 1.0,
-        b * b + e * e + h * h - 1.0,
-        c * c + f * f + i * i - 1.0,
-        a * b + d * e + g * h,
-        a * c + d * f + g * i,
-        b * c + e * f + h * i,
-    )
-    det = a * (e * i - f * h) - b * (d * i - f * g) + c * (d * h - e * g)
-    if max(abs(v) for v in gram) > 1e-6 or det < 0.0:
+    if not _proper_pose(M.rotation, M.translation):
+        if not all_finite(M.homogeneous):
+            raise InvalidArgumentError(name, "a pose with finite entries (no NaN or inf)", value)
         raise InvalidArgumentError(name, "a pose whose rotation is orthonormal with det +1", value)
     return M.copy()
+
+
+@kernel
+def _proper_pose(R: NDArray[np.float64], p: NDArray[np.float64]) -> bool:
+    """Finite entries, ``R^T R = I`` within 1e-6 entry by entry, and ``det R > 0`` (compiled: it runs
+    at every control step)."""
+    for i in range(3):
+        if not np.isfinite(p[i]):
+            return False
+        for j in range(3):
+            if not np.isfinite(R[i, j]):
+                return False
+    for i in range(3):
+        for j in range(i, 3):
+            dot = R[0, i] * R[0, j] + R[1, i] * R[1, j] + R[2, i] * R[2, j]
+            if abs(dot - (1.0 if i == j else 0.0)) > 1e-6:
+                return False
+    det = (
+        R[0, 0] * (R[1, 1] * R[2, 2] - R[1, 2] * R[2, 1])
+        - R[0, 1] * (R[1, 0] * R[2, 2] - R[1, 2] * R[2, 0])
+        + R[0, 2] * (R[1, 0] * R[2, 1] - R[1, 1] * R[2, 0])
+    )
+    return det > 0.0
 
 
 def choice(name: str, value: object, valid: tuple[str, ...]) -> str:

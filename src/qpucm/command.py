@@ -6,8 +6,8 @@ from typing import Literal, NamedTuple
 
 import pinocchio as pin
 
-from .hierarchy import Phase, Region
-from .tasks.task import Array
+from ._array import Array
+from .phases import Phase, Region
 
 #: What a step did, from best to worst; a command carries the worst that applied.
 Status = Literal["ok", "damped", "degraded", "saturated", "failed"]
@@ -57,3 +57,17 @@ class Command(NamedTuple):
     status: Status
     notes: tuple[str, ...]
     errors: StepErrors
+
+
+class StepEvents:
+    """What happened during a step: the worst status so far and one note per event."""
+
+    def __init__(self) -> None:
+        self.status: Status = "ok"
+        self.notes: list[str] = []
+
+    def add(self, level: Status, note: str) -> None:
+        """Record an event of severity ``level``."""
+        if SEVERITY.index(level) > SEVERITY.index(self.status):
+            self.status = level
+        self.notes.append(note)

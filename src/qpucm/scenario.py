@@ -12,8 +12,9 @@ import pinocchio as pin
 from ._validate import choice, finite_float, negative, pose, positive
 from .errors import InvalidArgumentError
 from .geometry.tool import Tool
-from .hierarchy.phases import Mode
 from .paths import Path
+from .phases import Mode
+from .stack import PAPER_STACK, Stack
 from .tasks.ucm_weight import UCMWeight, WeightKind
 
 
@@ -57,6 +58,8 @@ class Scenario:
         max_linear_speed: bound on the commanded ``||v||`` [m/s].
         max_angular_speed: bound on the commanded ``||omega||`` [rad/s].
         path_window: how far ahead the path projection looks [m].
+        stack: which tasks are solved in which priority order, per phase key (default
+            :data:`~qpucm.PAPER_STACK`, sec. 5.2).
         name, description: for listings.
         paper: the paper's figures for this scenario, if any.
         variants: the paper's sweep, e.g. ``{"lam": (0.1, 1.0, 10.0)}``.
@@ -83,6 +86,7 @@ class Scenario:
     max_linear_speed: float = 0.05
     max_angular_speed: float = 1.0
     path_window: float = 2e-3
+    stack: Stack = PAPER_STACK
     name: str = "custom"
     description: str = ""
     paper: PaperFigures | None = None
@@ -96,6 +100,8 @@ class Scenario:
         object.__setattr__(self, "incision", pose("incision", self.incision))
         object.__setattr__(self, "start", pose("start", self.start))
         choice("mode", self.mode, ("rcm", "ucm"))
+        if not isinstance(self.stack, Stack):
+            raise InvalidArgumentError("stack", "a qpucm.Stack", self.stack)
         for name in ("lam", "gamma", "v_tis", "ucm_damping", "dt", "duration", "approach_tolerance"):
             object.__setattr__(self, name, positive(name, getattr(self, name)))
         for name in ("angle_tolerance", "max_linear_speed", "max_angular_speed", "path_window"):

@@ -21,6 +21,9 @@ as in :class:`~qpucm.Scenario` (``lam`` [1/s], ``dt`` [s]) or plain numbers (``t
     [gains]                      # any numeric Scenario field, SI or with its unit suffix
     lam = 1.0                    # e.g. v_tis_mm_s, d_min_mm, path_window_mm, max_angular_speed_deg_s
     [ucm]                        # d_min_mm, d_max_mm, d_cri_mm (or SI), weight, damping
+    [stack]                      # optional: levels per phase key, built-in task names (default: the paper's)
+    inside = [["rcm"], ["path_following"], ["posture"]]   # a level: a name or an array of names
+    on_robot = [["no_spin"]]     # levels appended on a robot; [stack.hard]: phase key -> hard tasks
     [run]                        # CLI defaults: robot ("none"), backend, solver, projector
 
 Path segments (``path[0]`` is the first ``[[path]]``). The "current end" is ``O_r = (0, 0, 0)``
@@ -72,6 +75,8 @@ from .hierarchy import BACKENDS, PROJECTORS, SOLVERS
 from .paths import Helix, Line, Path, Polyline, Spiral, concat, text
 from .robots import ROBOTS
 from .scenario import Scenario, aligned_start
+from .stack import PHASE_KEYS, Stack
+from .tasks.registry import BUILTIN_TASKS
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -101,7 +106,7 @@ _NUMERIC = {
     "angle_tolerance": "_deg",
     "max_angular_speed": "_deg_s",
 }
-_TOP = ("name", "description", "mode", "base", "tool", "incision", "start", "path", "gains", "ucm", "run")
+_TOP = ("name", "description", "mode", "base", "tool", "incision", "start", "path", "gains", "ucm", "stack", "run")
 _TOOL_KEYS = {"straight": ("length_mm",), "curved": ("radius_mm", "arc_length_mm"), "spline": ("points_mm",)}
 _PATH_KEYS = {
     "line": ("end_mm", "start_mm"),
@@ -347,6 +352,41 @@ def _check_radii(file: str, values: dict[str, float], given: dict[str, tuple[flo
         raise ScenarioFileError(file, field, expected, values[name] / scale)
 
 
+def _stack(t: _Table) -> Stack:
+    """A ``[stack]`` table: phase keys to levels of built-in task names (the others the paper's)."""
+    t.check((*PHASE_KEYS, "on_robot", "hard"))
+    known = tuple(BUILTIN_TASKS)
+
+    def levels(key: str, value: object) -> tuple[tuple[str, ...], ...]:
+        if not isinstance(value, list):
+            raise t.fail(key, "an array of levels (a level: a task name or an array of names)")
+        out = []
+        for i, level in enumerate(value):
+            names = [level] if isinstance(level, str) else level
+            if not isinstance(names, list) or not names or not all(isinstance(n, str) for n in names):
+                raise ScenarioFileError(t.file, f"{t.at(key)}[{i}]", "a task name or an array of task names", level)
+            for name in names:
+                if name not in known:
+                    raise ScenarioFileError(
+                        t.file, f"{t.at(key)}[{i}]", "a built-in task, one of " + ", ".join(known), name
+                    )
+            out.append(tuple(names))
+        return tuple(out)
+
+    given = {key: levels(key, t.data[key]) for key in PHASE_KEYS if key in t.data}
+    hard_table = _Table(t.file, t.at("hard"), t.data.get("hard", {}), PHASE_KEYS)
+    hard = {
+        key: tuple(name for level in levels(f"hard.{key}", [value]) for name in level)
+        for key, value in hard_table.data.items()
+    }
+    with t.blame():
+        return Stack(
+            given,
+            hard=hard,
+            on_robot=levels("on_robot", t.data["on_robot"]) if "on_robot" in t.data else (("no_spin",),),
+        )
+
+
 def _start(file: str, doc: dict[str, Any], tool: Tool, incision: pin.SE3) -> pin.SE3:
     """[start]: an explicit oMe, or the aligned start with the tip ``offset_mm`` before O_r."""
     t = _Table(file, "start", doc.get("start", {}), ("offset_mm", "position_mm", "rpy_deg"))
@@ -390,6 +430,7 @@ def _scenario(file: str, doc: dict[str, Any], folder: FilePath) -> tuple[Scenari
         "ucm_weight": weight or defaults.ucm_weight,
         "name": top.string("name", stem),
         "description": top.string("description", defaults.description),
+        "stack": _stack(_Table(file, "stack", doc["stack"])) if "stack" in doc else defaults.stack,
         **values,
     }
     if base is None or set(doc) - {"name", "description", "run", "base"}:

@@ -5,7 +5,7 @@ from __future__ import annotations
 import csv
 import os
 from collections import Counter
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any, cast
 
@@ -13,16 +13,17 @@ import numpy as np
 import pinocchio as pin
 
 from .command import Command, StepErrors
-from .controller import Backend, Controller
+from .controller import BackendName, Controller
 from .errors import InvalidArgumentError
 from .hierarchy import Projector
 
 if TYPE_CHECKING:
     from .robots import Robot
+from ._array import Array
 from .metrics import compute_metrics
 from .scenario import Scenario
 from .sensor import PoseSensor, errors_at
-from .tasks.task import Array
+from .tasks import Task
 
 
 @dataclass(frozen=True)
@@ -141,12 +142,13 @@ def trajectory_row(
 
 def simulate(
     scenario: Scenario,
-    backend: Backend = "projection",
+    backend: BackendName = "projection",
     robot: str | Robot | None = None,
     solver: str | None = None,
     projector: Projector = "exact",
     progress: Callable[[int, int], None] | None = None,
     sensor: PoseSensor | None = None,
+    tasks: Mapping[str, Task] | None = None,
 ) -> Result:
     """Run ``scenario`` from its start until the path's end or ``scenario.duration``.
 
@@ -158,10 +160,11 @@ def simulate(
 
     With a ``sensor`` (no robot only), the controller steps on ``sensor.measure(t, oMe)``
     (a held, noisy, late camera frame) while the trajectory logs the true pose and its errors.
+    ``tasks``: the user's own tasks, by the names ``scenario.stack`` gives them (see :class:`Controller`).
     """
     if sensor is not None and (robot is not None or not isinstance(sensor, PoseSensor)):
         raise InvalidArgumentError("sensor", "None, or a qpucm.PoseSensor in a run without a robot", sensor)
-    ctrl = Controller(scenario, backend=backend, solver=solver, robot=robot, projector=projector)
+    ctrl = Controller(scenario, backend=backend, solver=solver, robot=robot, projector=projector, tasks=tasks)
     if sensor is not None:
         sensor.reset()
     dt = scenario.dt
@@ -190,5 +193,5 @@ def simulate(
     cols = list(zip(*rows, strict=True))
     traj = Trajectory(*(np.array(c) for c in cols))
     metrics = compute_metrics(traj, completed, ctrl.robot)
-    solver = getattr(getattr(ctrl.backend, "qp", None), "solver", None)
+    solver = ctrl.backend.solver
     return Result(scenario, backend, projector, solver, ctrl.robot, traj, metrics, completed, dict(notes))

@@ -32,6 +32,7 @@ class CurvedTool(Tool):
             )
         self._length = length
         self.centre = np.array([self.radius, 0.0, 0.0])
+        self.compiled_arc = self.radius
 
     def __repr__(self) -> str:
         return f"CurvedTool(radius={self.radius!r}, arc_length={self._length!r})"

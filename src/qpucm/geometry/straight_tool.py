@@ -21,6 +21,7 @@ class StraightTool(Tool):
 
     def __init__(self, length: float) -> None:
         self._length = positive("length", length)
+        self.compiled_arc = 0.0
 
     def __repr__(self) -> str:
         return f"StraightTool(length={self._length!r})"

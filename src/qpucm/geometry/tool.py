@@ -42,7 +42,15 @@ class ToolPoint(NamedTuple):
 
 
 class Tool(ABC):
-    """A rigid tool whose centre line starts at ``O_e``; geometry in R_e [m]."""
+    """A rigid tool whose centre line starts at ``O_e``; geometry in R_e [m].
+
+    ``compiled_arc``: the radius [m] of a tool whose :meth:`project` is the compiled
+    :func:`~qpucm.geometry.curved_tool.arc_projection` (0 for the straight line of
+    :func:`~qpucm.geometry.straight_tool.line_projection`), which the incision geometry then
+    calls directly; None (the default) for any other tool.
+    """
+
+    compiled_arc: float | None = None
 
     @property
     @abstractmethod

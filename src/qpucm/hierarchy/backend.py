@@ -1,4 +1,10 @@
-"""The hierarchy backends behind one interface: chosen by name, checked up front."""
+"""The hierarchy backends behind one interface: chosen by name, checked up front.
+
+A backend solves one control step: ``solve(levels, hard)`` with ``levels`` the task records
+of each priority level (highest first, every record's rows over the same ``n`` command
+variables) and ``hard`` the constraints above every level. Records sharing a level are
+solved as one level (:func:`merged`).
+"""
 
 from __future__ import annotations
 
@@ -8,136 +14,142 @@ from typing import Literal, NamedTuple, Protocol
 
 import numpy as np
 
+from .._array import Array
 from .._validate import choice
 from ..errors import InvalidArgumentError
-from ..tasks.task import Array, TaskRecord
-from .hqp import SOLVERS, ExplicitBounds, HardConstraints, HierarchicalQP, Level
+from ..tasks.task import Bounds, TaskRecord
+from .hqp import SOLVERS, HardConstraints, HierarchicalQP, Level
 from .projection import MIN_WEIGHT, LevelReport, ProjectionHierarchy, Projector
-from .qp_daqp import DirectSolve, Stack
+from .qp_daqp import DirectSolve
 
-Backend = Literal["projection", "hqp"]
-BACKENDS: tuple[Backend, ...] = ("projection", "hqp")
+BackendName = Literal["projection", "hqp"]
+BACKENDS: tuple[BackendName, ...] = ("projection", "hqp")
 
 
 class BackendSolution(NamedTuple):
-    """A backend's velocity (n,), its per-level reports, and what went wrong ("" if nothing)."""
+    """A backend's velocity (n,), the levels damped near a singularity, and what went wrong ("" if nothing)."""
 
     velocity: Array
-    levels: tuple[LevelReport, ...]
+    damped: tuple[LevelReport, ...]
     problem: str = ""
 
 
 class HierarchyBackend(Protocol):
-    """Solves a stack of task records (highest priority first) over ``n`` variables."""
+    """Solves the levels of one step (highest priority first) under hard constraints."""
 
     name: str
-    #: whether :meth:`solve` reads ``hard`` (the controller builds it only then)
-    enforces_limits: bool
+    #: the QP solver's name (None for the projection backend)
+    solver: str | None
+    #: whether :meth:`solve` enforces ``hard`` (else it only reads its size)
+    enforces_hard_constraints: bool
+    #: whether it solves inequality rows (else only the records' equality rows)
+    solves_inequalities: bool
 
-    def solve(self, records: Sequence[TaskRecord], n: int, hard: HardConstraints) -> BackendSolution: ...
+    def solve(self, levels: Sequence[Sequence[TaskRecord]], hard: HardConstraints) -> BackendSolution: ...
 
 
 class ProjectionBackend:
-    """The paper's projection-gradient hierarchy; it has no notion of hard constraints."""
+    """The paper's projection-gradient hierarchy: equality rows only, no hard constraints."""
 
     name = "projection"
-    enforces_limits = False
+    solver = None
+    enforces_hard_constraints = False
+    solves_inequalities = False
 
     def __init__(self, projector: Projector = "exact") -> None:
         #: the hierarchy that gives the velocity and the level reports
         self.hierarchy = ProjectionHierarchy(projector)
 
-    def solve(self, records: Sequence[TaskRecord], n: int, hard: HardConstraints) -> BackendSolution:
-        sol = self.hierarchy.solve(records, n)
-        return BackendSolution(sol.velocity, sol.levels)
+    def solve(self, levels: Sequence[Sequence[TaskRecord]], hard: HardConstraints) -> BackendSolution:
+        sol = self.hierarchy.solve([merged(level) for level in levels], _size(hard))
+        return BackendSolution(sol.velocity, sol.damped)
 
 
 class HQPBackend:
     """Strict priorities as a hierarchical QP, with the hard constraints above every level.
 
-    Each level carries the damping the projection hierarchy would give it (the
-    level's fixed damping and the adaptive one near a singularity), so that both
-    backends solve the same hierarchy; see :class:`~qpucm.hierarchy.hqp.HierarchicalQP`.
+    Each level carries the damping the projection hierarchy would give it (the level's fixed
+    damping and the adaptive one near a singularity), so that both backends solve the same
+    hierarchy (see :class:`~qpucm.hierarchy.hqp.HierarchicalQP`); a level's inequality rows are
+    soft at its priority. With "daqp-hierarchical", DAQP's direct path
+    (:class:`~qpucm.hierarchy.qp_daqp.DirectSolve`) is tried first; the general path retries
+    whatever it does not take, and says why a step failed.
     """
 
     name = "hqp"
-    enforces_limits = True
+    enforces_hard_constraints = True
+    solves_inequalities = True
 
     def __init__(self, solver: str = "daqp-hierarchical") -> None:
         self.qp = HierarchicalQP(solver)
+        self.solver: str | None = self.qp.solver
         #: the projection hierarchy whose reports give each level its damping
         self.hierarchy = ProjectionHierarchy("exact")
         self._direct = DirectSolve() if self.qp.solver == "daqp-hierarchical" else None
 
-    def solve(self, records: Sequence[TaskRecord], n: int, hard: HardConstraints) -> BackendSolution:
-        return self.solve_with_reports(records, self.hierarchy.solve(records, n, velocity=False).levels, n, hard)
-
-    def solve_with_reports(
-        self, records: Sequence[TaskRecord], reports: Sequence[LevelReport], n: int, hard: HardConstraints
-    ) -> BackendSolution:
-        """:meth:`solve` given the projection hierarchy's reports of ``records`` (their dampings)."""
-        reports = tuple(reports)
-        if self._direct is not None:
-            x = self._direct_solve(records, reports, n, hard)
-            if x is not None:
-                return BackendSolution(x, reports)
-        levels = [  # the records are the controller's own, already checked
-            Level.checked_by_caller(r.name, r.jacobian, r.target, r.weight, r.weight * rep.damping)
-            if r.weight >= MIN_WEIGHT
-            else Level.checked_by_caller(r.name, r.jacobian, r.target, 0.0, 0.0)
-            for r, rep in zip(records, reports, strict=True)
+    def solve(self, levels: Sequence[Sequence[TaskRecord]], hard: HardConstraints) -> BackendSolution:
+        n = _size(hard)
+        records = [merged(level) for level in levels]
+        projection = self.hierarchy.solve(records, n, velocity=False)
+        taking = [
+            Level.checked_by_caller(r.name, r.jacobian, r.target, r.weight, r.weight * mu, *_rows(r.bounds))
+            for r, mu in zip(records, projection.info[:, 2].tolist(), strict=True)
+            if r.weight >= MIN_WEIGHT and (r.rows or r.bounds is not None)
         ]
-        res = self.qp.solve(levels, hard)
+        if self._direct is not None:
+            x = self._direct.solve(n, taking, _explicit(hard, n))
+            if x is not None:
+                return BackendSolution(x, projection.damped)
+        res = self.qp.solve(taking, hard)
         x = res.x if math.isfinite(float(res.x.sum())) else np.zeros(n)
-        return BackendSolution(x, reports, "" if res.status == "ok" else f"{res.status}: {res.message}")
+        return BackendSolution(x, projection.damped, "" if res.status == "ok" else f"{res.status}: {res.message}")
 
-    @property
-    def solves_stacks(self) -> bool:
-        """Whether :meth:`solve_stack` is available (the "daqp-hierarchical" solver)."""
-        return self._direct is not None
 
-    def solve_stack(self, stack: Stack, bounds: ExplicitBounds) -> Array | None:
-        """The DAQP solve of a stack needing no cut (see :class:`~qpucm.hierarchy.qp_daqp.DirectSolve`)
-        under ``bounds`` (:func:`explicit_bounds`), or None (not "daqp-hierarchical", or no success)."""
-        if self._direct is None:
-            return None
-        return self._direct.solve_part(0, stack, bounds)
-
-    def solve_levels(
-        self,
-        n: int,
-        levels: Sequence[tuple[Array, Array, float, float]],
-        bounds: ExplicitBounds,
-    ) -> Array | None:
-        """DAQP's direct path (:class:`~qpucm.hierarchy.qp_daqp.DirectSolve`, cut after each damped
-        level) for ``levels`` ``(J, target, weight, damping)`` that all take part, under ``bounds``
-        (:func:`explicit_bounds`); None if the solver is not "daqp-hierarchical" or it did not succeed."""
-        if self._direct is None:
-            return None
-        return self._direct.solve(
-            n, [J for J, _, _, _ in levels], [t for _, t, _, _ in levels], [w for _, _, w, _ in levels],
-            [mu for _, _, _, mu in levels], bounds,
-        )  # fmt: skip
-
-    def _direct_solve(
-        self, records: Sequence[TaskRecord], reports: Sequence[LevelReport], n: int, hard: HardConstraints
-    ) -> Array | None:
-        """The DAQP solve of :class:`~qpucm.hierarchy.qp_daqp.DirectSolve`, or None (then the full path)."""
-        assert self._direct is not None
-        taking_part = [(r, rep) for r, rep in zip(records, reports, strict=True) if r.weight >= MIN_WEIGHT and r.rows]
-        bounds = explicit_bounds(hard, n)
-        return self._direct.solve(
-            n,
-            [r.jacobian for r, _ in taking_part],
-            [r.target for r, _ in taking_part],
-            [r.weight for r, _ in taking_part],
-            [r.weight * rep.damping for r, rep in taking_part],
-            bounds,
+def merged(records: Sequence[TaskRecord]) -> TaskRecord:
+    """The records of one level as one record: itself if alone; else the rows of those of weight
+    ``w >= MIN_WEIGHT``, each scaled by its ``w`` (``sum w^2 ||J x - t||^2`` is then the level's
+    residual), with weight 1 and the damping ``sqrt(sum mu^2)``."""
+    if len(records) == 1:
+        return records[0]
+    keep = [r for r in records if r.weight >= MIN_WEIGHT]
+    name = "+".join(r.name for r in records)
+    status = "; ".join(f"{r.name}: {r.status}" for r in records if r.status not in ("ok", "end of path")) or "ok"
+    if not keep:
+        return TaskRecord(name, np.zeros(0), records[0].jacobian[:0], np.zeros(0), weight=0.0, status=status)
+    ineq = [(r.weight, r.bounds) for r in keep if r.bounds is not None]
+    bounds = None
+    if ineq:
+        bounds = Bounds(
+            np.vstack([w * b.G for w, b in ineq]),
+            np.concatenate([w * b.lower for w, b in ineq]),
+            np.concatenate([w * b.upper for w, b in ineq]),
         )
+    return TaskRecord(
+        name,
+        np.concatenate([r.error for r in keep]),
+        np.vstack([r.weight * r.jacobian for r in keep]),
+        np.concatenate([r.weight * r.target for r in keep]),
+        math.sqrt(sum(r.damping**2 for r in keep)),
+        1.0,
+        bounds,
+        status,
+        keep[0].space,
+    )
 
 
-def explicit_bounds(hard: HardConstraints, n: int) -> ExplicitBounds:
-    """``(lower, upper, G, g_lower, g_upper)`` of ``hard`` over ``n`` variables, ``+-inf`` where absent."""
+def _rows(bounds: Bounds | None) -> tuple[Array | None, Array | None, Array | None]:
+    return (None, None, None) if bounds is None else (bounds.G, bounds.lower, bounds.upper)
+
+
+def _size(hard: HardConstraints) -> int:
+    n = hard.size()
+    if n is None:
+        raise InvalidArgumentError("hard", "hard constraints with the box bounds (they give the size n)", hard)
+    return n
+
+
+def _explicit(hard: HardConstraints, n: int) -> tuple[Array, Array, Array, Array, Array]:
+    """``(lower, upper, G, g_lower, g_upper)`` of ``hard``, ``+-inf`` where absent."""
     G = np.zeros((0, n)) if hard.G is None else hard.G
     k = G.shape[0]
     return (

@@ -6,11 +6,9 @@ from dataclasses import dataclass
 from typing import NamedTuple
 
 import numpy as np
-from numpy.typing import NDArray
 
+from .._array import Array
 from .._jit import kernel
-
-Array = NDArray[np.float64]
 
 
 @dataclass(frozen=True)

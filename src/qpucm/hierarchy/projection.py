@@ -29,14 +29,26 @@ class LevelReport(NamedTuple):
 
 
 class Solution(NamedTuple):
-    """A hierarchy's answer: the twist ``v_e`` (6,) in R_e and one report per level."""
+    """A hierarchy's answer: the velocity (n,) and, per level, ``(rank, sigma_min, damping,
+    adaptive)`` in ``info`` (levels, 4), whose reports :attr:`levels` builds when asked."""
 
     velocity: Array
-    levels: tuple[LevelReport, ...]
+    info: Array
+    names: tuple[str, ...]
+
+    @property
+    def levels(self) -> tuple[LevelReport, ...]:
+        """One :class:`LevelReport` per level."""
+        return tuple(
+            LevelReport(name, int(rank), sigma, mu, adaptive > 0.0)
+            for name, (rank, sigma, mu, adaptive) in zip(self.names, self.info.tolist(), strict=True)
+        )
 
     @property
     def damped(self) -> tuple[LevelReport, ...]:
         """The levels whose adaptive damping was switched on."""
+        if not self.info.shape[0] or self.info[:, 3].max() <= 0.0:
+            return ()
         return tuple(level for level in self.levels if level.adaptive)
 
 
@@ -69,7 +81,7 @@ class ProjectionHierarchy:
         With ``velocity=False`` only the level reports are computed (the velocity returned is zero).
         """
         if not levels:
-            return Solution(np.zeros(n), ())
+            return Solution(np.zeros(n), np.zeros((0, 4)), ())
         # one compiled call; level l's rank, sigma_min, damping and adaptive flag land in info[l]
         v = np.zeros(n)
         info = np.empty((len(levels), 4))
@@ -87,11 +99,7 @@ class ProjectionHierarchy:
             v,
             info,
         )
-        reports = tuple(
-            LevelReport(rec.name, int(rank), sigma, mu, adaptive > 0.0)
-            for rec, (rank, sigma, mu, adaptive) in zip(levels, info.tolist(), strict=True)
-        )
-        return Solution(v, reports)
+        return Solution(v, info, tuple(rec.name for rec in levels))
 
 
 @kernel

@@ -23,7 +23,7 @@ import numpy as np
 import pinocchio as pin
 
 from .._validate import positive
-from ..controller import Backend, Controller
+from ..controller import BackendName, Controller
 from ..errors import InvalidArgumentError
 from ..hierarchy import Projector
 from ..metrics import compute_metrics
@@ -181,7 +181,7 @@ def drive(
     scenario: Scenario,
     host: str = "127.0.0.1",
     port: int = 5555,
-    backend: Backend = "projection",
+    backend: BackendName = "projection",
     robot: str | Robot | None = None,
     solver: str | None = None,
     projector: Projector = "exact",
@@ -314,5 +314,5 @@ class _Recorder:
             raise LinkError("disconnected", "no state received")
         traj = Trajectory(*(np.array(c) for c in zip(*self.rows, strict=True)))
         metrics = compute_metrics(traj, completed, ctrl.robot)
-        solver = getattr(getattr(ctrl.backend, "qp", None), "solver", None)
+        solver = ctrl.backend.solver
         return Result(ctrl.scenario, backend, projector, solver, ctrl.robot, traj, metrics, completed, dict(self.notes))

@@ -4,13 +4,13 @@ from __future__ import annotations
 
 import numpy as np
 import pinocchio as pin
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
+from .._array import Array
 from .._validate import pose, positive, vector
 from ..errors import InvalidArgumentError, QpucmError
 from .robot import Robot
 
-Array = NDArray[np.float64]
 MAX_STEP = 1.0  # largest joint motion per iteration [m or rad]
 PATIENCE = 50  # iterations allowed for the error to halve
 

@@ -24,8 +24,9 @@ from importlib import resources
 
 import numpy as np
 import pinocchio as pin
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
+from .._array import Array
 from .._validate import non_negative, pose, vector
 from ..errors import InvalidArgumentError, UnknownNameError
 from ..geometry.tool import Tool
@@ -34,8 +35,6 @@ ROBOTS: tuple[str, ...] = ("hexapod", "panda")
 TOOL_MOUNT = "tool_mount"
 TOOL_TIP = "tool_tip"
 PANDA_READY = np.array([0.0, -np.pi / 4, 0.0, -3 * np.pi / 4, 0.0, np.pi / 2, np.pi / 4])
-
-Array = NDArray[np.float64]
 
 
 def _frozen(a: ArrayLike) -> Array:

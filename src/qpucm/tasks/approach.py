@@ -5,8 +5,10 @@ from __future__ import annotations
 import pinocchio as pin
 from numpy.typing import ArrayLike
 
+from .._array import Array
 from .._validate import positive
 from ..geometry.tool import Tool
+from ..kinematics import Kinematics
 from .incision_point import as_incision_frame
 from .task import Task, TaskRecord
 from .tip import TipKinematics
@@ -33,6 +35,14 @@ class ApproachTask(Task):
         self.gamma = positive("gamma", gamma)
         self._tip = TipKinematics(tool, self.incision)
 
-    def evaluate(self, oMe: pin.SE3) -> TaskRecord:
-        e = self._tip.position(oMe)
-        return TaskRecord(self.name, e, self._tip.jacobian(oMe), -self.gamma * e)
+    def error(self, oMe: pin.SE3) -> Array:
+        """``e_app = O_t - O_r`` in R_r [m]."""
+        return self._tip.position(oMe)
+
+    def jacobian(self, oMe: pin.SE3) -> Array:
+        """``rRe (I, -[V_et]x)`` (3x6): ``d e_app / dt`` per unit twist ``v_e``."""
+        return self._tip.jacobian(oMe)
+
+    def evaluate(self, k: Kinematics) -> TaskRecord:
+        e = self._tip.position(k.oMe)
+        return TaskRecord(self.name, e, self._tip.jacobian(k.oMe), -self.gamma * e)

@@ -8,14 +8,16 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import ArrayLike, NDArray
 
+from .._array import Array
 from .._jit import kernel
 from .._validate import negative, positive
 from ..geometry.tool import Tool
 from ..hierarchy.linalg import matmul, matvec
+from ..kinematics import Kinematics
 from ..paths import Path, PathPoint, PathTracker
 from ..paths.path import track
 from .incision_point import as_incision_frame
-from .task import Array, Task, TaskRecord
+from .task import Task, TaskRecord
 from .tip import TipKinematics
 
 
@@ -54,24 +56,21 @@ def _path_following_step(
     cursor: NDArray[np.int64],
     v_tis: float,
     beta: float,
-    out: Array,
-) -> None:
+) -> tuple[Array, Array, Array, bool]:
     """:meth:`PathFollowingTask.evaluate` compiled, for the pose ``(R, p)`` of R_e and the incision
-    frame ``(rRo^T, r_p)``: advances the tracker (``progress``, ``cursor``) and writes to ``out``
-    ``d_pf`` [0:3], ``v_t`` [3:6], the Jacobian ``rRe (I, -[V_et]x)`` [6:24] (row-major) and the
-    tracker's ``(s, segment, at_end, point)`` [24:30]."""
+    frame ``(rRo^T, r_p)``: advances the tracker (``progress``, ``cursor``) and returns ``d_pf``,
+    the tip velocity ``v_t``, the Jacobian ``rRe (I, -[V_et]x)`` (3x6) and whether the end is reached."""
     q = matvec(rRo, matvec(R, tip) + p - r_p)  # loops: a BLAS call costs more at 3 x 3
-    track(q, pts, dirs, lens, arc, window, progress, cursor, out[24:30])
-    d_pf = q - out[27:30]
-    out[0:3] = d_pf
-    if out[26] > 0.0:  # at the end: stop
-        out[3:6] = 0.0
-    else:
-        out[3:6] = _tip_velocity(d_pf, dirs[int(out[25])], v_tis, beta)
+    projected = np.empty(6)  # what track writes: s, segment, at the end (1/0), the point (3)
+    track(q, pts, dirs, lens, arc, window, progress, cursor, projected)
+    d_pf = q - projected[3:6]
+    at_end = projected[2] > 0.0
+    v_t = np.zeros(3) if at_end else _tip_velocity(d_pf, dirs[int(projected[1])], v_tis, beta)
     rRe = matmul(rRo, R)
-    J = out[6:24].reshape((3, 6))
+    J = np.empty((3, 6))
     J[:, :3] = rRe
     J[:, 3:] = -matmul(rRe, np.array([[0.0, -tip[2], tip[1]], [tip[2], 0.0, -tip[0]], [-tip[1], tip[0], 0.0]]))
+    return d_pf, v_t, J, at_end
 
 
 class PathFollowingTask(Task):
@@ -110,6 +109,7 @@ class PathFollowingTask(Task):
         self.beta = negative("beta", beta)
         self.tracker: PathTracker = path.tracker(positive("window", window))
         self._tip = TipKinematics(tool, self.incision)
+        self._r_p = np.array(self.incision.translation, dtype=float)
 
     def reset(self) -> None:
         """Put the progress back to the start of the path."""
@@ -131,13 +131,11 @@ class PathFollowingTask(Task):
     def jacobian(self, oMe: pin.SE3) -> Array:
         return self._tip.jacobian(oMe)
 
-    def evaluate(self, oMe: pin.SE3) -> TaskRecord:
-        tr, path, inc = self.tracker, self.path, self.incision
-        out = np.empty(30)
-        _path_following_step(
-            oMe.rotation, oMe.translation, self._tip.rRo, inc.translation, self._tip.tip,
+    def evaluate(self, k: Kinematics) -> TaskRecord:
+        oMe, tr, path = k.oMe, self.tracker, self.path
+        d_pf, v_t, J, at_end = _path_following_step(
+            oMe.rotation, oMe.translation, self._tip.rRo, self._r_p, self._tip.tip,
             path._points, path._dirs, path._lens, path._arc, tr.window, tr._progress, tr._cursor,
-            self.v_tis, self.beta, out,
+            self.v_tis, self.beta,
         )  # fmt: skip
-        status = "end of path" if out[26] > 0.0 else "ok"
-        return TaskRecord(self.name, out[0:3], out[6:24].reshape(3, 6), out[3:6], status=status)
+        return TaskRecord(self.name, d_pf, J, v_t, status="end of path" if at_end else "ok")

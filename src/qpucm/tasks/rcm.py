@@ -6,13 +6,15 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import ArrayLike
 
+from .._array import Array
 from .._jit import kernel
 from .._validate import positive
 from ..geometry import vec3
-from ..geometry.incision import COINCIDENT, IncisionGeometry, incision_geometry
+from ..geometry.incision import COINCIDENT, GeometryCache, IncisionGeometry, incision_geometry
 from ..geometry.tool import Tool
+from ..kinematics import Kinematics
 from .incision_point import as_incision_frame
-from .task import Array, Task, TaskRecord
+from .task import Task, TaskRecord
 
 _AXES = np.eye(3)
 
@@ -107,6 +109,8 @@ class RCMTask(Task):
     is the sine of the RCM angle) is driven by ``d e_rcm/dt = -lam e_rcm`` (eq 40).
     :meth:`error` and :meth:`jacobian` return eq 11 and eq 13 (three rows);
     :meth:`evaluate` exports the two well-posed rows (:func:`reduced_alignment_record`).
+    The incision geometry comes from :attr:`geometry_cache`, which the tasks of one
+    incision may share (the controller gives the UCM tasks the alignment's).
 
     Args:
         tool: the tool, in R_e.
@@ -120,6 +124,8 @@ class RCMTask(Task):
         self.tool = tool
         self.incision = as_incision_frame("incision_point", incision_point)
         self.lam = positive("lam", lam)
+        #: the incision geometry of the current state (see :class:`~qpucm.geometry.incision.GeometryCache`)
+        self.geometry_cache = GeometryCache(tool, self.incision.translation)
 
     def geometry(self, oMe: pin.SE3) -> IncisionGeometry:
         """Incision geometry at ``oMe`` (see :func:`incision_geometry`)."""
@@ -134,7 +140,7 @@ class RCMTask(Task):
         """``L_ercm`` (eq 13 with the errata), 3x6."""
         return alignment_jacobian(self.geometry(oMe))
 
-    def evaluate(self, oMe: pin.SE3, geometry: IncisionGeometry | None = None) -> TaskRecord:
-        g = self.geometry(oMe) if geometry is None else geometry
+    def evaluate(self, k: Kinematics) -> TaskRecord:
+        g = self.geometry_cache.at(k)
         J, e2 = reduced_alignment_record(g)
         return TaskRecord(self.name, e2, J, -self.lam * e2, status=g.status)

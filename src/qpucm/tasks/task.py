@@ -1,31 +1,31 @@
 """What every task evaluates to, and the base class of all tasks.
 
-Sign convention (for every task): a task has a *feature* ``f(oMe)`` whose rate
-under the end-effector twist ``v_e`` (in R_e, Pinocchio's LOCAL convention) is
-
-    d f / dt = J(oMe) v_e,
-
-and a *target* rate ``f_dot*``. A backend asks ``J v_e = f_dot*`` (equality) or
-``lower <= G v_e <= upper`` (bounds). Tasks know neither their priority nor the
-backend: a hierarchy stacks their records.
+Sign convention (for every task): a task has a *feature* whose rate under the command
+``x`` is ``d feature / dt = J x`` and a *target* rate for it. ``x`` is the end-effector
+twist ``v_e = [v, w]`` in R_e (Pinocchio's LOCAL convention) for a task of ``space``
+"twist", the joint velocities for one of ``space`` "joint". A backend asks
+``J x = target`` (equality rows) and ``lower <= G x <= upper`` (inequality rows).
+Tasks know neither their priority nor the backend: a stack orders them, a backend
+solves their records (docs/design.md, "The control pipeline").
 """
 
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
-from typing import NamedTuple
+from typing import ClassVar, Literal, NamedTuple
 
 import numpy as np
-import pinocchio as pin
-from numpy.typing import NDArray
 
+from .._array import Array
 from ..geometry import vec3
+from ..kinematics import Kinematics
 
-Array = NDArray[np.float64]
+#: What a task's rows are written over: the end-effector twist, or the robot's joint velocities.
+Space = Literal["twist", "joint"]
 
 
 class Bounds(NamedTuple):
-    """Inequality rows ``lower <= G v_e <= upper`` (``G``: k x 6; entries may be +-inf)."""
+    """Inequality rows ``lower <= G x <= upper`` (``G``: k x n; bounds may be +-inf)."""
 
     G: Array
     lower: Array
@@ -36,17 +36,19 @@ class TaskRecord(NamedTuple):
     """One task evaluated at one state: all a backend reads.
 
     Attributes:
-        name: the task's name ("rcm", "ucm", "approach", "path_following").
+        name: the task's name.
         error: the task error (m,), in the task's own frame (see the task).
-        jacobian: ``J`` (m x 6): rate of the task rows per unit twist ``v_e`` (in R_e).
-        target: desired rate of the rows (m,), ``J v_e = target`` is asked.
+        jacobian: ``J`` (m x n): rate of the equality rows per unit command (m may be 0).
+        target: desired rate of the rows (m,): ``J x = target`` is asked.
         damping: fixed damping ``mu`` this level asks for (0: none).
-        weight: the level's weight ``w`` in [0, 1] (1: plain task). A level is solved as
-            ``min w^2 ||J v - target||^2 + mu^2 ||v||^2`` over what the levels above
-            leave free; with ``mu > 0`` the command is continuous in ``w`` and the
-            level vanishes at ``w = 0``.
-        bounds: optional inequality rows on ``v_e`` (used by the QP backend).
+        weight: the task's weight ``w`` in [0, 1] (1: plain task). A level is solved as
+            ``min w^2 ||J x - target||^2 + mu^2 ||x||^2`` (plus ``w^2`` times the violation of its
+            inequality rows, on the ``hqp`` backend) over what the levels above leave free; with
+            ``mu > 0`` the command is continuous in ``w`` and the level vanishes at ``w = 0``.
+            Tasks sharing a level are weighed against each other by it.
+        bounds: inequality rows on ``x`` (``hqp`` only), or None.
         status: "ok", or what was degenerate when it was evaluated.
+        space: "twist" (columns: the twist ``v_e`` in R_e) or "joint" (the joint velocities).
     """
 
     name: str
@@ -57,6 +59,7 @@ class TaskRecord(NamedTuple):
     weight: float = 1.0
     bounds: Bounds | None = None
     status: str = "ok"
+    space: Space = "twist"
 
     @property
     def rows(self) -> int:
@@ -65,25 +68,21 @@ class TaskRecord(NamedTuple):
 
 
 class Task(ABC):
-    """A task: an error to regulate with a Jacobian w.r.t. the end-effector twist."""
+    """A task: rows over the end-effector twist (or the joint velocities) with a target.
+
+    Subclasses set ``name`` (a task's name in a stack), ``space`` and which rows their records
+    carry (``has_equality_rows``, ``has_inequality_rows``: read when a stack is checked against
+    a backend, before any step), and implement :meth:`evaluate`.
+    """
 
     name: str = "task"
+    space: ClassVar[Space] = "twist"
+    has_equality_rows: ClassVar[bool] = True
+    has_inequality_rows: ClassVar[bool] = False
 
     @abstractmethod
-    def evaluate(self, oMe: pin.SE3) -> TaskRecord:
-        """The record a backend reads at pose ``oMe`` (end-effector in the world)."""
-
-    def error(self, oMe: pin.SE3) -> Array:
-        """The task error at ``oMe``, as the paper defines it."""
-        return self.evaluate(oMe).error
-
-    def feature(self, oMe: pin.SE3) -> Array:
-        """The quantity whose rate :meth:`jacobian` gives (by default the error)."""
-        return self.error(oMe)
-
-    def jacobian(self, oMe: pin.SE3) -> Array:
-        """``d feature / dt = jacobian @ v_e`` (rows x 6), ``v_e`` in R_e."""
-        return self.evaluate(oMe).jacobian
+    def evaluate(self, k: Kinematics) -> TaskRecord:
+        """The record a backend reads at the state ``k`` (its rows over ``space``)."""
 
 
 def orthonormal_complement(u: Array) -> Array:

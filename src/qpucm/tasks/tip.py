@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
+from .._array import Array
 from ..geometry.tool import Tool
-from .task import Array
 
 
 class TipKinematics:

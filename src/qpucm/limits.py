@@ -1,0 +1,143 @@
+"""What bounds every command: the twist box and the robot's joint limits (the hard constraints
+of the ``hqp`` backend, above every task), and the final check and scaling of a command."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from ._array import Array
+from ._jit import kernel
+from .command import StepEvents
+from .hierarchy.hqp import HardConstraints
+from .kinematics import Kinematics
+from .tasks import Bounds
+
+if TYPE_CHECKING:
+    from .robots import Robot
+    from .scenario import Scenario
+
+#: Fraction of the distance to a position limit a joint may cover in one period: below 1 the
+#: joint slows down before the limit, so the others take over its motion gradually.
+LIMIT_GAIN = 0.2
+#: A velocity beyond its bounds by at most this fraction is not scaled: the ``hqp`` backend meets
+#: its rows to the solvers' tolerance, and its twist box touches the norm bound when all three
+#: components bind.
+SPEED_TOL = 1e-9
+
+
+class Limits:
+    """The limits of a run: the scenario's speed bounds and, on a robot, its joint limits.
+
+    Hard constraints (:meth:`hard`), over the command ``x`` (the twist, or the joint velocities):
+    the twist box ``|v_i| <= max_linear_speed / sqrt(3)``, ``|omega_i| <= max_angular_speed / sqrt(3)``
+    (so that the norms stay within the scenario's bounds: on ``J_e x`` on a robot); the joint
+    position limits as velocity bounds over one period (``LIMIT_GAIN (q_max - q) / dt``) and the
+    velocity limits; then the rows of the stack's hard tasks (the UCM wall), first.
+    """
+
+    def __init__(self, scenario: Scenario, robot: Robot | None) -> None:
+        sc = scenario
+        self.robot = robot
+        self.max_linear, self.max_angular = sc.max_linear_speed, sc.max_angular_speed
+        self._gain = LIMIT_GAIN / sc.dt
+        self._box = np.r_[np.full(3, sc.max_linear_speed), np.full(3, sc.max_angular_speed)] / np.sqrt(3.0)
+        self._neg_box = -self._box
+        self._no_rows = np.zeros((0, 6))
+        self._none = np.zeros(0)
+
+    def hard(self, k: Kinematics, rows: Sequence[Bounds], events: StepEvents) -> HardConstraints:
+        """The hard constraints at ``k``, the ``rows`` of hard tasks (over the command) first."""
+        r = self.robot
+        if r is None or k.q is None or k.J_e is None:
+            if not rows:
+                return HardConstraints.checked_by_caller(
+                    self._neg_box, self._box, self._no_rows, self._none, self._none
+                )
+            G, lower, upper = _stacked(rows, self._no_rows, self._none, self._none)
+            return HardConstraints.checked_by_caller(self._neg_box, self._box, G, upper, lower)
+        q_lower, q_upper, beyond = _joint_bounds(k.q, r.q_min, r.q_max, r.v_max, self._gain)
+        if beyond > 1e-12:
+            events.add("degraded", f"a joint is beyond its limit (by {beyond:.3g})")
+        G, lower, upper = _stacked(rows, k.J_e, self._neg_box, self._box)
+        return HardConstraints.checked_by_caller(q_lower, q_upper, G, upper, lower)
+
+    def bounded(self, v: Array, J_e: Array | None, events: StepEvents) -> tuple[Array, Array]:
+        """``(velocity, twist)``: finite, within the speed bounds and the joint velocity limits."""
+        if J_e is None or self.robot is None:
+            if not math.isfinite(sum(v.tolist())):
+                v = np.zeros_like(v)
+                events.add("failed", "non-finite velocity replaced by zero")
+            twist = v
+            vx, vy, vz, wx, wy, wz = twist.tolist()
+            scale = min(
+                1.0, _room(self.max_linear, math.hypot(vx, vy, vz)), _room(self.max_angular, math.hypot(wx, wy, wz))
+            )
+        else:
+            twist, scale = _twist_and_scale(v, J_e, self.max_linear, self.max_angular, self.robot.v_max)
+            if math.isnan(scale):  # a non-finite velocity
+                v = np.zeros_like(v)
+                events.add("failed", "non-finite velocity replaced by zero")
+                twist, scale = np.zeros(6), 1.0
+        if scale < 1.0 - SPEED_TOL:
+            v, twist = v * scale, twist * scale
+            events.add("saturated", f"velocity scaled to the speed bounds (by {scale:.3g})")
+        return v, twist
+
+
+def _stacked(rows: Sequence[Bounds], G: Array, lower: Array, upper: Array) -> tuple[Array, Array, Array]:
+    """``rows`` then ``lower <= G x <= upper``, as one ``(G, lower, upper)``."""
+    if not rows:
+        return G, lower, upper
+    return (
+        np.vstack([*(b.G for b in rows), G]),
+        np.concatenate([*(b.lower for b in rows), lower]),
+        np.concatenate([*(b.upper for b in rows), upper]),
+    )
+
+
+@kernel
+def _twist_and_scale(v: Array, J_e: Array, max_linear: float, max_angular: float, v_max: Array) -> tuple[Array, float]:
+    """``(J_e v, scale)``: the largest ``scale <= 1`` that keeps the twist's linear and angular
+    norms within their bounds and every joint velocity within ``v_max``; ``scale`` is NaN if ``v``
+    is not finite."""
+    for i in range(v.shape[0]):
+        if not np.isfinite(v[i]):
+            return np.zeros(6), np.nan
+    twist = J_e @ v
+    scale = 1.0
+    lin = np.sqrt(twist[0] ** 2 + twist[1] ** 2 + twist[2] ** 2)
+    ang = np.sqrt(twist[3] ** 2 + twist[4] ** 2 + twist[5] ** 2)
+    if lin > 0.0:
+        scale = min(scale, max_linear / lin)
+    if ang > 0.0:
+        scale = min(scale, max_angular / ang)
+    for i in range(v.shape[0]):
+        if abs(v[i]) * scale > v_max[i]:
+            scale = v_max[i] / abs(v[i])
+    return twist, scale
+
+
+@kernel
+def _joint_bounds(q: Array, q_min: Array, q_max: Array, v_max: Array, gain: float) -> tuple[Array, Array, float]:
+    """The joint velocity bounds and how far [rad or m] the farthest joint is beyond its position
+    limits (<= 0 within them): ``max(-v_max, gain (q_min - q)) <= qdot <= min(v_max, gain (q_max - q))``;
+    a joint beyond a limit by more than one period at full speed goes back at full speed."""
+    n = q.shape[0]
+    lower, upper = np.empty(n), np.empty(n)
+    beyond = -np.inf
+    for i in range(n):
+        beyond = max(beyond, q_min[i] - q[i], q[i] - q_max[i])
+        lower[i] = max(-v_max[i], gain * (q_min[i] - q[i]))
+        upper[i] = min(v_max[i], gain * (q_max[i] - q[i]))
+        if lower[i] > upper[i]:
+            lower[i] = upper[i] = -v_max[i] if q[i] > q_max[i] else v_max[i]
+    return lower, upper, beyond
+
+
+def _room(bound: float, norm: float) -> float:
+    """``bound / norm``: the largest scale that keeps a vector of this norm within ``bound`` (inf for 0)."""
+    return bound / norm if norm > 0.0 else math.inf

@@ -1,0 +1,25 @@
+"""No spin: zero angular velocity of R_e, the redundancy a robot leaves below the tasks."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..kinematics import Kinematics
+from .task import Task, TaskRecord
+
+
+class NoSpinTask(Task):
+    """``omega = 0`` (3 rows over the twist, in R_e [rad/s]).
+
+    Put last on a robot (:data:`qpucm.PAPER_STACK`'s ``on_robot`` level), it resolves the
+    redundancy the tasks leave (for a straight tool, the spin about its own axis) without
+    spinning the tool when a joint limit binds.
+    """
+
+    name = "no_spin"
+
+    def __init__(self) -> None:
+        self._record = TaskRecord(self.name, np.zeros(3), np.hstack((np.zeros((3, 3)), np.eye(3))), np.zeros(3))
+
+    def evaluate(self, k: Kinematics) -> TaskRecord:
+        return self._record

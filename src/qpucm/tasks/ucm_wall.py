@@ -1,0 +1,82 @@
+"""The UCM wall: the tool stays inside the hole, ``||d_rcm|| <= d_cri`` (paper sec. 5.2)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+from numpy.typing import ArrayLike
+
+from .._array import Array
+from .._validate import non_negative, positive
+from ..geometry import vec3
+from ..geometry.incision import COINCIDENT, GeometryCache, IncisionGeometry
+from ..geometry.tool import Tool
+from ..kinematics import Kinematics
+from .incision_point import as_incision_frame
+from .task import Bounds, Task, TaskRecord
+
+
+class UCMWallTask(Task):
+    """One inequality row: ``d/dt ||d_rcm|| <= bound_gain (d_cri - margin - ||d_rcm||)``.
+
+    ``d/dt ||d_rcm|| = n^T A v_e`` with ``n = d_rcm / ||d_rcm||`` and ``A = -(I, -[V_er]x)``
+    (the tangential part of the projected point's motion is normal to ``n``). In UCM mode the
+    controller makes it a hard constraint of the ``hqp`` backend, and its look-ahead (a safe-region
+    command that would cross ``d_cri`` within one period is solved alignment-first) reads it on
+    both backends. The record has no equality rows.
+
+    Args:
+        tool: the tool, in R_e.
+        incision_point: the incision ``O_r`` in the world: a point (3,) [m] or a pose.
+        d_cri: the hole's radius [m], > 0.
+        bound_gain: rate [1/s] at which the bound lets ``||d_rcm||`` approach ``d_cri``; ``1/dt``
+            allows reaching the wall in one control period.
+        margin: [m] kept from the wall, for the second-order error of a step (the bound is first
+            order): a tool sliding along the wall stays within ``d_cri``.
+    """
+
+    name = "ucm_wall"
+    has_equality_rows = False
+    has_inequality_rows = True
+
+    def __init__(
+        self,
+        tool: Tool,
+        incision_point: ArrayLike | pin.SE3,
+        d_cri: float = 1.5e-3,
+        bound_gain: float = 100.0,
+        margin: float = 1e-6,
+    ) -> None:
+        self.tool = tool
+        self.incision = as_incision_frame("incision_point", incision_point)
+        self.d_cri = positive("d_cri", d_cri)
+        self.bound_gain = non_negative("bound_gain", bound_gain)
+        self.margin = non_negative("margin", margin)
+        #: the incision geometry of the current state (shared with the alignment by the controller)
+        self.geometry_cache = GeometryCache(tool, self.incision.translation)
+        self._lower = np.array([-np.inf])
+        self._no_rows = np.zeros((0, 6))
+        self._nothing = np.zeros(0)
+
+    def distance(self, oMe: pin.SE3) -> float:
+        """``||d_rcm||`` [m] at ``oMe``."""
+        return self.geometry_cache.at(Kinematics(oMe)).d_norm
+
+    def distance_jacobian(self, oMe: pin.SE3) -> Array:
+        """``d ||d_rcm|| / dt = distance_jacobian @ v_e`` (6,)."""
+        return distance_row(self.geometry_cache.at(Kinematics(oMe)))
+
+    def evaluate(self, k: Kinematics) -> TaskRecord:
+        g = self.geometry_cache.at(k)
+        upper = np.array([self.bound_gain * (self.d_cri - self.margin - g.d_norm)])
+        bounds = Bounds(distance_row(g)[None, :], self._lower, upper)
+        return TaskRecord(self.name, np.array([g.d_norm]), self._no_rows, self._nothing, bounds=bounds, status=g.status)
+
+
+def distance_row(g: IncisionGeometry) -> Array:
+    """``n^T A`` (6,): the rate of ``||d_rcm||`` per unit twist in R_e (zero on the centre line,
+    where the norm is not differentiable)."""
+    if g.d_norm < COINCIDENT:
+        return np.zeros(6)
+    n = vec3.scaled(vec3.of(g.d), 1.0 / g.d_norm)
+    return np.array((-n[0], -n[1], -n[2], *vec3.cross(n, vec3.of(g.r))))
