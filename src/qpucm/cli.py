@@ -27,7 +27,7 @@ from .backend_options import parse_backends
 from .errors import InvalidArgumentError, QpucmError
 from .hierarchy import BACKENDS, PROJECTORS, SOLVERS
 from .replay import run_record
-from .report import format_number, metric, rows_for, table
+from .tables import format_number, metric, rows_for, table
 from .robots import ROBOTS
 from .scenario import Scenario
 from .scenario_file import RunOptions, load_any
