@@ -16,7 +16,7 @@ import pathlib
 import signal
 import sys
 import traceback
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from typing import Any
 
 from tqdm import tqdm
@@ -25,14 +25,24 @@ from . import scenarios
 from ._validate import non_negative
 from .backend_options import parse_backends
 from .errors import InvalidArgumentError, QpucmError
-from .hierarchy import BACKENDS, PROJECTORS, SOLVERS
+from .hierarchy import BACKENDS, PROJECTORS, SOLVERS, Projector
 from .replay import run_record
-from .tables import format_number, metric, rows_for, table
 from .robots import ROBOTS
 from .scenario import Scenario
 from .scenario_file import RunOptions, load_any
 from .sensor import PoseSensor
 from .sim import Result, simulate
+from .tables import (
+    MATRIX_BLOCK,
+    MATRIX_PAGE,
+    REPRODUCTION_PAGE,
+    check_pages,
+    format_number,
+    metric,
+    rows_for,
+    table,
+    write_blocks,
+)
 
 # Scenario fields a user may override from the command line, with their units.
 OVERRIDES = {
@@ -178,10 +188,19 @@ def _parser() -> argparse.ArgumentParser:
     sweep.add_argument("--retry-failed", action="store_true", help="also rerun the cases recorded as failed")
     sweep.add_argument("--report", type=pathlib.Path, metavar="DIR", help="summarise the sweep folder DIR instead")
 
-    tables = sub.add_parser("tables", help="print the reproduction tables (Markdown) of every paper scenario")
+    tables = sub.add_parser(
+        "tables",
+        help="print (or --write into docs/) the reproduction tables (Markdown) of every paper scenario",
+        description="Run the paper scenarios and print their tables beside the paper's figures. With --write, "
+        "replace the blocks between '<!-- qpucm tables: NAME -->' and '<!-- /qpucm tables: NAME -->' in "
+        f"DOCS/{REPRODUCTION_PAGE} (NAME: the scenario) or, with --matrix, DOCS/{MATRIX_PAGE} "
+        f"(NAME: {MATRIX_BLOCK}) instead of printing.",
+    )
     tables.add_argument("--projector", action="append", choices=PROJECTORS, help="projector(s) (default both)")
     tables.add_argument("--matrix", action="store_true", help="instead: every scenario on every robot, both backends")
     tables.add_argument("--scenario", action="append", choices=scenarios.names(), help="only these scenario(s)")
+    tables.add_argument("--write", action="store_true", help="write the tables into the docs pages, not stdout")
+    tables.add_argument("--docs", type=pathlib.Path, default=pathlib.Path("docs"), help="docs folder (default: docs)")
     return p
 
 
@@ -372,11 +391,12 @@ def _view(args: argparse.Namespace) -> int:
     return 0
 
 
-def _matrix(names: Sequence[str]) -> int:
-    """Every scenario at its defaults, on robot None / hexapod / panda, with projection and hqp (DAQP)."""
+def _matrix(names: Sequence[str]) -> Iterator[str]:
+    """Every scenario at its defaults, on robot None / hexapod / panda, with projection and hqp (DAQP):
+    the lines of one Markdown table, each as soon as its runs are done."""
     cols = ("rcm_angle_deg.mean", "ucm_lateral_mm.max", "pf_mm.median", "joint_limit_violation", "completed")
-    print("| scenario | robot | backend | " + " | ".join(cols) + " | paper |")
-    print("|" + "---|" * (len(cols) + 4))
+    yield "| scenario | robot | backend | " + " | ".join(cols) + " | paper |"
+    yield "|" + "---|" * (len(cols) + 4)
     for name in names:
         sc = scenarios.load(name)
         paper = sc.paper.by_variant.get(sc.lam, sc.paper.values) if sc.paper else {}
@@ -391,17 +411,11 @@ def _matrix(names: Sequence[str]) -> int:
                     format_number(float(r.metrics["joint_limit_violation"])),
                     "yes" if r.completed else "no",
                 ]
-                print(
-                    f"| {name} | {robot or 'none'} | {backend} | " + " | ".join(cells) + f" | {ref or '-'} |",
-                    flush=True,
-                )
-    return 0
+                yield f"| {name} | {robot or 'none'} | {backend} | " + " | ".join(cells) + f" | {ref or '-'} |"
 
 
-def _tables(args: argparse.Namespace) -> int:
-    names = args.scenario or scenarios.names()
-    if args.matrix:
-        return _matrix(names)
+def _reproduction(names: Sequence[str], projectors: Sequence[Projector]) -> Iterator[tuple[str, str]]:
+    """``(scenario, block)``: each paper scenario's heading and table, ours beside the paper's figures."""
     for name in names:
         sc = scenarios.load(name)
         if sc.paper is None:
@@ -409,11 +423,39 @@ def _tables(args: argparse.Namespace) -> int:
         variants = sc.variants.get(sc.paper.parameter, ()) if sc.paper.parameter else ()
         runs = [
             simulate(sc.replace(**{sc.paper.parameter: v}) if variants else sc, projector=proj)
-            for proj in (args.projector or PROJECTORS)
+            for proj in projectors
             for v in (variants or (None,))
         ]
-        print(f"\n**{name}** — ours / paper, {sc.paper.source}\n")
-        print(table(rows_for(runs), markdown=True))
+        yield name, f"**{name}** — ours / paper, {sc.paper.source}\n\n" + table(rows_for(runs), markdown=True)
+
+
+def _tables(args: argparse.Namespace) -> int:
+    names = args.scenario or scenarios.names()
+    projectors = args.projector or PROJECTORS
+    if not args.write:
+        if args.matrix:
+            for line in _matrix(names):
+                print(line, flush=True)
+            return 0
+        for _, block in _reproduction(names, projectors):
+            print(f"\n{block}", flush=True)
+        return 0
+    # --write: the pages hold every scenario (and both projectors); check them before any run
+    if args.matrix and args.scenario:
+        raise InvalidArgumentError("--scenario", "none with --matrix --write (the matrix holds every scenario)", names)
+    if args.projector and set(args.projector) != set(PROJECTORS):
+        raise InvalidArgumentError("--projector", "every projector with --write (the pages show both)", args.projector)
+    if args.matrix:
+        page, blocks = MATRIX_PAGE, [MATRIX_BLOCK]
+    else:
+        page, blocks = REPRODUCTION_PAGE, [n for n in names if scenarios.load(n).paper is not None]
+    check_pages(args.docs, {page: blocks})
+    if args.matrix:
+        generated = {MATRIX_BLOCK: "\n".join(_matrix(names))}
+    else:
+        generated = dict(_reproduction(names, projectors))
+    write_blocks(args.docs / page, generated)
+    print(f"wrote {', '.join(generated)} into {args.docs / page}")
     return 0
 
 

@@ -1,12 +1,33 @@
-"""Tables of a scenario's metrics beside the paper's figures (plain text or Markdown)."""
+"""Tables of a scenario's metrics beside the paper's figures (plain text or Markdown), and the
+generated blocks of the docs pages that ``qpucm tables --write`` replaces.
+
+A generated block sits between two marker comments in a Markdown page::
+
+    <!-- qpucm tables: NAME -->
+    ...the generated text...
+    <!-- /qpucm tables: NAME -->
+
+:func:`replace_blocks` swaps the text between the markers and leaves the rest of the page alone.
+"""
 
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+import os
+import pathlib
+import re
+import tempfile
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
+from .errors import InvalidArgumentError
 from .sim import Result
+
+#: The docs page (relative to the docs folder) holding each kind of generated block:
+#: one block per paper scenario (named after it), and the backend/robot matrix ("matrix").
+REPRODUCTION_PAGE = "reproduction.md"
+MATRIX_PAGE = "backends-and-robots.md"
+MATRIX_BLOCK = "matrix"
 
 #: The metric columns shown for each mode, as "metric.statistic" keys of Result.metrics.
 COLUMNS = {
@@ -95,3 +116,51 @@ def table(rows: Sequence[Row], markdown: bool = False) -> str:
     widths = [max(len(r[i]) for r in [header, *body]) for i in range(len(header))]
     line = "  ".join(f"{{:<{w}}}" for w in widths)
     return "\n".join(line.format(*r) for r in [header, *body])
+
+
+def _markers(name: str) -> tuple[str, str]:
+    return f"<!-- qpucm tables: {name} -->", f"<!-- /qpucm tables: {name} -->"
+
+
+def block_names(text: str) -> list[str]:
+    """The names of the generated blocks of a page, in order (from their opening markers)."""
+    return re.findall(r"<!-- qpucm tables: (.+?) -->", text)
+
+
+def replace_blocks(text: str, blocks: Mapping[str, str], source: str = "page") -> str:
+    """``text`` with the content between the markers of each block in ``blocks`` replaced.
+
+    Each block's markers must occur exactly once, the opening one first; the new content is
+    written on its own lines between them. Raises InvalidArgumentError (naming ``source`` and
+    the block) otherwise.
+    """
+    for name, content in blocks.items():
+        start, end = _markers(name)
+        if text.count(start) != 1 or text.count(end) != 1:
+            raise InvalidArgumentError(
+                source, f"the markers '{start}' and '{end}' once each", f"{text.count(start)} and {text.count(end)}"
+            )
+        i, j = text.index(start) + len(start), text.index(end)
+        if j < i:
+            raise InvalidArgumentError(source, f"'{start}' before '{end}'", "the closing marker first")
+        text = text[:i] + "\n" + content.strip("\n") + "\n" + text[j:]
+    return text
+
+
+def check_pages(docs: pathlib.Path, pages: Mapping[str, Sequence[str]]) -> None:
+    """Raise InvalidArgumentError unless every page exists under ``docs`` with every named block."""
+    for page, names in pages.items():
+        path = docs / page
+        if not path.is_file():
+            raise InvalidArgumentError("--docs", f"a folder holding {page} (the repository's docs/)", str(docs))
+        replace_blocks(path.read_text(encoding="utf-8"), {n: "" for n in names}, source=str(path))
+
+
+def write_blocks(path: pathlib.Path, blocks: Mapping[str, str]) -> None:
+    """Replace ``blocks`` in the page ``path`` (atomically: a temporary file, then ``os.replace``)."""
+    text = replace_blocks(path.read_text(encoding="utf-8"), blocks, source=str(path))
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    with os.fdopen(fd, "w", encoding="utf-8", newline="") as f:
+        f.write(text)
+    os.chmod(tmp, path.stat().st_mode)
+    os.replace(tmp, path)
