@@ -122,25 +122,31 @@ def _markers(name: str) -> tuple[str, str]:
     return f"<!-- qpucm tables: {name} -->", f"<!-- /qpucm tables: {name} -->"
 
 
+def _lines(text: str, line: str) -> list[re.Match[str]]:
+    """Where ``line`` occurs in ``text`` as a whole line (a marker quoted inside prose does not count)."""
+    return list(re.finditer(rf"^{re.escape(line)}[ \t]*$", text, flags=re.M))
+
+
 def block_names(text: str) -> list[str]:
     """The names of the generated blocks of a page, in order (from their opening markers)."""
-    return re.findall(r"<!-- qpucm tables: (.+?) -->", text)
+    return re.findall(r"^<!-- qpucm tables: (.+?) -->[ \t]*$", text, flags=re.M)
 
 
 def replace_blocks(text: str, blocks: Mapping[str, str], source: str = "page") -> str:
     """``text`` with the content between the markers of each block in ``blocks`` replaced.
 
-    Each block's markers must occur exactly once, the opening one first; the new content is
-    written on its own lines between them. Raises InvalidArgumentError (naming ``source`` and
-    the block) otherwise.
+    Each marker is a line of its own; each block's two markers must occur exactly once, the
+    opening one first. The new content is written on its own lines between them. Raises
+    InvalidArgumentError (naming ``source`` and the markers) otherwise.
     """
     for name, content in blocks.items():
         start, end = _markers(name)
-        if text.count(start) != 1 or text.count(end) != 1:
+        starts, ends = _lines(text, start), _lines(text, end)
+        if len(starts) != 1 or len(ends) != 1:
             raise InvalidArgumentError(
-                source, f"the markers '{start}' and '{end}' once each", f"{text.count(start)} and {text.count(end)}"
+                source, f"the lines '{start}' and '{end}' once each", f"{len(starts)} and {len(ends)}"
             )
-        i, j = text.index(start) + len(start), text.index(end)
+        i, j = starts[0].end(), ends[0].start()
         if j < i:
             raise InvalidArgumentError(source, f"'{start}' before '{end}'", "the closing marker first")
         text = text[:i] + "\n" + content.strip("\n") + "\n" + text[j:]
