@@ -178,3 +178,20 @@ def test_tables_write_checks_the_pages_before_running_anything(tmp_path: pathlib
     assert main(["tables", "--write", "--docs", str(tmp_path), "--matrix", "--scenario", "bench-rcm-spiral"]) == 2
     assert main(["tables", "--write", "--docs", str(tmp_path), "--projector", "exact"]) == 2
     assert (tmp_path / REPRODUCTION_PAGE).read_text(encoding="utf-8") == "no markers\n"
+
+
+def test_tables_write_rewrites_one_scenarios_block_and_nothing_else(tmp_path: pathlib.Path) -> None:
+    from qpucm.cli import main
+
+    page = tmp_path / REPRODUCTION_PAGE
+    original = (DOCS / REPRODUCTION_PAGE).read_text(encoding="utf-8")
+    start, end = "<!-- qpucm tables: bench-rcm-spiral -->\n", "<!-- /qpucm tables: bench-rcm-spiral -->"
+    before, rest = original.split(start)
+    after = rest.split(end)[1]
+    page.write_text(before + start + "stale\n" + end + after, encoding="utf-8")
+    assert main(["tables", "--write", "--docs", str(tmp_path), "--scenario", "bench-rcm-spiral"]) == 0  # 2 short runs
+    text = page.read_text(encoding="utf-8")
+    assert text.startswith(before + start) and text.endswith(end + after)
+    block = text[len(before + start) : -len(end + after)]
+    assert block.startswith("**bench-rcm-spiral** — ours / paper, Section 7.2 (experiment)\n\n| run |")
+    assert "| bench-rcm-spiral [exact] |" in block and "| bench-rcm-spiral [paper] |" in block
