@@ -21,7 +21,7 @@ from matplotlib.figure import Figure
 
 from ..errors import InvalidArgumentError
 from ..plots import _auto_scale, _figure
-from ..report import format_number
+from ..tables import format_number
 from . import store
 
 __all__ = ["METRICS", "Sweep", "heatmap", "load_sweep", "metric_vs_parameter", "summary", "write_report"]
