@@ -21,25 +21,21 @@ from ._array import Array
 from ._validate import pose, vector
 from .command import Command, StepErrors, StepEvents
 from .errors import InvalidArgumentError, UnknownNameError
-from .geometry.incision import IncisionGeometry
-from .hierarchy.backend import BACKENDS, BackendName, BackendSolution, HierarchyBackend, make_backend
+from .hierarchy.backend import BACKENDS, BackendName, BackendSolution, make_backend
 from .hierarchy.hqp import HardConstraints
 from .hierarchy.projection import Projector
 from .kinematics import Kinematics
 from .limits import Limits
 from .phases import Phase, PhaseMachine
+from .run_stack import PHASE_TASKS, RunStack
 from .scenario import Scenario
-from .stack import PHASE_KEYS, PhaseKey
-from .tasks import ApproachTask, PathFollowingTask, RCMTask, Task, TaskRecord, UCMWallTask, UCMWeight
-from .tasks.registry import BUILTIN_TASKS
+from .stack import PhaseKey
+from .tasks import ApproachTask, PathFollowingTask, RCMTask, Task, TaskRecord, UCMWeight
 
 if TYPE_CHECKING:
     from .robots import Robot
 
 __all__ = ["BACKENDS", "BackendName", "Command", "Controller", "StepErrors"]
-
-#: The UCM regions: the phase keys where the UCM wall is a hard constraint in UCM mode.
-_UCM_KEYS: tuple[PhaseKey, ...] = ("free", "safe", "critical")
 
 
 class Controller:
@@ -79,33 +75,20 @@ class Controller:
         self.scenario = sc = scenario
         self.robot, self.q_start = _robot_for(robot, sc)
         self._data = self.robot.data() if self.robot is not None else None
-        self.tasks = _tasks(sc, self.robot, self.q_start, tasks)
-        rcm = self.tasks["rcm"]
-        assert isinstance(rcm, RCMTask)  # a built-in name: the user's tasks cannot take it
-        self.rcm = rcm
-        self._geometry = self.rcm.geometry_cache
-        for task in self.tasks.values():  # one incision geometry per step for every task reading it
-            if isinstance(task, (RCMTask, UCMWallTask)) and _same_incision(task, self.rcm):
-                task.geometry_cache = self._geometry
-        approach, path_following = self.tasks["approach"], self.tasks["path_following"]
-        assert isinstance(approach, ApproachTask) and isinstance(path_following, PathFollowingTask)
-        self.path_following = path_following
+        self._stack = RunStack(sc, self.backend, self.robot, self.q_start, tasks)
+        #: the run's tasks by name (the user's and the built-ins the stack or the phase logic needs)
+        self.tasks = self._stack.tasks
+        rcm, approach, path_following = (self.tasks[name] for name in PHASE_TASKS)
+        assert isinstance(rcm, RCMTask) and isinstance(approach, ApproachTask)
+        assert isinstance(path_following, PathFollowingTask)  # built-in names: the user's tasks cannot take them
+        self.rcm, self.approach, self.path_following = rcm, approach, path_following
+        self._incision = rcm.state
         self._phases = PhaseMachine(
             sc.mode, approach, path_following, sc.approach_tolerance, sc.angle_tolerance, sc.d_min, sc.d_cri
         )
-        self._weight = UCMWeight(sc.d_min, sc.d_max, sc.ucm_weight)
+        self.ucm_weight = UCMWeight(sc.d_min, sc.d_max, sc.ucm_weight)
         self._limits = Limits(sc, self.robot)
-        on_robot = sc.stack.on_robot if self.robot is not None else ()
-        self._levels = {
-            key: tuple(tuple(self.tasks[n] for n in lv) for lv in (*sc.stack[key], *on_robot)) for key in PHASE_KEYS
-        }
-        wall = ("ucm_wall",) if sc.mode == "ucm" else ()
-        self._hard = {
-            key: tuple(self.tasks[n] for n in (*(wall if key in _UCM_KEYS else ()), *sc.stack.hard.get(key, ())))
-            for key in PHASE_KEYS
-        }
         self._wall = self.tasks.get("ucm_wall") if sc.mode == "ucm" else None
-        _check_stack(self._levels, self._hard, self.backend, self.robot is not None, any(sc.stack.hard.values()))
 
     @property
     def phase(self) -> Phase:
@@ -129,36 +112,44 @@ class Controller:
         """The command for ``state``: the pose ``oMe`` (no robot) or the joint configuration ``q``."""
         k = self._kinematics(state)
         events = StepEvents()
-        g = self._geometry.at(k)
-        records = self._phases.advance(k, g)
-        key, region = self._phases.key(g.d_norm)
+        d_norm, angle = self._incision.distances(k)
+        records = self._phases.advance(k, angle)
+        key, region = self._phases.key(d_norm)
         names: tuple[str, ...] = ()
         if key is None:  # the path's end: stop
             v = np.zeros(k.n)
         else:
-            rows = [self._record(t, k, records).bounds for t in self._hard[key]]
+            rows = [self._record(t, k, records).bounds for t in self._stack.hard[key]]
             hard = self._limits.hard(k, [b for b in rows if b is not None], events)
             solution = self._solve(key, k, records, hard)
             if (
                 key == "safe"
                 and self._wall is not None
-                and self._wall_ahead(self._record(self._wall, k, records), g.d_norm, solution.velocity)
+                and self._wall_ahead(self._record(self._wall, k, records), d_norm, solution.velocity)
             ):
                 key, region = "critical", "critical"  # alignment first for this step
                 solution = self._solve(key, k, records, hard)
                 events.notes.append("wall ahead: alignment first for this step")
-            names = tuple(t.name for level in self._levels[key] for t in level)
+            names = self._stack.names[key]
             self._report(solution, names, records, events)
             v = solution.velocity
         v, twist = self._limits.bounded(v, k.J_e, events)
         return Command(
-            v, twist, k.oMe, self.phase, region, names, events.status, tuple(events.notes), self._errors(g, records)
+            v,
+            twist,
+            k.oMe,
+            self.phase,
+            region,
+            names,
+            events.status,
+            tuple(events.notes),
+            self._errors(d_norm, angle, records),
         )
 
     def _solve(
         self, key: PhaseKey, k: Kinematics, records: dict[str, TaskRecord], hard: HardConstraints
     ) -> BackendSolution:
-        levels = [[self._record(task, k, records) for task in level] for level in self._levels[key]]
+        levels = [[self._record(task, k, records) for task in level] for level in self._stack.levels[key]]
         return self.backend.solve(levels, hard)
 
     def _record(self, task: Task, k: Kinematics, records: dict[str, TaskRecord]) -> TaskRecord:
@@ -203,13 +194,13 @@ class Controller:
         if solution.problem:
             events.add("degraded", f"{self.backend.name}: {solution.problem}")
 
-    def _errors(self, g: IncisionGeometry, records: dict[str, TaskRecord]) -> StepErrors:
+    def _errors(self, d_norm: float, angle: float, records: dict[str, TaskRecord]) -> StepErrors:
         app, pf = records.get("approach"), records.get("path_following")
         e_app = math.nan if app is None else math.hypot(*app.error.tolist())
         d_pf = math.nan if pf is None else math.hypot(*pf.error.tolist())
         inside_ucm = self.scenario.mode == "ucm" and self.phase == "inside"
-        alpha = self._weight(g.d_norm) if inside_ucm else math.nan
-        return StepErrors(g.angle, g.d_norm, d_pf, e_app, alpha, self.path_following.tracker.s)
+        alpha = self.ucm_weight(d_norm) if inside_ucm else math.nan
+        return StepErrors(angle, d_norm, d_pf, e_app, alpha, self.path_following.tracker.s)
 
     def _kinematics(self, state: pin.SE3 | ArrayLike) -> Kinematics:
         if self.robot is None:
@@ -217,65 +208,6 @@ class Controller:
         q = vector("state", state, self.robot.model.nq)
         oMe, J_e = self.robot.kinematics(q, self._data)
         return Kinematics(oMe, q, J_e)
-
-
-def _tasks(
-    sc: Scenario, robot: Robot | None, q_start: Array | None, user: Mapping[str, Task] | None
-) -> dict[str, Task]:
-    """The tasks the run needs by name: the user's, then the built-ins the stack or the phase logic names."""
-    user = dict(user or {})
-    for name, task in user.items():
-        if name in BUILTIN_TASKS:
-            raise InvalidArgumentError(
-                "tasks", f"names other than the built-in ones ({', '.join(BUILTIN_TASKS)})", name
-            )
-        if not isinstance(task, Task):
-            raise InvalidArgumentError(f"tasks[{name!r}]", "a qpucm.Task", task)
-    needed = sc.stack.names() | {"rcm", "approach", "path_following"} | ({"ucm_wall"} if sc.mode == "ucm" else set())
-    out: dict[str, Task] = {}
-    for name in sorted(needed):
-        if name in user:
-            out[name] = user[name]
-        elif name in BUILTIN_TASKS:
-            out[name] = BUILTIN_TASKS[name](sc, robot, q_start)
-        else:
-            raise UnknownNameError("stack", name, sorted({*BUILTIN_TASKS, *user}))
-    return out
-
-
-def _check_stack(
-    levels: Mapping[PhaseKey, tuple[tuple[Task, ...], ...]],
-    hard: Mapping[PhaseKey, tuple[Task, ...]],
-    backend: HierarchyBackend,
-    robot: bool,
-    user_hard: bool,
-) -> None:
-    """What the backend and the run cannot do, refused before any step."""
-    for key, lvs in levels.items():
-        for task in (t for lv in lvs for t in lv):
-            if task.space == "joint" and not robot:
-                raise InvalidArgumentError(
-                    f"stack[{key!r}]", f"twist tasks only without a robot ({task.name!r} is a joint task)", task.name
-                )
-            if not task.has_equality_rows and not backend.solves_inequalities:
-                raise InvalidArgumentError(
-                    f"stack[{key!r}]",
-                    f"tasks with equality rows for the {backend.name} backend "
-                    f"({task.name!r} has inequality rows only; use backend='hqp')",
-                    task.name,
-                )
-    for key, tasks in hard.items():
-        for task in tasks:
-            if not task.has_inequality_rows:
-                raise InvalidArgumentError(f"stack.hard[{key!r}]", "inequality tasks", task.name)
-    if user_hard and not backend.enforces_hard_constraints:
-        raise InvalidArgumentError(
-            "stack.hard", f"no hard task with the {backend.name} backend (it enforces none; use 'hqp')", backend.name
-        )
-
-
-def _same_incision(task: RCMTask | UCMWallTask, rcm: RCMTask) -> bool:
-    return task.tool is rcm.tool and np.array_equal(task.incision.translation, rcm.incision.translation)
 
 
 def _robot_for(robot: str | Robot | None, scenario: Scenario) -> tuple[Robot | None, Array | None]:

@@ -10,7 +10,6 @@ from __future__ import annotations
 import math
 from typing import Literal
 
-from .geometry.incision import IncisionGeometry
 from .kinematics import Kinematics
 from .stack import PhaseKey
 from .tasks import ApproachTask, PathFollowingTask, TaskRecord
@@ -58,14 +57,14 @@ class PhaseMachine:
         self.d_min, self.d_cri = d_min, d_cri
         self.phase: Phase = "outside"
 
-    def advance(self, k: Kinematics, g: IncisionGeometry) -> dict[str, TaskRecord]:
-        """Advance the phase at the state ``k`` (incision geometry ``g``); returns the records it
+    def advance(self, k: Kinematics, angle: float) -> dict[str, TaskRecord]:
+        """Advance the phase at the state ``k`` (RCM angle ``angle`` [rad]); returns the records it
         evaluated on the way (the approach outside, the path following inside, which advances
         the path's progress)."""
         records: dict[str, TaskRecord] = {}
         if self.phase == "outside":
             records["approach"] = rec = self.approach.evaluate(k)
-            if math.hypot(*rec.error.tolist()) < self.approach_tolerance and g.angle < self.angle_tolerance:
+            if math.hypot(*rec.error.tolist()) < self.approach_tolerance and angle < self.angle_tolerance:
                 self.phase = "inside"
         if self.phase == "inside":
             records["path_following"] = rec = self.path_following.evaluate(k)

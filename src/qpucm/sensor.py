@@ -121,5 +121,5 @@ def errors_at(ctrl: object, oMe: pin.SE3) -> StepErrors:
     else:
         d_pf = float(np.linalg.norm(ctrl.path_following.error(oMe)))
     if ctrl.scenario.mode == "ucm" and ctrl.phase == "inside":
-        alpha = ctrl.ucm.weight(g.d_norm)
+        alpha = ctrl.ucm_weight(g.d_norm)
     return StepErrors(g.angle, g.d_norm, d_pf, e_app, alpha, ctrl.path_following.tracker.s)

@@ -1,7 +1,8 @@
 """Where the incision point sits relative to the tool: the shared RCM/UCM geometry.
 
-Computed once per control step from the end-effector pose and read by the RCM
-and UCM tasks (paper eqs 6-39, with docs/design.md errata 1, 2 and 7).
+Computed once per control step from the end-effector pose (by
+:class:`~qpucm.tasks.incision_state.IncisionState`) and read by the RCM and UCM tasks
+(paper eqs 6-39, with docs/design.md errata 1, 2 and 7).
 """
 
 from __future__ import annotations
@@ -13,9 +14,6 @@ import pinocchio as pin
 from numpy.typing import NDArray
 
 from .._jit import kernel
-from ..kinematics import Kinematics
-from .curved_tool import arc_projection
-from .straight_tool import line_projection
 from .tool import Tool, ToolPoint, Vec3
 
 #: below this distance [m] a point is taken to coincide with O_e.
@@ -63,43 +61,15 @@ class IncisionGeometry(NamedTuple):
 
 def incision_geometry(tool: Tool, oMe: pin.SE3, incision_world: Vec3) -> IncisionGeometry:
     """Evaluate the incision geometry for the pose ``oMe`` (incision point in the world [m])."""
+    r = oMe.actInv(incision_world)
+    proj = tool.project(r)
     out = np.empty(14)
-    radius = tool.compiled_arc
-    if radius is None:
-        r = oMe.actInv(incision_world)
-        proj = tool.project(r)
-        _incision_numbers(r, proj.point, proj.tangent, proj.curvature, out)
-    else:  # the tool's projection is a line or an arc: all in one compiled call
-        r, s, point, tangent, curvature = _on_arc(oMe.rotation, oMe.translation, incision_world, radius, out)
-        proj = ToolPoint(s, point, tangent, curvature, 0.0 <= s <= tool.length)
+    _incision_numbers(r, proj.point, proj.tangent, proj.curvature, out)
     r_norm, d_norm, p_norm, den, angle = out[9:14].tolist()
     status = geometry_status(r_norm, proj.s, den)
     return IncisionGeometry(
         r, r_norm, out[0:3], proj, out[3:6], d_norm, out[6:9], p_norm, max(den, MIN_DENOMINATOR), status, angle
     )
-
-
-class GeometryCache:
-    """The incision geometry of the last state asked for: computed once per control step and
-    read by every task of the incision (alignment, UCM level, UCM wall) that shares this cache.
-
-    Args:
-        tool: the tool, in R_e.
-        incision_world: the incision point ``O_r`` in the world (3,) [m].
-    """
-
-    def __init__(self, tool: Tool, incision_world: Vec3) -> None:
-        self.tool = tool
-        self.incision_world = np.array(incision_world, dtype=float)
-        self._k: Kinematics | None = None
-        self._g: IncisionGeometry | None = None
-
-    def at(self, k: Kinematics) -> IncisionGeometry:
-        """The geometry at ``k`` (the same object for the same ``k``)."""
-        if k is not self._k or self._g is None:
-            self._g = incision_geometry(self.tool, k.oMe, self.incision_world)
-            self._k = k
-        return self._g
 
 
 def geometry_status(r_norm: float, s: float, denominator: float) -> str:
@@ -115,24 +85,6 @@ def geometry_status(r_norm: float, s: float, denominator: float) -> str:
     if denominator < NEAR_SINGULAR:
         notes.append(f"near-singular: incision near the tool's axis of curvature (1 - d_rcm C_t = {denominator:.3g})")
     return "; ".join(notes)
-
-
-@kernel
-def _on_arc(
-    R: NDArray[np.float64], p: NDArray[np.float64], incision: Vec3, radius: float, out: NDArray[np.float64]
-) -> tuple[Vec3, float, Vec3, Vec3, Vec3]:
-    """The incision ``r`` in R_e (pose ``(R, p)`` of R_e), its projection on the line (``radius`` 0)
-    or the arc of the tool (:func:`line_projection`, :func:`arc_projection`) and :func:`_incision_numbers`."""
-    d = incision - p
-    r = np.empty(3)
-    for i in range(3):  # R^T d by a loop: a BLAS call costs more at 3 x 3
-        r[i] = R[0, i] * d[0] + R[1, i] * d[1] + R[2, i] * d[2]
-    if radius > 0.0:
-        s, point, tangent, curvature = arc_projection(r, radius)
-    else:
-        s, point, tangent, curvature = line_projection(r)
-    _incision_numbers(r, point, tangent, curvature, out)
-    return r, s, point, tangent, curvature
 
 
 @kernel

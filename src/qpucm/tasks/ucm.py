@@ -8,7 +8,7 @@ from numpy.typing import ArrayLike
 from .._validate import positive
 from ..geometry.tool import Tool
 from ..kinematics import Kinematics
-from .rcm import RCMTask, reduced_alignment_record
+from .rcm import RCMTask
 from .task import TaskRecord
 from .ucm_weight import UCMWeight, WeightKind
 
@@ -46,6 +46,6 @@ class UCMTask(RCMTask):
         self.damping = positive("damping", damping)
 
     def evaluate(self, k: Kinematics) -> TaskRecord:
-        g = self.geometry_cache.at(k)
-        J, e2 = reduced_alignment_record(g)
-        return TaskRecord(self.name, e2, J, -self.lam * e2, self.damping, self.weight(g.d_norm), None, g.status)
+        J, e2, status = self.state.alignment(k)
+        d_norm, _ = self.state.distances(k)
+        return TaskRecord(self.name, e2, J, -self.lam * e2, self.damping, self.weight(d_norm), None, status)

@@ -8,11 +8,10 @@ from numpy.typing import ArrayLike
 
 from .._array import Array
 from .._validate import non_negative, positive
-from ..geometry import vec3
-from ..geometry.incision import COINCIDENT, GeometryCache, IncisionGeometry
 from ..geometry.tool import Tool
 from ..kinematics import Kinematics
 from .incision_point import as_incision_frame
+from .incision_state import IncisionState
 from .task import Bounds, Task, TaskRecord
 
 
@@ -52,31 +51,22 @@ class UCMWallTask(Task):
         self.d_cri = positive("d_cri", d_cri)
         self.bound_gain = non_negative("bound_gain", bound_gain)
         self.margin = non_negative("margin", margin)
-        #: the incision geometry of the current state (shared with the alignment by the controller)
-        self.geometry_cache = GeometryCache(tool, self.incision.translation)
+        #: the incision's rows at the current state (the controller shares the alignment's)
+        self.state = IncisionState(tool, self.incision.translation)
         self._lower = np.array([-np.inf])
         self._no_rows = np.zeros((0, 6))
         self._nothing = np.zeros(0)
 
     def distance(self, oMe: pin.SE3) -> float:
         """``||d_rcm||`` [m] at ``oMe``."""
-        return self.geometry_cache.at(Kinematics(oMe)).d_norm
+        return self.state.wall(Kinematics(oMe))[0]
 
     def distance_jacobian(self, oMe: pin.SE3) -> Array:
         """``d ||d_rcm|| / dt = distance_jacobian @ v_e`` (6,)."""
-        return distance_row(self.geometry_cache.at(Kinematics(oMe)))
+        return self.state.wall(Kinematics(oMe))[1]
 
     def evaluate(self, k: Kinematics) -> TaskRecord:
-        g = self.geometry_cache.at(k)
-        upper = np.array([self.bound_gain * (self.d_cri - self.margin - g.d_norm)])
-        bounds = Bounds(distance_row(g)[None, :], self._lower, upper)
-        return TaskRecord(self.name, np.array([g.d_norm]), self._no_rows, self._nothing, bounds=bounds, status=g.status)
-
-
-def distance_row(g: IncisionGeometry) -> Array:
-    """``n^T A`` (6,): the rate of ``||d_rcm||`` per unit twist in R_e (zero on the centre line,
-    where the norm is not differentiable)."""
-    if g.d_norm < COINCIDENT:
-        return np.zeros(6)
-    n = vec3.scaled(vec3.of(g.d), 1.0 / g.d_norm)
-    return np.array((-n[0], -n[1], -n[2], *vec3.cross(n, vec3.of(g.r))))
+        d_norm, row, status = self.state.wall(k)
+        upper = np.array([self.bound_gain * (self.d_cri - self.margin - d_norm)])
+        bounds = Bounds(row[None, :], self._lower, upper)
+        return TaskRecord(self.name, np.array([d_norm]), self._no_rows, self._nothing, bounds=bounds, status=status)

@@ -1,0 +1,75 @@
+"""The rows of the incision tasks, compiled: the alignment (eq 13 with errata 1 and 2, and its two
+well-posed rows) and the rate of ``||d_rcm||`` (the UCM wall). Read by :mod:`.incision_state`,
+:class:`~qpucm.RCMTask`, :class:`~qpucm.UCMTask` and :class:`~qpucm.UCMWallTask`."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .._array import Array
+from .._jit import kernel
+from ..geometry.incision import COINCIDENT
+
+
+@kernel
+def _cross(a: Array, b: Array) -> Array:
+    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
+
+
+@kernel
+def _alignment_rows(
+    u: Array, up: Array, r: Array, k: Array, kappa: Array, r_norm: float, p_norm: float, den: float, basis: Array
+) -> Array:
+    """Rows ``b^T L_ercm`` in closed form.
+
+    With ``A = -(I, -[V_er]x)`` and ``V_er = ||V_er|| u_er``, ``L_uer = (-(I - u_er u_er^T) / ||V_er||, [u_er]x)``
+    and ``k_t^T A = (-k_t, k_t x V_er)``; writing ``L_uet' = w (k_t^T A) / (1 - d . kappa)``
+    (``w = (k_t - (u_et'.k_t) u_et') / ||V_et'||``, or ``kappa / 2`` at ``O_e``), row ``b`` of
+    ``[u_et']x L_uer - [u_er]x L_uet'`` is, with ``c = b x u_et'`` and ``g = b . (u_er x w) / (1 - d . kappa)``::
+
+        ( -(c - (c . u_er) u_er) / ||V_er|| + g k_t ,   c x u_er - g k_t x V_er )
+    """
+    if p_norm < COINCIDENT:
+        w = 0.5 * kappa
+    else:
+        w = (k - np.dot(up, k) * up) / p_norm
+    m = _cross(u, w) / den
+    kr = _cross(k, r)
+    rows = np.zeros((basis.shape[0], 6))
+    for i in range(basis.shape[0]):
+        b = basis[i]
+        c = _cross(b, up)
+        gb = np.dot(b, m)
+        rows[i, :3] = gb * k - (c - np.dot(c, u) * u) / r_norm
+        rows[i, 3:] = _cross(c, u) - gb * kr
+    return rows
+
+
+@kernel
+def _reduced_record(
+    u: Array, up: Array, r: Array, k: Array, kappa: Array, r_norm: float, p_norm: float, den: float
+) -> tuple[Array, Array]:
+    """``(B^T L_ercm, B^T e_rcm)`` with ``B = (b1, b2 = u x b1)`` normal to ``u_er``; ``b1`` is the
+    coordinate axis least aligned with ``u_er``, made normal to it (as :func:`orthonormal_complement`)."""
+    i = int(np.argmin(np.abs(u)))
+    b1 = -u[i] * u
+    b1[i] += 1.0
+    b1 /= np.sqrt(np.dot(b1, b1))
+    basis = np.empty((2, 3))
+    basis[0] = b1
+    basis[1] = _cross(u, b1)
+    e = _cross(up, u)
+    return _alignment_rows(u, up, r, k, kappa, r_norm, p_norm, den, basis), basis @ e
+
+
+@kernel
+def _distance_row(d: Array, d_norm: float, r: Array, out: Array) -> None:
+    """Writes ``n^T A`` (6,) to ``out``: the rate of ``||d_rcm||`` per unit twist in R_e, with
+    ``n = d_rcm / ||d_rcm||`` and ``A = -(I, -[V_er]x)`` (zero on the centre line, where the norm
+    is not differentiable)."""
+    if d_norm < COINCIDENT:
+        out[:] = 0.0
+        return
+    n = d / d_norm
+    out[0], out[1], out[2] = -n[0], -n[1], -n[2]
+    out[3], out[4], out[5] = n[1] * r[2] - n[2] * r[1], n[2] * r[0] - n[0] * r[2], n[0] * r[1] - n[1] * r[0]

@@ -1,0 +1,135 @@
+"""What the incision tasks read at one state, evaluated once per state in one compiled call.
+
+The alignment (:class:`~qpucm.RCMTask`), the UCM level (:class:`~qpucm.UCMTask`) and the UCM wall
+(:class:`~qpucm.UCMWallTask`) all start from the incision geometry (the incision in R_e, its
+projection on the tool, ``d_rcm``, ...). :class:`IncisionState` computes it with the alignment's two
+rows and the wall row for the last state asked for, into one buffer, so that the tasks sharing it
+(the controller shares the alignment's) cost one evaluation per control step.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .._array import Array
+from .._jit import kernel
+from ..geometry.curved_tool import arc_projection
+from ..geometry.incision import (
+    COINCIDENT,
+    MIN_DENOMINATOR,
+    IncisionGeometry,
+    _incision_numbers,
+    geometry_status,
+)
+from ..geometry.straight_tool import line_projection
+from ..geometry.tool import Tool, ToolPoint
+from ..kinematics import Kinematics
+from .incision_rows import _distance_row, _reduced_record
+
+# the buffer's slots: _incision_numbers' 14 first, then the rest
+U_ER, D, U_ET = 0, 3, 6  # u_er, d_rcm, u_et' (3 each)
+R_NORM, D_NORM, P_NORM, DENOMINATOR, ANGLE = 9, 10, 11, 12, 13  # ||V_er||, ||d_rcm||, ||V_et'||, 1 - d.kappa, angle
+R = 14  # the incision in R_e (3)
+S, POINT, TANGENT, CURVATURE = 17, 18, 21, 24  # the projection: arc length, point, tangent, curvature (3 each)
+ROWS, ALIGNMENT, ALIGNMENT_E = 27, 28, 40  # row count (0 or 2), B^T L_ercm (2 x 6), B^T e_rcm (2)
+WALL = 42  # d ||d_rcm|| / dt per unit twist (6)
+SIZE = 48
+
+
+class IncisionState:
+    """The incision's geometry and rows at the last state asked for (units: [m], in R_e).
+
+    Args:
+        tool: the tool, in R_e.
+        incision_world: the incision point ``O_r`` in the world (3,) [m].
+    """
+
+    def __init__(self, tool: Tool, incision_world: Array) -> None:
+        self.tool = tool
+        self.incision_world = np.array(incision_world, dtype=float)
+        self._k: Kinematics | None = None
+        self._out = np.zeros(SIZE)
+        self._geometry: IncisionGeometry | None = None
+        self._status = "ok"
+
+    def _update(self, k: Kinematics) -> Array:
+        if k is not self._k:
+            out, radius = self._out, self.tool.compiled_arc
+            if radius is None:
+                r = k.oMe.actInv(self.incision_world)
+                proj = self.tool.project(r)
+                _incision_rest(r, proj.s, proj.point, proj.tangent, proj.curvature, out)
+            else:  # the tool's projection is a line or an arc: all in one compiled call
+                _incision_state(k.oMe.rotation, k.oMe.translation, self.incision_world, radius, out)
+            self._status = geometry_status(out[R_NORM], out[S], out[DENOMINATOR])
+            self._geometry = None
+            self._k = k
+        return self._out
+
+    def geometry(self, k: Kinematics) -> IncisionGeometry:
+        """The :class:`~qpucm.geometry.incision.IncisionGeometry` at ``k``."""
+        out = self._update(k)
+        if self._geometry is None:
+            s = float(out[S])
+            proj = ToolPoint(
+                s, out[POINT : POINT + 3].copy(), out[TANGENT : TANGENT + 3].copy(),
+                out[CURVATURE : CURVATURE + 3].copy(), 0.0 <= s <= self.tool.length,
+            )  # fmt: skip
+            r_norm, d_norm, p_norm, den, angle = out[R_NORM : ANGLE + 1].tolist()
+            self._geometry = IncisionGeometry(
+                out[R : R + 3].copy(), r_norm, out[U_ER : U_ER + 3].copy(), proj, out[D : D + 3].copy(), d_norm,
+                out[U_ET : U_ET + 3].copy(), p_norm, max(den, MIN_DENOMINATOR), self._status, angle,
+            )  # fmt: skip
+        return self._geometry
+
+    def distances(self, k: Kinematics) -> tuple[float, float]:
+        """``(||d_rcm|| [m], RCM angle [rad])`` at ``k``."""
+        out = self._update(k)
+        return float(out[D_NORM]), float(out[ANGLE])
+
+    def alignment(self, k: Kinematics) -> tuple[Array, Array, str]:
+        """``(B^T L_ercm (m, 6), B^T e_rcm (m,), status)`` at ``k``: the alignment's well-posed rows
+        (``m = 2``, or 0 when the incision is at ``O_e``; see :func:`~qpucm.tasks.rcm.reduced_alignment_record`)."""
+        out = self._update(k)
+        m = int(out[ROWS])
+        J = out[ALIGNMENT : ALIGNMENT + 6 * m].reshape(m, 6).copy()
+        return J, out[ALIGNMENT_E : ALIGNMENT_E + m].copy(), self._status
+
+    def wall(self, k: Kinematics) -> tuple[float, Array, str]:
+        """``(||d_rcm|| [m], its rate per unit twist (6,), status)`` at ``k``."""
+        out = self._update(k)
+        return float(out[D_NORM]), out[WALL : WALL + 6].copy(), self._status
+
+
+@kernel
+def _incision_state(R_e: Array, p_e: Array, incision: Array, radius: float, out: Array) -> None:
+    """The buffer at the pose ``(R_e, p_e)`` of R_e for a tool whose projection is the line
+    (``radius`` 0) or the arc of ``radius`` (:func:`line_projection`, :func:`arc_projection`)."""
+    d = incision - p_e
+    r = np.empty(3)
+    for i in range(3):  # R^T d by a loop: a BLAS call costs more at 3 x 3
+        r[i] = R_e[0, i] * d[0] + R_e[1, i] * d[1] + R_e[2, i] * d[2]
+    if radius > 0.0:
+        s, point, tangent, curvature = arc_projection(r, radius)
+    else:
+        s, point, tangent, curvature = line_projection(r)
+    _incision_rest(r, s, point, tangent, curvature, out)
+
+
+@kernel
+def _incision_rest(r: Array, s: float, point: Array, tangent: Array, curvature: Array, out: Array) -> None:
+    """The buffer from the incision ``r`` in R_e and its projection on the tool."""
+    _incision_numbers(r, point, tangent, curvature, out)
+    out[R : R + 3], out[S] = r, s
+    out[POINT : POINT + 3], out[TANGENT : TANGENT + 3], out[CURVATURE : CURVATURE + 3] = point, tangent, curvature
+    r_norm = out[R_NORM]
+    out[ROWS] = 0.0
+    if r_norm >= COINCIDENT:
+        den = max(out[DENOMINATOR], MIN_DENOMINATOR)
+        rows, e2 = _reduced_record(
+            out[U_ER : U_ER + 3].copy(), out[U_ET : U_ET + 3].copy(), r, tangent, curvature, r_norm, out[P_NORM], den
+        )
+        out[ROWS] = 2.0
+        out[ALIGNMENT : ALIGNMENT + 12] = rows.ravel()
+        out[ALIGNMENT_E : ALIGNMENT_E + 2] = e2
+    _distance_row(out[D : D + 3].copy(), out[D_NORM], r, out[WALL : WALL + 6])
