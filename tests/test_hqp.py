@@ -227,14 +227,7 @@ def test_the_direct_daqp_path_gives_the_full_paths_answer() -> None:
         G = rng.normal(size=(2, n))
         hard = HardConstraints(np.full(n, -1.0), np.full(n, 1.0), G, np.full(2, 0.8), np.full(2, -0.8))
         res = full.solve(levels, hard)
-        x = direct.solve(
-            n,
-            [lv.J for lv in levels],
-            [lv.target for lv in levels],
-            [lv.weight for lv in levels],
-            [lv.damping for lv in levels],
-            (hard.lower, hard.upper, G, hard.g_lower, hard.g_upper),
-        )
+        x = direct.solve(n, levels, (hard.lower, hard.upper, G, hard.g_lower, hard.g_upper))
         if res.status != "ok":  # DAQP failed on the same first attempt: the direct path hands over
             assert x is None, res.message
             failed += 1
@@ -339,7 +332,7 @@ def test_daqp_hierarchical_names_the_level_that_failed(monkeypatch: pytest.Monke
     hard = HardConstraints(np.full(6, -100.0), np.full(6, 100.0))
     real: Callable[..., tuple[int, np.ndarray | None]] = qp_daqp.Workspace.solve
 
-    def failing(self: qp_daqp.Workspace, stack: qp_daqp.Stack) -> tuple[int, np.ndarray | None]:
+    def failing(self: qp_daqp.Workspace, stack: qp_daqp.DaqpProblem) -> tuple[int, np.ndarray | None]:
         flag, x = real(self, stack)
         return (qp_daqp.LEVEL_FAILED, x) if len(stack.break_points) > 2 else (flag, x)  # two task levels or more
 

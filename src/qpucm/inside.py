@@ -32,7 +32,8 @@ from .geometry.straight_tool import StraightTool, line_projection
 from .hierarchy.hqp import SCALE_SPREAD, ExplicitBounds, _column_scale_kernel
 from .hierarchy.linalg import Damping, matmul, matvec
 from .hierarchy.projection import MIN_WEIGHT, LevelReport, _hierarchy_kernel
-from .hierarchy.qp_daqp import Stack, _assemble
+from .hierarchy.qp_daqp import DaqpProblem as Stack
+from .hierarchy.qp_daqp import _assemble
 from .tasks import Bounds, PathFollowingTask, RCMTask, TaskRecord, UCMTask
 from .tasks.path_following import _path_following_step
 from .tasks.rcm import _reduced_record

@@ -13,7 +13,8 @@ from ..errors import InvalidArgumentError
 from ..tasks.task import Array, TaskRecord
 from .hqp import SOLVERS, ExplicitBounds, HardConstraints, HierarchicalQP, Level
 from .projection import MIN_WEIGHT, LevelReport, ProjectionHierarchy, Projector
-from .qp_daqp import DirectSolve, Stack
+from .qp_daqp import DaqpProblem as Stack
+from .qp_daqp import DirectSolve
 
 Backend = Literal["projection", "hqp"]
 BACKENDS: tuple[Backend, ...] = ("projection", "hqp")

@@ -4,20 +4,34 @@ The problem, over ``n`` variables ``x`` (an end-effector twist or joint velociti
 
 - hard constraints above every level: ``lower <= x <= upper`` and
   ``g_lower <= G x <= g_upper``;
-- levels ``k = 1..K`` in priority order. Level ``k`` solves::
+- levels ``k = 1..K`` in priority order, each with equality rows ``J_k x = t_k`` and
+  inequality rows ``l_k <= G_k x <= u_k`` (either part may be empty). Level ``k`` solves::
 
-      x_k* = argmin  w_k^2 ||J_k x - t_k||^2 + mu_k^2 ||x||^2
-             over x meeting the hard constraints and J_i x = J_i x_i*  (i < k)
+      x_k* = argmin  w_k^2 ||J_k x - t_k||^2 + mu_k^2 ||x||^2 + w_k^2 ||s||^2
+             s.t.    l_k <= G_k x + s <= u_k          (s: the rows' violation, free sign)
+             over x meeting the hard constraints and, for every level i < k,
+                 J_i x = J_i x_i*                                          (equality rows)
+                 min(l_i, G_i x_i*) <= G_i x <= max(u_i, G_i x_i*)        (inequality rows)
 
-  i.e. a lower level never changes what a higher one achieved. A level of weight 0
-  is skipped;
+  i.e. a lower level never changes what a higher one achieved: an inequality row the
+  level met stays within its bounds, one it violated may not get worse (``||s||^2`` is
+  the squared distance of ``G_k x`` to its box, so ``s`` is the violation). A level of
+  weight 0, or with no rows of either kind, is skipped. With no inequality rows this is
+  the least-squares hierarchy of equality tasks;
 - a last regularisation level ``min ||x||^2`` over what is left, so the solution is
   unique.
 
+For an undamped level the rule for the levels below is the level's optimal set itself:
+the optimal ``J x`` and ``s`` are unique (the objective is strictly convex in them), so
+a point keeping ``J x = J x*`` and no row worse than at ``x*`` is optimal too, and a
+violated row is then met exactly at ``G_i x = G_i x*`` (it cannot improve either). A
+damped level's optimum is a single point, and the rule is the definition: the levels
+below may reduce a violation it accepted in exchange for a smaller ``||x||``.
+
 Relation with the projection hierarchy (:class:`~qpucm.hierarchy.ProjectionHierarchy`,
-``projector="exact"``): with no hard constraint active, ``x_{k-1}*`` lies in the row
-space of the levels above and the step ``z = x - x_{k-1}*`` in their null space, so
-``w^2 ||J x - t||^2 + mu^2 ||x||^2 = w^2 (||J z - b||^2 + (mu/w)^2 ||z||^2) + const``
+``projector="exact"``; equality rows only): with no hard constraint active, ``x_{k-1}*``
+lies in the row space of the levels above and the step ``z = x - x_{k-1}*`` in their null
+space, so ``w^2 ||J x - t||^2 + mu^2 ||x||^2 = w^2 (||J z - b||^2 + (mu/w)^2 ||z||^2) + const``
 with ``b = t - J x_{k-1}*``: the damped step of the projection form. Both definitions
 therefore agree when damping is used (if at all) on the last level only, and also for a
 level damped near a singularity above others (the projection then passes down the
@@ -38,7 +52,7 @@ import importlib
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
-from functools import cached_property
+from functools import cache, cached_property
 from types import ModuleType
 from typing import Literal, NamedTuple, Protocol
 
@@ -48,10 +62,10 @@ from numpy.typing import ArrayLike, NDArray
 from .._jit import kernel
 from .._validate import choice, finite_float
 from ..errors import InvalidArgumentError
+from ..tasks.task import Array
 from .linalg import jacobi_svd, matmul
 
-Array = NDArray[np.float64]
-Status = Literal["ok", "infeasible", "failed"]
+QPStatus = Literal["ok", "infeasible", "failed"]
 #: The hard constraints as ``(lower, upper, G, g_lower, g_upper)``, every bound explicit (``+-inf``
 #: where there is none): what the compiled checks and DAQP's direct path read.
 ExplicitBounds = tuple[Array, Array, Array, Array, Array]
@@ -71,14 +85,20 @@ fraction of the level's norm are treated as dependent on them."""
 
 @dataclass(frozen=True, eq=False)
 class Level:
-    """One priority level, the equality task ``w J x = w target`` (least squares).
+    """One priority level: the equality rows ``w J x = w target`` (least squares) and the
+    inequality rows ``lower <= G x <= upper`` (least violation), both soft at this level.
 
     Attributes:
         name: the task's name (used in messages).
-        J: ``(m, n)`` rows of the task (``m`` may be 0).
+        J: ``(m, n)`` equality rows (``m`` may be 0: an inequality-only level).
         target: ``(m,)``.
         weight: ``w`` in [0, 1]; 0 skips the level.
-        damping: ``mu >= 0``; the level minimises ``w^2 ||J x - t||^2 + mu^2 ||x||^2``.
+        damping: ``mu >= 0``; the level minimises
+            ``w^2 ||J x - t||^2 + mu^2 ||x||^2 + w^2 ||s||^2`` with ``s`` the violation of
+            its inequality rows (see :mod:`.hqp`).
+        G: ``(k, n)`` inequality rows, finite; ``(0, n)`` when none were given.
+        lower, upper: ``(k,)`` their bounds, without NaN (``+-inf`` where a side is open,
+            ``-inf`` / ``+inf`` when not given), ``lower <= upper``.
     """
 
     name: str
@@ -86,39 +106,101 @@ class Level:
     target: Array
     weight: float = 1.0
     damping: float = 0.0
+    G: Array | None = None
+    lower: Array | None = None
+    upper: Array | None = None
 
     def __post_init__(self) -> None:
-        J = _finite_matrix(f"level {self.name!r}: J", self.J)
-        target = _finite_vector(f"level {self.name!r}: target", self.target, J.shape[0])
-        weight = finite_float(f"level {self.name!r}: weight", self.weight)
-        damping = finite_float(f"level {self.name!r}: damping", self.damping)
+        label = f"level {self.name!r}"
+        J = _finite_matrix(f"{label}: J", self.J)
+        target = _finite_vector(f"{label}: target", self.target, J.shape[0])
+        weight = finite_float(f"{label}: weight", self.weight)
+        damping = finite_float(f"{label}: damping", self.damping)
         if not 0.0 <= weight <= 1.0:
-            raise InvalidArgumentError(f"level {self.name!r}: weight", "a number in [0, 1]", self.weight)
+            raise InvalidArgumentError(f"{label}: weight", "a number in [0, 1]", self.weight)
         if damping < 0.0:
-            raise InvalidArgumentError(f"level {self.name!r}: damping", "a number >= 0", self.damping)
-        object.__setattr__(self, "J", J)
-        object.__setattr__(self, "target", target)
-        object.__setattr__(self, "weight", weight)
-        object.__setattr__(self, "damping", damping)
+            raise InvalidArgumentError(f"{label}: damping", "a number >= 0", self.damping)
+        n = J.shape[1]
+        if self.G is None:
+            if self.lower is not None or self.upper is not None:
+                raise InvalidArgumentError(f"{label}: G", "a (k, n) matrix when lower or upper is given", None)
+            G, lower, upper = no_rows(n)
+        else:
+            G = _finite_matrix(f"{label}: G", self.G)
+            if G.shape[1] != n:
+                raise InvalidArgumentError(f"{label}: G", f"{n} columns (as J)", G.shape)
+            k = G.shape[0]
+            lower = _filled(f"{label}: lower", _optional_bound(f"{label}: lower", self.lower), k, -np.inf)
+            upper = _filled(f"{label}: upper", _optional_bound(f"{label}: upper", self.upper), k, np.inf)
+            bad = np.flatnonzero(lower > upper)
+            if bad.size:
+                i = int(bad[0])
+                raise InvalidArgumentError(f"{label}: lower", f"<= upper ({upper[i]:.6g}) on row {i}", lower[i])
+        for name, value in (("J", J), ("target", target), ("weight", weight), ("damping", damping)):
+            object.__setattr__(self, name, value)
+        for name, value in (("G", G), ("lower", lower), ("upper", upper)):
+            object.__setattr__(self, name, value)
 
     @classmethod
-    def checked_by_caller(cls, name: str, J: Array, target: Array, weight: float, damping: float) -> Level:
+    def checked_by_caller(
+        cls,
+        name: str,
+        J: Array,
+        target: Array,
+        weight: float,
+        damping: float,
+        G: Array | None = None,
+        lower: Array | None = None,
+        upper: Array | None = None,
+    ) -> Level:
         """A level from values the caller produced and checked itself (the controller's own
-        task records, at every step): float arrays of matching shapes, finite, weight in [0, 1],
-        damping >= 0. Skips the copies and checks of the constructor."""
+        task records, at every step): float arrays of matching shapes, ``J`` and ``G`` finite,
+        bounds without NaN and ``lower <= upper``, weight in [0, 1], damping >= 0; ``G`` None
+        (no inequality rows; then also ``lower`` and ``upper``); an absent bound is open. Skips the
+        copies and checks of the constructor."""
+        if G is None:
+            G, lower, upper = no_rows(J.shape[1])
+        else:
+            lower = np.full(G.shape[0], -np.inf) if lower is None else lower
+            upper = np.full(G.shape[0], np.inf) if upper is None else upper
         level = object.__new__(cls)
-        level.__dict__.update(name=name, J=J, target=target, weight=weight, damping=damping)  # frozen: no setattr
+        # frozen: no setattr
+        level.__dict__.update(
+            name=name, J=J, target=target, weight=weight, damping=damping, G=G, lower=lower, upper=upper
+        )
         return level
 
     @property
     def skipped(self) -> bool:
-        """True if the level has weight 0 or no rows: it does not take part."""
-        return self.weight <= 0.0 or self.J.shape[0] == 0
+        """True if the level has weight 0 or no rows (of either kind): it does not take part."""
+        return self.weight <= 0.0 or self.J.shape[0] + self.inequalities.shape[0] == 0
+
+    @property
+    def inequalities(self) -> Array:
+        """``G`` as an array (``(0, n)`` without inequality rows); for the type checker."""
+        G = self.G
+        assert G is not None  # both constructors set it
+        return G
+
+    @property
+    def bounds(self) -> tuple[Array, Array]:
+        """``(lower, upper)`` of the inequality rows, as arrays."""
+        lower, upper = self.lower, self.upper
+        assert lower is not None and upper is not None  # both constructors set them
+        return lower, upper
 
     @property
     def ratio(self) -> float:
         """``mu / w``: the damping of the unweighted level (the projection form's); 0 if skipped."""
         return self.damping / self.weight if self.weight > 0.0 else 0.0
+
+
+@cache
+def no_rows(n: int) -> tuple[Array, Array, Array]:
+    """``(G, lower, upper)`` of a level without inequality rows over ``n`` variables: shared empty
+    arrays (the hot path makes one level per task per step; writable, so that compiled code
+    sees the same array type as for other levels)."""
+    return np.zeros((0, n)), np.zeros(0), np.zeros(0)
 
 
 @dataclass(frozen=True, eq=False)
@@ -179,7 +261,7 @@ class HQPResult(NamedTuple):
     """
 
     x: Array
-    status: Status
+    status: QPStatus
     message: str
     levels_solved: int
 
@@ -213,6 +295,8 @@ class HQPProblem:
         for level in levels:
             if level.J.shape[1] != n:
                 raise InvalidArgumentError(f"level {level.name!r}: J", f"{n} columns", level.J.shape)
+            if level.inequalities.shape[1] != n:
+                raise InvalidArgumentError(f"level {level.name!r}: G", f"{n} columns", level.inequalities.shape)
         G = np.zeros((0, n)) if hard.G is None else hard.G
         if G.shape[1] != n:
             raise InvalidArgumentError("G", f"{n} columns", G.shape)
@@ -248,12 +332,11 @@ class HQPProblem:
     @cached_property
     def scale(self) -> Array:
         """:func:`column_scale` of this problem (computed once)."""
-        active = [lv.J for lv in self.levels if not lv.skipped]
-        return scale_of(active, self.n)
+        return scale_of([lv for lv in self.levels if not lv.skipped], self.n)
 
 
-class Backend(Protocol):
-    """A solver path: turns a validated problem into a result."""
+class SolverPath(Protocol):
+    """A solver path (:data:`SOLVERS`): turns a validated problem into a result."""
 
     name: str
 
@@ -283,7 +366,7 @@ class HierarchicalQP:
 
     def __init__(self, solver: str = "daqp-hierarchical") -> None:
         self.solver = choice("solver", solver, SOLVERS)
-        self._backend = _make_backend(self.solver)
+        self._path = _make_solver_path(self.solver)
 
     def solve(self, levels: Sequence[Level], hard: HardConstraints | None = None) -> HQPResult:
         """The lexicographic solution of ``levels`` (highest priority first) under ``hard``.
@@ -292,7 +375,7 @@ class HierarchicalQP:
         inconsistent shapes.
         """
         problem = HQPProblem.build(levels, hard)
-        result = self._backend.solve(problem)
+        result = self._path.solve(problem)
         return _checked(result, problem, self.solver)
 
 
@@ -306,7 +389,7 @@ def require(module: str, package: str, solver: str) -> ModuleType:
         ) from None
 
 
-def failure(problem: HQPProblem, x: Array, status: Status, message: str, solved: int) -> HQPResult:
+def failure(problem: HQPProblem, x: Array, status: QPStatus, message: str, solved: int) -> HQPResult:
     """A failed result: ``x`` (finite) as the last solved point, and why."""
     if problem.contradiction():
         status = "infeasible"
@@ -363,30 +446,88 @@ def column_scale(problem: HQPProblem) -> Array:
     the small-lever directions (1.3e-6 relative off on the RCM/path stack, 8e-8 in
     ``y``), as did ProxQP's and OSQP's ``eps_abs`` (1e-5). Scaling the variables
     changes none of the definition: bounds, rows, and the ``||x||^2`` of the damping
-    and minimum-norm terms are all written in ``y``.
+    and minimum-norm terms are all written in ``y``. A level's rows are its equality
+    and its inequality rows together.
     """
     return problem.scale
 
 
-def scale_of(Js: list[Array], n: int) -> Array:
-    """:func:`column_scale` of the levels ``Js`` (each (m, n), all taking part)."""
-    if not Js:
+def scale_of(levels: Sequence[Level], n: int) -> Array:
+    """:func:`column_scale` of ``levels`` (all taking part) over ``n`` variables."""
+    if not levels:
         return np.ones(n)
-    return np.asarray(_column_scale_kernel(tuple(Js), SCALE_SPREAD))
+    G, _, _, ends = stacked_inequalities(levels, n)
+    return np.asarray(_level_scale_kernel(tuple(lv.J for lv in levels), G, ends, SCALE_SPREAD))
+
+
+def stacked_inequalities(levels: Sequence[Level], n: int) -> tuple[Array, Array, Array, NDArray[np.int64]]:
+    """The inequality rows of ``levels`` stacked: ``(G, lower, upper, ends)``, level ``i``'s rows
+    ``ends[i]:ends[i + 1]`` (the form the compiled kernels read)."""
+    counts = [lv.inequalities.shape[0] for lv in levels]
+    if not any(counts):
+        G, lower, upper = no_rows(n)
+        return G, lower, upper, no_ends(len(levels))
+    bounds = [lv.bounds for lv in levels]
+    return (
+        np.concatenate([lv.inequalities for lv in levels]),
+        np.concatenate([lo for lo, _ in bounds]),
+        np.concatenate([up for _, up in bounds]),
+        np.concatenate(([0], np.cumsum(counts))).astype(np.int64),
+    )
+
+
+@cache
+def no_ends(count: int) -> NDArray[np.int64]:
+    """The ``ends`` of :func:`stacked_inequalities` for ``count`` levels without inequality rows
+    (shared: never written)."""
+    return np.zeros(count + 1, np.int64)
 
 
 @kernel
 def _column_scale_kernel(Js: tuple[Array, ...], spread: float) -> Array:
-    """:func:`column_scale` of the levels ``Js``."""
-    n = Js[0].shape[1]
-    sq = np.zeros(n)
+    """:func:`column_scale` of the levels ``Js`` (equality rows only)."""
+    sq = np.zeros(Js[0].shape[1])
     for lv in range(len(Js)):
         J = Js[lv]
-        total = np.sum(J * J)
-        w = 1.0 / max(total, 1e-300)
-        for i in range(J.shape[0]):
-            for j in range(n):
-                sq[j] += w * J[i, j] * J[i, j]
+        _add_squares(sq, J, 1.0 / max(np.sum(J * J), 1e-300))
+    return _equilibrated(sq, spread)
+
+
+@kernel
+def _level_scale_kernel(Js: tuple[Array, ...], G: Array, ends: NDArray[np.int64], spread: float) -> Array:
+    """:func:`column_scale` of the levels ``Js`` with their inequality rows ``G[ends[i]:ends[i + 1]]``
+    (:func:`stacked_inequalities`); without inequality rows, :func:`_column_scale_kernel`."""
+    sq = np.zeros(Js[0].shape[1])
+    for lv in range(len(Js)):
+        J, Gl = Js[lv], G[ends[lv] : ends[lv + 1]]
+        w = 1.0 / max(_sum_squares(J) + _sum_squares(Gl), 1e-300)
+        _add_squares(sq, J, w)
+        _add_squares(sq, Gl, w)
+    return _equilibrated(sq, spread)
+
+
+@kernel
+def _sum_squares(M: Array) -> float:
+    """``sum M^2`` (as ``np.sum(M * M)``, without the temporary)."""
+    total = 0.0
+    for i in range(M.shape[0]):
+        for j in range(M.shape[1]):
+            total += M[i, j] * M[i, j]
+    return total
+
+
+@kernel
+def _add_squares(sq: Array, M: Array, w: float) -> None:
+    """``sq[j] += w * sum_i M[i, j]^2``: one level's normalised column norms, squared."""
+    for i in range(M.shape[0]):
+        for j in range(M.shape[1]):
+            sq[j] += w * M[i, j] * M[i, j]
+
+
+@kernel
+def _equilibrated(sq: Array, spread: float) -> Array:
+    """``S`` from the squared column norms ``sq`` of the stacked normalised levels."""
+    n = sq.shape[0]
     norms = np.sqrt(sq)
     top = norms.max() if n else 0.0
     if top == 0.0:
@@ -426,7 +567,7 @@ def _violation_kernel(x: Array, lower: Array, upper: Array, G: Array, g_lower: A
     return worst
 
 
-def _make_backend(solver: str) -> Backend:
+def _make_solver_path(solver: str) -> SolverPath:
     if solver == "daqp-hierarchical":
         from .qp_daqp import DaqpHierarchical
 
@@ -474,6 +615,10 @@ def _finite_vector(name: str, value: ArrayLike, size: int) -> Array:
     if a.shape != (size,) or not np.all(np.isfinite(a)):
         raise InvalidArgumentError(name, f"a finite array of shape ({size},)", value)
     return a
+
+
+def _optional_bound(name: str, value: ArrayLike | None) -> Array | None:
+    return None if value is None else _bound_vector(name, value)
 
 
 def _bound_vector(name: str, value: ArrayLike) -> Array:

@@ -17,7 +17,7 @@ from typing import TYPE_CHECKING, Any, Protocol
 import numpy as np
 
 from .._jit import kernel
-from .hqp import Array, Status, require
+from .hqp import Array, QPStatus, require
 
 if TYPE_CHECKING:
     from collections.abc import Callable
@@ -43,12 +43,12 @@ class Outcome:
         x: the point (None if unusable).
         status: "ok", "infeasible" or "failed".
         code: the solver's exit code/flag, as text.
-        multipliers: ``(n + k,)`` absolute multipliers of the box then the ``G`` rows
-            (None if the solver gave none).
+        multipliers: ``(n + k,)`` absolute multipliers of the box then the ``G`` rows of the
+            level's QP (its ``n`` variables, slacks included; None if the solver gave none).
     """
 
     x: Array | None
-    status: Status
+    status: QPStatus
     code: str
     multipliers: Array | None = None
 

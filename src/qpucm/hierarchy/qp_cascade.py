@@ -1,17 +1,23 @@
 """The cascade of QPs: one QP per level, solved by ProxQP, OSQP, DAQP or quadprog (:mod:`.level_solvers`).
 
-Level ``k`` (see :mod:`.hqp`) in the direct form, divided by ``w^2``::
+Level ``k`` (see :mod:`.hqp`) in the direct form, divided by ``w^2``, over ``[x; s]``
+(``s``: one slack per inequality row of the level, unbounded; none without such rows)::
 
-    min  1/2 x' (J'J + (mu/w)^2 I) x - (J't)' x
-    s.t. E x = E x_{k-1}*,   lower <= x <= upper,   g_lower <= G x <= g_upper
+    min  1/2 x' (J'J + (mu/w)^2 I) x - (J't)' x + 1/2 ||s||^2
+    s.t. E x = E x_{k-1}*,   lower <= x <= upper,   g_lower <= G x <= g_upper,
+         l_k <= G_k x + s <= u_k
 
-The rows of ``E`` are an orthonormal basis (rank-revealing, so the equalities are
-independent, and consistent by construction: ``x_{k-1}*`` meets them) of the row
-space of
+where ``G`` holds the hard rows and, below them, the inequality rows of the levels
+above with their bounds widened to contain the point their level reached
+(``min(l_i, G_i x_i*) <= G_i x <= max(u_i, G_i x_i*)``: the definition). The rows of
+``E`` are an orthonormal basis (rank-revealing, so the equalities are independent, and
+consistent by construction: ``x_{k-1}*`` meets them) of the row space of
 
-- the levels above (``J_i x = J_i x_i*`` is the definition), and
-- the hard constraints that an undamped level above made *strongly active*
-  (multiplier above :data:`ACTIVE_TOL`). Complementary slackness holds for every
+- the levels' equality rows above (``J_i x = J_i x_i*`` is the definition), and
+- the rows of ``G`` that an undamped level above made *strongly active*
+  (multiplier above :data:`ACTIVE_TOL`), and the inequality rows it violated (their
+  multiplier is the violation, :mod:`.hqp` shows that they are met at ``G_i x_i*`` on
+  the whole optimal set: the same degeneracy as below). Complementary slackness holds for every
   optimal point of a convex QP, so such a constraint is active on the whole set the
   levels below may use: making it an equality changes nothing, but it removes the
   degeneracy that would otherwise be the rule whenever a level is infeasible within
@@ -47,7 +53,7 @@ from .hqp import (
     HQPProblem,
     HQPResult,
     Level,
-    Status,
+    QPStatus,
     column_scale,
     extend_basis,
     failure,
@@ -81,13 +87,26 @@ class Scaled:
         S = column_scale(problem)
         return Scaled(S, problem.lower / S, problem.upper / S, problem.G * S, problem.g_lower, problem.g_upper)
 
+    def with_rows(self, G: Array, g_lower: Array, g_upper: Array) -> Scaled:
+        """These constraints and the rows ``g_lower <= G y <= g_upper`` (``G`` in ``y``) below ``G``."""
+        return Scaled(
+            self.S,
+            self.lower,
+            self.upper,
+            np.vstack((self.G, G)),
+            np.concatenate((self.g_lower, g_lower)),
+            np.concatenate((self.g_upper, g_upper)),
+        )
+
 
 @dataclass(frozen=True, eq=False)
 class LevelQP:
     """``min 1/2 x'Hx + f'x`` s.t. ``E x = d``, ``lower <= x <= upper``, ``g_lower <= G x <= g_upper``.
 
-    Absent bounds are ``+-inf``; the hard constraints are always the problem's ``n``
-    box rows and ``k`` rows of ``G`` (shapes stay fixed for workspace reuse).
+    Absent bounds are ``+-inf``. The variables are ``[y; s]`` (``s``: the level's slacks, after
+    the ``n`` of the problem, unbounded); the box is theirs and ``G``'s rows are the hard rows,
+    those kept from the levels above, then the level's own ``[G_k S, I]`` (shapes change only
+    with the levels' rows, and a level's workspace follows its shape).
     """
 
     H: Array
@@ -101,14 +120,29 @@ class LevelQP:
     g_upper: Array
 
     @staticmethod
-    def of(hard: Scaled, J: Array, target: Array, ratio: float, E: Array, y_prev: Array) -> LevelQP:
-        """The level ``min ||J x - t||^2 + ratio^2 ||x||^2`` in ``y`` keeping ``E y = E y_prev`` (see the
-        module docstring), divided by ``max |H|`` (same minimisers, unit-sized multipliers);
-        ``J`` without rows and ``ratio`` 1 is the final ``min ||x||^2``."""
-        H, f, d, lower, upper, g_lower, g_upper = _level_numbers(
-            J, target, ratio, hard.S, hard.lower, hard.upper, hard.G, hard.g_lower, hard.g_upper, E, y_prev
-        )
-        return LevelQP(H, f, E, d, lower, upper, hard.G, g_lower, g_upper)
+    def of(
+        hard: Scaled,
+        J: Array,
+        target: Array,
+        ratio: float,
+        E: Array,
+        y_prev: Array,
+        G_level: Array | None = None,
+        l_lower: Array | None = None,
+        l_upper: Array | None = None,
+    ) -> LevelQP:
+        """The level ``min ||J x - t||^2 + ratio^2 ||x||^2 + ||s||^2`` with ``l_lower <= G_level y + s
+        <= l_upper`` (``G_level`` in ``y``; None: no inequality rows, no ``s``) in ``y`` keeping ``E y =
+        E y_prev`` (see the module docstring), divided by ``max |H|`` (same minimisers, unit-sized
+        multipliers); ``J`` without rows, ratio 1 and no ``G_level`` is the final ``min ||x||^2``."""
+        n = hard.S.shape[0]
+        if G_level is None or l_lower is None or l_upper is None:
+            G_level, l_lower, l_upper = np.zeros((0, n)), np.zeros(0), np.zeros(0)
+        H, f, E_all, d, lower, upper, G, g_lower, g_upper = _level_numbers(
+            J, target, ratio, hard.S, hard.lower, hard.upper, hard.G, hard.g_lower, hard.g_upper, E, y_prev,
+            G_level, l_lower, l_upper,
+        )  # fmt: skip
+        return LevelQP(H, f, E_all, d, lower, upper, G, g_lower, g_upper)
 
     @property
     def n(self) -> int:
@@ -157,50 +191,72 @@ def _level_numbers(
     g_upper: Array,
     E: Array,
     y: Array,
-) -> tuple[Array, Array, Array, Array, Array, Array, Array]:
-    """:meth:`LevelQP.of` compiled: ``(H, f, d, lower, upper, g_lower, g_upper)`` in ``y = x / S``.
+    G_level: Array,
+    l_lower: Array,
+    l_upper: Array,
+) -> tuple[Array, Array, Array, Array, Array, Array, Array, Array, Array]:
+    """:meth:`LevelQP.of` compiled: ``(H, f, E, d, lower, upper, G, g_lower, g_upper)`` over
+    ``[y; s]`` (``k`` slacks, one per row of ``G_level``).
 
-    ``H = (J S)'(J S) + ratio^2 S^2``, ``f = -(J S)' t``, both over ``max |H|``; ``d = E y``. With
-    rows in ``E``, the bounds are widened to contain ``y`` and a hard row within ``rowspace(E)``
-    (``||r - (r E') E|| <= RANK_TOL ||r||``) is dropped (``+-inf``): it is constant on the set left.
+    ``H = blockdiag((J S)'(J S) + ratio^2 S^2, I_k)``, ``f = [-(J S)' t; 0]``, both over ``max |H|``;
+    ``E`` padded with zeros for ``s``, ``d = E y``. With rows in ``E``, the bounds are widened to
+    contain ``y`` and a hard row within ``rowspace(E)`` (``||r - (r E') E|| <= RANK_TOL ||r||``) is
+    dropped (``+-inf``): it is constant on the set left. The level's own rows ``G_level y + s`` come
+    last, with their bounds as given (``s`` makes them feasible), and ``s`` is unbounded.
     """
-    n = S.shape[0]
+    n, k = S.shape[0], G_level.shape[0]
     JS = J * S
-    H = matmul(JS.T.copy(), JS)
-    f = np.zeros(n)
+    Hy = matmul(JS.T.copy(), JS)
+    H = np.zeros((n + k, n + k))
+    H[:n, :n] = Hy
+    f = np.zeros(n + k)
     for j in range(n):
         H[j, j] += ratio * ratio * S[j] * S[j]
         for i in range(JS.shape[0]):
             f[j] -= JS[i, j] * target[i]
+    for i in range(k):
+        H[n + i, n + i] = 1.0
     c = 1.0 / max(np.abs(H).max(), 1e-300)
     H *= c
     f *= c
     lo, up, glo, gup = lower.copy(), upper.copy(), g_lower.copy(), g_upper.copy()
     d = np.zeros(E.shape[0])
-    if E.shape[0] == 0:
-        return H, f, d, lo, up, glo, gup
-    for k in range(E.shape[0]):
-        for j in range(n):
-            d[k] += E[k, j] * y[j]
-    for i in range(n):  # box row e_i
-        lo[i], up[i] = min(lo[i], y[i]), max(up[i], y[i])
-        rest = np.zeros(n)
-        rest[i] = 1.0
-        for k in range(E.shape[0]):
-            rest -= E[k, i] * E[k]
-        if np.sqrt(np.dot(rest, rest)) <= RANK_TOL:
-            lo[i], up[i] = -np.inf, np.inf
-    for r in range(G.shape[0]):
-        gy = 0.0
-        for j in range(n):
-            gy += G[r, j] * y[j]
-        glo[r], gup[r] = min(glo[r], gy), max(gup[r], gy)
-        rest = G[r].copy()
-        for k in range(E.shape[0]):
-            rest -= np.dot(G[r], E[k]) * E[k]
-        if np.sqrt(np.dot(rest, rest)) <= RANK_TOL * np.sqrt(np.dot(G[r], G[r])):
-            glo[r], gup[r] = -np.inf, np.inf
-    return H, f, d, lo, up, glo, gup
+    if E.shape[0]:
+        for r in range(E.shape[0]):
+            for j in range(n):
+                d[r] += E[r, j] * y[j]
+        for i in range(n):  # box row e_i
+            lo[i], up[i] = min(lo[i], y[i]), max(up[i], y[i])
+            rest = np.zeros(n)
+            rest[i] = 1.0
+            for r in range(E.shape[0]):
+                rest -= E[r, i] * E[r]
+            if np.sqrt(np.dot(rest, rest)) <= RANK_TOL:
+                lo[i], up[i] = -np.inf, np.inf
+        for r in range(G.shape[0]):
+            gy = 0.0
+            for j in range(n):
+                gy += G[r, j] * y[j]
+            glo[r], gup[r] = min(glo[r], gy), max(gup[r], gy)
+            rest = G[r].copy()
+            for q in range(E.shape[0]):
+                rest -= np.dot(G[r], E[q]) * E[q]
+            if np.sqrt(np.dot(rest, rest)) <= RANK_TOL * np.sqrt(np.dot(G[r], G[r])):
+                glo[r], gup[r] = -np.inf, np.inf
+    if k == 0:
+        return H, f, E, d, lo, up, G, glo, gup
+    E_all = np.zeros((E.shape[0], n + k))
+    E_all[:, :n] = E
+    G_all = np.zeros((G.shape[0] + k, n + k))
+    G_all[: G.shape[0], :n] = G
+    for i in range(k):
+        G_all[G.shape[0] + i, :n] = G_level[i]
+        G_all[G.shape[0] + i, n + i] = 1.0
+    free = np.full(k, np.inf)
+    return (
+        H, f, E_all, d, np.concatenate((lo, -free)), np.concatenate((up, free)), G_all,
+        np.concatenate((glo, l_lower)), np.concatenate((gup, l_upper)),
+    )  # fmt: skip
 
 
 class Cascade:
@@ -213,24 +269,30 @@ class Cascade:
     def solve(self, problem: HQPProblem) -> HQPResult:
         """Levels in order, in ``y = x / S``; on failure, the last solved level's ``x`` and why."""
         n = problem.n
-        hard = Scaled.of(problem)
-        S = hard.S
+        kept = Scaled.of(problem)  # the hard constraints, then the inequality rows of the levels above
+        S = kept.S
         y = np.zeros(n)
         E = np.zeros((0, n))
         damped_last = False
         for index, level in problem.active:
             if E.shape[0] == n:
                 break  # nothing left to choose: the remaining levels cannot change x
-            # w^-2 (w^2 ||J x - t||^2 + mu^2 ||x||^2)
-            out = self._level(index, LevelQP.of(hard, level.J, level.target, level.ratio, E, y))
+            G_level = level.inequalities * S
+            l_lower, l_upper = level.bounds
+            # w^-2 (w^2 ||J x - t||^2 + mu^2 ||x||^2 + w^2 ||s||^2)
+            qp = LevelQP.of(kept, level.J, level.target, level.ratio, E, y, G_level, l_lower, l_upper)
+            out = self._level(index, qp)
             if why := self._rejected(problem, out, E, S):
                 return failure(problem, S * y, _status(out), f"{self.name} {level_label(problem, index)}: {why}", index)
             assert out.x is not None
-            y = out.x
-            E = extend_basis(E, np.vstack([level.J * S, self._frozen(hard, level, out)]))
+            y = out.x[:n]
+            E = extend_basis(E, np.vstack([level.J * S, self._frozen(kept, G_level, level, out)]))
+            if G_level.shape[0]:  # the levels below keep these rows within their bounds or no worse
+                Gy = G_level @ y
+                kept = kept.with_rows(G_level, np.minimum(l_lower, Gy), np.maximum(l_upper, Gy))
             damped_last = level.ratio > 0.0
         if E.shape[0] < n and not damped_last:
-            out = self._level(len(problem.levels), LevelQP.of(hard, np.zeros((0, n)), np.zeros(0), 1.0, E, y))
+            out = self._level(len(problem.levels), LevelQP.of(kept, np.zeros((0, n)), np.zeros(0), 1.0, E, y))
             if why := self._rejected(problem, out, E, S):
                 label = level_label(problem, None)
                 return failure(problem, S * y, _status(out), f"{self.name} {label}: {why}", len(problem.levels))
@@ -247,25 +309,29 @@ class Cascade:
         return out
 
     @staticmethod
-    def _frozen(hard: Scaled, level: Level, out: Outcome) -> Array:
-        """Rows (in ``y``) of the hard constraints an undamped level made strongly active."""
-        n = hard.S.shape[0]
+    def _frozen(kept: Scaled, G_level: Array, level: Level, out: Outcome) -> Array:
+        """Rows (in ``y``) an undamped level made strongly active: the box and the rows of ``kept``
+        whose multiplier exceeds :data:`ACTIVE_TOL`, and the level's own inequality rows it violated
+        (the multiplier of such a row is its violation over ``max |H|``)."""
+        n = kept.S.shape[0]
         if level.ratio > 0.0 or out.multipliers is None:
             return np.zeros((0, n))
-        active = np.flatnonzero(out.multipliers > ACTIVE_TOL)
+        k = G_level.shape[0]
+        multipliers = np.delete(out.multipliers, np.s_[n : n + k])  # the slacks' (unbounded) box
+        active = np.flatnonzero(multipliers > ACTIVE_TOL)
         if active.size == 0:
             return np.zeros((0, n))
-        return np.vstack([np.eye(n), hard.G])[active]
+        return np.vstack([np.eye(n), kept.G, G_level])[active]
 
     @staticmethod
     def _rejected(problem: HQPProblem, out: Outcome, E: Array, S: Array) -> str:
-        """Why ``out`` (a point in ``y``) cannot be used ("" if it can)."""
+        """Why ``out`` (a point in ``y``, then the level's slacks) cannot be used ("" if it can)."""
         if out.status != "ok" or out.x is None:
             first = " (the hard constraints are infeasible)" if out.status == "infeasible" and E.size == 0 else ""
             return f"exit {out.code}{first}"
-        why = infeasibility(problem, S * out.x)
+        why = infeasibility(problem, S * out.x[: S.shape[0]])
         return f"exit {out.code} but {why}" if why else ""
 
 
-def _status(out: Outcome) -> Status:
+def _status(out: Outcome) -> QPStatus:
     return "infeasible" if out.status == "infeasible" else "failed"

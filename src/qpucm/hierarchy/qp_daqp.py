@@ -2,15 +2,18 @@
 
 One DAQP problem holds the whole hierarchy: level 0 (hard) is the box, as simple
 bounds, and the rows ``g_lower <= G x <= g_upper``; each task level is the soft
-rows ``w J x = w t`` (``blower = bupper``), plus ``mu I x = 0`` in the same level
-if it is damped; the last level is ``I x = 0`` (minimum norm). DAQP solves the levels
-in order, each as the least-distance problem
+rows ``w J x = w t`` (``blower = bupper``) and ``w l <= w G x <= w u`` (its inequality
+rows, ``blower < bupper``: the slack of such a row is its violation, 0 inside the
+bounds), plus ``mu I x = 0`` in the same level if it is damped; the last level is
+``I x = 0`` (minimum norm). DAQP solves the levels in order, each as the
+least-distance problem
 
     min  1/2 ||x||^2 + 1/(2 rho) ||s||^2     (s: the level's slacks; the levels above
                                              hardened at the slacks they reached)
 
 The problem is written in ``y = x / S`` (:func:`~qpucm.hierarchy.hqp.column_scale`)
-and each task level divided by its norm, neither of which changes a minimiser: ``rho``
+and each task level (its equality and inequality rows together) divided by its norm,
+neither of which changes a minimiser: ``rho``
 is then relative to the levels (without it, 1.3e-6 relative off on the RCM/path
 stack of the paper's scenarios, where rotations act through millimetre lever arms).
 
@@ -26,7 +29,11 @@ What the hierarchical mode turned out to do, checked on DAQP 0.11:
   *normalised* residual, a different least-squares problem (the ``mu I`` rows then
   weigh as much as unit rows);
 - a level is hardened at the slacks it reached only where they exceed
-  ``primal_tol`` (default 1e-6); below, at its target. With ``primal_tol`` 1e-10 the
+  ``primal_tol`` (default 1e-6); below, at its target. An inequality row is hardened
+  on the side it violated only (``daqp_hiqp`` shifts ``blower`` or ``bupper`` by the
+  slack): a row below its lower bound gets ``G_i x* <= G_i x <= u_i``, a met row keeps
+  ``l_i <= G_i x <= u_i``, which is the rule of :mod:`.hqp` for the levels below
+  (checked against the cascade in the tests). With ``primal_tol`` 1e-10 the
   result matches the exact projection form to about 1e-8 relative even though each
   level carries a ``rho ||x||^2`` term (``rho`` 1e-6, DAQP's default);
 - it is still a regularised solve: a direction whose singular value (in what the
@@ -41,8 +48,9 @@ What the hierarchical mode turned out to do, checked on DAQP 0.11:
 - a damped level hardens its ``mu I x = 0`` rows too, which fixes ``x`` completely.
   That is right for the last level but not for a damped level in the middle (the
   definition keeps only ``J x``): the hierarchy is cut after each damped level, and
-  the next part starts with ``C x = C x*`` (the levels above, as independent rows)
-  in its level 0;
+  the next part starts with ``C x = C x*`` (the equality rows above, as independent
+  rows) and the inequality rows above, with the bounds widened to contain ``x*``
+  (:class:`Kept`), in its level 0;
 - when a level fails (also when the hard constraints are infeasible) DAQP returns
   exit flag 3 and the point before that level, without saying which one: the failing
   level is then found by solving the hard constraints alone and the hierarchy cut
@@ -51,6 +59,7 @@ What the hierarchical mode turned out to do, checked on DAQP 0.11:
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import Any, NamedTuple
 
 import numpy as np
@@ -59,20 +68,24 @@ from numpy.typing import NDArray
 from .._jit import kernel
 from .hqp import (
     FEASIBILITY_TOL,
+    SCALE_SPREAD,
     Array,
     ExplicitBounds,
     HQPProblem,
     HQPResult,
     Level,
-    Status,
+    QPStatus,
+    _level_scale_kernel,
     _violation_kernel,
     column_scale,
     extend_basis,
     failure,
     infeasibility,
     level_label,
+    no_ends,
+    no_rows,
     require,
-    scale_of,
+    stacked_inequalities,
 )
 from .level_solvers import daqp_code
 
@@ -113,7 +126,91 @@ def segments(problem: HQPProblem) -> list[Segment]:
     return parts
 
 
-class Stack(NamedTuple):
+class Kept(NamedTuple):
+    """What the parts above a cut keep for the next one, in ``x``: ``C x = C x*`` (``C``: an
+    orthonormal basis of their equality rows) and their inequality rows ``G`` with the bounds
+    widened to contain ``x*`` (``min(l, G x*) <= G x <= max(u, G x*)``)."""
+
+    C: Array
+    G: Array
+    g_lower: Array
+    g_upper: Array
+
+    @staticmethod
+    def nothing(n: int) -> Kept:
+        """Nothing kept (the first part)."""
+        return Kept(np.zeros((0, n)), np.zeros((0, n)), np.zeros(0), np.zeros(0))
+
+    @property
+    def empty(self) -> bool:
+        """True if nothing is kept: level 0 is the hard constraints alone."""
+        return self.C.shape[0] == 0 and self.G.shape[0] == 0
+
+    def after(self, levels: Sequence[Level], x: Array) -> Kept:
+        """This and what ``levels`` (a part) leave at its solution ``x``."""
+        C = self.C
+        for level in levels:
+            C = extend_basis(C, level.J)
+        G, lower, upper, _ = stacked_inequalities(levels, x.shape[0])
+        if G.shape[0] == 0:
+            return Kept(C, self.G, self.g_lower, self.g_upper)
+        Gx = G @ x
+        return Kept(
+            C,
+            np.vstack((self.G, G)),
+            np.concatenate((self.g_lower, np.minimum(lower, Gx))),
+            np.concatenate((self.g_upper, np.maximum(upper, Gx))),
+        )
+
+    def rows(self, G: Array, g_upper: Array, g_lower: Array) -> tuple[Array, Array, Array]:
+        """The hard rows ``(G, g_upper, g_lower)`` with the kept inequality rows below them."""
+        if self.G.shape[0] == 0:
+            return G, g_upper, g_lower
+        return (
+            np.vstack((G, self.G)),
+            np.concatenate((g_upper, self.g_upper)),
+            np.concatenate((g_lower, self.g_lower)),
+        )
+
+
+class LevelArrays(NamedTuple):
+    """Levels (all taking part) as the compiled kernels read them: tuples of ``J`` and targets,
+    arrays of weights and dampings, and the inequality rows stacked (level ``i``'s are
+    ``G[ends[i]:ends[i + 1]]``, :func:`~qpucm.hierarchy.hqp.stacked_inequalities`). Without
+    levels, one placeholder level without rows (the kernels need one to type the tuples)."""
+
+    Js: tuple[Array, ...]
+    ts: tuple[Array, ...]
+    weights: Array
+    dampings: Array
+    G: Array
+    lower: Array
+    upper: Array
+    ends: NDArray[np.int64]
+
+    @staticmethod
+    def of(levels: Sequence[Level], n: int) -> LevelArrays:
+        """The arrays of ``levels`` over ``n`` variables."""
+        if not levels:
+            G, lower, upper = no_rows(n)
+            return LevelArrays((G,), (lower,), np.ones(1), np.zeros(1), G, lower, upper, np.zeros(2, np.int64))
+        Js, ts, weights, dampings = [], [], [], []
+        rows = 0
+        for lv in levels:  # one pass: this runs at every control step
+            Js.append(lv.J)
+            ts.append(lv.target)
+            weights.append(lv.weight)
+            dampings.append(lv.damping)
+            rows += lv.inequalities.shape[0]
+        if rows:
+            G, lower, upper, ends = stacked_inequalities(levels, n)
+        else:
+            G, lower, upper = no_rows(n)
+            ends = no_ends(len(levels))
+        return LevelArrays(tuple(Js), tuple(ts), np.array(weights), np.array(dampings), G, lower, upper, ends)
+
+
+class DaqpProblem(NamedTuple):
     """One DAQP problem over ``y = x / S``: ``blower <= [y; A y] <= bupper`` split by ``break_points``."""
 
     A: Array
@@ -124,37 +221,32 @@ class Stack(NamedTuple):
     shape: tuple[tuple[int, ...], tuple[int, ...]]
 
     @staticmethod
-    def of(problem: HQPProblem, segment: Segment, C: Array, d: Array) -> Stack:
-        """Level 0: box (simple bounds), ``G`` rows and ``C x = d``; then the levels.
+    def of(problem: HQPProblem, segment: Segment, kept: Kept, x: Array) -> DaqpProblem:
+        """Level 0: box (simple bounds), ``G`` rows, what the parts above ``kept`` (at their
+        solution ``x``); then the levels.
 
         In the variables ``y = x / S`` (see :func:`column_scale`); each task level is
         divided by its norm, which changes none of its minimisers.
         """
-        levels = [level for _, level in segment.levels]
-        return Stack.build(
+        G, g_upper, g_lower = kept.rows(problem.G, problem.g_upper, problem.g_lower)
+        return DaqpProblem.build(
             problem.n,
-            [lv.J for lv in levels],
-            [lv.target for lv in levels],
-            [lv.weight for lv in levels],
-            [lv.damping for lv in levels],
-            problem.G,
-            problem.g_upper,
-            problem.g_lower,
+            [level for _, level in segment.levels],
+            G,
+            g_upper,
+            g_lower,
             problem.lower,
             problem.upper,
             column_scale(problem),
             segment.min_norm,
-            C,
-            d,
+            kept.C,
+            kept.C @ x,
         )
 
     @staticmethod
     def build(
         n: int,
-        Js: list[Array],
-        targets: list[Array],
-        weights: list[float],
-        dampings: list[float],
+        levels: Sequence[Level],
         G: Array,
         g_upper: Array,
         g_lower: Array,
@@ -164,19 +256,17 @@ class Stack(NamedTuple):
         min_norm: bool,
         C: Array | None = None,
         d: Array | None = None,
-    ) -> Stack:
-        """The stack of the given levels (all taking part) over the hard constraints, ``C x = d``
-        in level 0 (see :meth:`of`); compiled in :func:`_assemble`."""
-        count = len(Js)
-        if count == 0:  # a placeholder level the kernel skips (it needs one to type the tuple)
-            Js, targets, weights, dampings = [np.zeros((0, n))], [np.zeros(0)], [1.0], [0.0]
+    ) -> DaqpProblem:
+        """The problem of ``levels`` (all taking part, each with the damping to use) over the hard
+        constraints, ``C x = d`` in level 0 (see :meth:`of`); compiled in :func:`_assemble_part`."""
+        a = LevelArrays.of(levels, n)
         C = np.zeros((0, n)) if C is None else C
         d = np.zeros(0) if d is None else d
-        A, bu, bl, breaks = _assemble(
-            G, g_upper, g_lower, C, d, tuple(Js), tuple(targets), np.array(weights), np.array(dampings),
-            count, lower, upper, S, min_norm,
+        A, bu, bl, breaks = _assemble_part(
+            G, g_upper, g_lower, C, d, a.Js, a.ts, a.G, a.lower, a.upper, a.ends, a.weights, a.dampings,
+            0, len(levels), lower, upper, S, min_norm,
         )  # fmt: skip
-        return Stack(A, bu, bl, breaks, S, (A.shape, tuple(breaks.tolist())))
+        return DaqpProblem(A, bu, bl, breaks, S, (A.shape, tuple(breaks.tolist())))
 
     @property
     def signature(self) -> tuple[tuple[int, ...], tuple[int, ...]]:
@@ -201,17 +291,83 @@ def _assemble(
     S: Array,
     min_norm: bool,
 ) -> tuple[Array, Array, Array, NDArray[np.int32]]:
-    """The rows and bounds of :meth:`Stack.of` in ``y = x / S``, and DAQP's break points.
+    """:func:`_assemble_part` of the first ``levels`` levels, without inequality rows (the
+    compiled inside phase's)."""
+    n = S.shape[0]
+    return _assemble_part(
+        G, g_upper, g_lower, C, d, Js, ts, np.zeros((0, n)), np.zeros(0), np.zeros(0),
+        np.zeros(len(Js) + 1, np.int64), weights, dampings, 0, levels, lower, upper, S, min_norm,
+    )  # fmt: skip
+
+
+@kernel
+def _first_part(
+    G: Array,
+    g_upper: Array,
+    g_lower: Array,
+    Js: tuple[Array, ...],
+    ts: tuple[Array, ...],
+    Gl: Array,
+    l_lower: Array,
+    l_upper: Array,
+    ends: NDArray[np.int64],
+    weights: Array,
+    dampings: Array,
+    end: int,
+    lower: Array,
+    upper: Array,
+    spread: float,
+    min_norm: bool,
+) -> tuple[Array, Array, Array, NDArray[np.int32], Array]:
+    """:class:`DirectSolve`'s first part in one call: the column scale ``S`` of all the levels
+    (:func:`~qpucm.hierarchy.hqp.column_scale`), then :func:`_assemble_part` of the levels
+    ``[0, end)`` with nothing kept; ``(A, bupper, blower, break_points, S)``."""
+    n = lower.shape[0]
+    S = _level_scale_kernel(Js, Gl, ends, spread)
+    A, bu, bl, breaks = _assemble_part(
+        G, g_upper, g_lower, np.zeros((0, n)), np.zeros(0), Js, ts, Gl, l_lower, l_upper, ends, weights,
+        dampings, 0, end, lower, upper, S, min_norm,
+    )  # fmt: skip
+    return A, bu, bl, breaks, S
+
+
+@kernel
+def _assemble_part(
+    G: Array,
+    g_upper: Array,
+    g_lower: Array,
+    C: Array,
+    d: Array,
+    Js: tuple[Array, ...],
+    ts: tuple[Array, ...],
+    Gl: Array,
+    l_lower: Array,
+    l_upper: Array,
+    ends: NDArray[np.int64],
+    weights: Array,
+    dampings: Array,
+    start: int,
+    end: int,
+    lower: Array,
+    upper: Array,
+    S: Array,
+    min_norm: bool,
+) -> tuple[Array, Array, Array, NDArray[np.int32]]:
+    """The rows and bounds of :meth:`DaqpProblem.of` for the levels ``[start, end)``, in ``y = x / S``,
+    and DAQP's break points.
 
     Level 0: the box as simple bounds (the first ``n`` bounds), then ``G`` and ``C x = d``;
-    each level ``w J x = w t`` and, if damped, ``mu I x = 0`` (the slack norm is the level's
-    objective), divided by the rows' norm (undamped, the weight cancels); then ``I x = 0`` if
-    ``min_norm``. An empty ``A`` gets one free row (DAQP's setup needs one).
+    each level ``w J x = w t``, its inequality rows ``w l <= w G x <= w u`` (``Gl[ends[lv]:
+    ends[lv + 1]]`` and their bounds, :class:`LevelArrays`) and, if damped, ``mu I x = 0`` (the
+    slack norm is the level's objective), divided by the rows' norm (undamped, the weight
+    cancels); then ``I x = 0`` if ``min_norm``. An empty ``A`` gets one free row (DAQP's
+    setup needs one).
     """
     n = S.shape[0]
+    levels = end - start
     count = G.shape[0] + C.shape[0]
-    for lv in range(levels):
-        count += Js[lv].shape[0] + (n if dampings[lv] > 0.0 else 0)
+    for lv in range(start, end):
+        count += Js[lv].shape[0] + ends[lv + 1] - ends[lv] + (n if dampings[lv] > 0.0 else 0)
     if min_norm:
         count += n
     free = count == 0
@@ -219,7 +375,7 @@ def _assemble(
     A = np.zeros((rows, n))
     bu = np.zeros(n + rows)
     bl = np.zeros(n + rows)
-    ends = np.zeros(levels + 1 + (1 if min_norm else 0), np.int32)
+    breaks = np.zeros(levels + 1 + (1 if min_norm else 0), np.int32)
     bu[:n] = upper / S
     bl[:n] = lower / S
     r = 0
@@ -235,32 +391,49 @@ def _assemble(
         A[0, 0] = 1.0
         bu[n], bl[n] = np.inf, -np.inf
         r = 1
-    ends[0] = n + r
-    for lv in range(levels):
-        JS, t = Js[lv] * S, ts[lv]
-        if dampings[lv] > 0.0:
-            w, mu = weights[lv], dampings[lv]
-            c = 1.0 / max(np.sqrt(w * w * np.sum(JS * JS) + mu * mu * np.sum(S * S)), 1e-300)
-            for i in range(JS.shape[0]):
-                A[r] = c * w * JS[i]
-                bu[n + r] = bl[n + r] = c * w * t[i]
-                r += 1
+    breaks[0] = n + r
+    for lv in range(start, end):
+        J, t, w, mu = Js[lv], ts[lv], weights[lv], dampings[lv]
+        damped = mu > 0.0
+        norm2 = _scaled_squares(J, 0, J.shape[0], S) + _scaled_squares(Gl, ends[lv], ends[lv + 1], S)
+        if damped:
+            c = 1.0 / max(np.sqrt(w * w * norm2 + mu * mu * np.sum(S * S)), 1e-300)
+            cw = c * w
+        else:
+            c = 1.0 / max(np.sqrt(norm2), 1e-300)
+            cw = c
+        for i in range(J.shape[0]):
+            for j in range(n):
+                A[r, j] = cw * (J[i, j] * S[j])
+            bu[n + r] = bl[n + r] = cw * t[i]
+            r += 1
+        for i in range(ends[lv], ends[lv + 1]):
+            for j in range(n):
+                A[r, j] = cw * (Gl[i, j] * S[j])
+            bu[n + r], bl[n + r] = cw * l_upper[i], cw * l_lower[i]  # +-inf stays +-inf (cw > 0)
+            r += 1
+        if damped:
             for j in range(n):
                 A[r, j] = c * mu * S[j]  # bounds stay 0
                 r += 1
-        else:
-            c = 1.0 / max(np.sqrt(np.sum(JS * JS)), 1e-300)
-            for i in range(JS.shape[0]):
-                A[r] = c * JS[i]
-                bu[n + r] = bl[n + r] = c * t[i]
-                r += 1
-        ends[lv + 1] = n + r
+        breaks[lv - start + 1] = n + r
     if min_norm:
         for j in range(n):
             A[r, j] = S[j]
             r += 1
-        ends[levels + 1] = n + r
-    return A, bu, bl, ends
+        breaks[levels + 1] = n + r
+    return A, bu, bl, breaks
+
+
+@kernel
+def _scaled_squares(M: Array, first: int, last: int, S: Array) -> float:
+    """``sum ((M S)[first:last])^2``, without a temporary."""
+    total = 0.0
+    for i in range(first, last):
+        for j in range(M.shape[1]):
+            v = M[i, j] * S[j]
+            total += v * v
+    return total
 
 
 class Workspace:
@@ -272,7 +445,7 @@ class Workspace:
         self._model: Any = None
         self._signature: object = None
 
-    def solve(self, stack: Stack) -> tuple[int, Array | None]:
+    def solve(self, stack: DaqpProblem) -> tuple[int, Array | None]:
         """Exit flag and point ``x = S y`` of the hierarchical solve."""
         try:
             flag = self._load(stack)
@@ -284,7 +457,7 @@ class Workspace:
             self._model = None
             return -8, None
 
-    def _load(self, stack: Stack) -> int:
+    def _load(self, stack: DaqpProblem) -> int:
         n = stack.A.shape[1]
         bu, bl = stack.bupper.copy(), stack.blower.copy()
         if self._model is not None and self._signature == stack.signature:
@@ -312,41 +485,41 @@ class DaqpHierarchical:
         self._workspaces: dict[int, Workspace] = {}
 
     def solve(self, problem: HQPProblem) -> HQPResult:
-        """Each segment in one hierarchical solve, the levels above it fixed in its level 0."""
+        """Each segment in one hierarchical solve, what the levels above it keep in its level 0."""
         n = problem.n
         x = np.zeros(n)
-        C = np.zeros((0, n))
+        kept = Kept.nothing(n)
         parts = segments(problem)
         for key, segment in enumerate(parts):
-            if C.shape[0] == n:
+            if kept.C.shape[0] == n:
                 break  # nothing left to choose
-            stack = Stack.of(problem, segment, C, C @ x)
+            stack = DaqpProblem.of(problem, segment, kept, x)
             flag, x_new = self._workspaces.setdefault(key, Workspace(self._daqp)).solve(stack)
             if not _usable(problem, flag, x_new):  # once more from a cold start, then find out why
                 self._workspaces[key] = Workspace(self._daqp)
                 flag, x_new = self._workspaces[key].solve(stack)
             if not _usable(problem, flag, x_new):
-                return self._diagnose(problem, segment, C, x, flag, x_new)
+                return self._diagnose(problem, segment, kept, x, flag, x_new)
             assert x_new is not None
             x = np.clip(x_new, problem.lower, problem.upper)
             if key + 1 < len(parts):  # the next part keeps what this one reached
-                for _, level in segment.levels:
-                    C = extend_basis(C, level.J)
+                kept = kept.after([level for _, level in segment.levels], x)
         return HQPResult(x, "ok", "", len(problem.levels))
 
     def _diagnose(
-        self, problem: HQPProblem, segment: Segment, C: Array, x_prev: Array, flag: int, x_new: Array | None
+        self, problem: HQPProblem, segment: Segment, kept: Kept, x_prev: Array, flag: int, x_new: Array | None
     ) -> HQPResult:
         """Which level failed: the hard constraints alone, then the segment cut after each level."""
-        if C.shape[0] == 0:
-            hard_flag, _ = Workspace(self._daqp).solve(Stack.of(problem, Segment((), False), C, np.zeros(0)))
+        if kept.empty:
+            hard = DaqpProblem.of(problem, Segment((), False), kept, x_prev)
+            hard_flag, _ = Workspace(self._daqp).solve(hard)
             if hard_flag not in OK_FLAGS:
-                status: Status = "infeasible" if hard_flag in (-1, LEVEL_FAILED) else "failed"
+                status: QPStatus = "infeasible" if hard_flag in (-1, LEVEL_FAILED) else "failed"
                 message = f"{self.name} level 0 (hard constraints): exit {daqp_code(hard_flag)}"
                 return failure(problem, np.zeros(problem.n), status, message, 0)
         x, before = x_prev, x_prev
         for count, (index, _) in enumerate(segment.levels, start=1):
-            head_flag, x_head = Workspace(self._daqp).solve(Stack.of(problem, segment.head(count), C, C @ x_prev))
+            head_flag, x_head = Workspace(self._daqp).solve(DaqpProblem.of(problem, segment.head(count), kept, x_prev))
             if not _usable(problem, head_flag, x_head):
                 return self._failed(problem, index, head_flag, x_head, x)
             assert x_head is not None
@@ -363,13 +536,17 @@ class DaqpHierarchical:
         return failure(problem, x, "failed", f"{self.name} {label}: exit {daqp_code(flag)}{detail}", solved)
 
 
+_NOTHING_KEPT: dict[int, Kept] = {}
+"""``Kept.nothing(n)`` by ``n`` (never modified: :meth:`Kept.after` makes new arrays)."""
+
+
 class DirectSolve:
     """:class:`DaqpHierarchical` for the controller's common case, without its layers.
 
     The same definition, cuts and workspace reuse (so the same answer), over plain arrays:
-    the levels cut after each damped one, each part in one DAQP solve, the levels above
-    fixed in its level 0. Returns None whenever anything is unusual (a DAQP exit other
-    than optimal, a non-finite or infeasible point): the caller then takes the full
+    the levels cut after each damped one, each part in one DAQP solve, what the levels above
+    keep (:class:`Kept`) in its level 0. Returns None whenever anything is unusual (a DAQP exit
+    other than optimal, a non-finite or infeasible point): the caller then takes the full
     :class:`DaqpHierarchical` path, which retries from a cold start and says what failed.
     """
 
@@ -377,45 +554,45 @@ class DirectSolve:
         self._daqp = require("daqp", "daqp", DaqpHierarchical.name)
         self._workspaces: list[Workspace] = []
 
-    def solve(
-        self,
-        n: int,
-        Js: list[Array],
-        targets: list[Array],
-        weights: list[float],
-        dampings: list[float],
-        hard: ExplicitBounds,
-    ) -> Array | None:
-        """``x`` (n,) for the levels taking part (weight > 0, rows > 0; in priority order) under
-        ``hard = (lower, upper, G, g_lower, g_upper)``, or None (see the class docstring)."""
+    def solve(self, n: int, levels: Sequence[Level], hard: ExplicitBounds) -> Array | None:
+        """``x`` (n,) for ``levels`` (those taking part, in priority order, each with the damping
+        to use) under ``hard = (lower, upper, G, g_lower, g_upper)``, or None (see the class
+        docstring)."""
         lower, upper, G, g_lower, g_upper = hard
-        S = scale_of(Js, n)
-        cuts = [i + 1 for i, mu in enumerate(dampings) if mu > 0.0]
-        if not cuts or cuts[-1] != len(Js):
-            cuts.append(len(Js))  # the last part ends with min ||x||
+        a = LevelArrays.of(levels, n)
+        count = len(levels)
+        cuts = [i + 1 for i, mu in enumerate(a.dampings.tolist()[:count]) if mu > 0.0]
+        if not cuts or cuts[-1] != count:
+            cuts.append(count)  # the last part ends with min ||x||
         x = np.zeros(n)
-        C = np.zeros((0, n))
+        kept = _NOTHING_KEPT.get(n) or _NOTHING_KEPT.setdefault(n, Kept.nothing(n))
         start = 0
+        S = np.ones(n)
         for part, end in enumerate(cuts):
-            if C.shape[0] == n:
+            if kept.C.shape[0] == n:
                 break  # nothing left to choose
-            min_norm = end == len(Js) and not (end and dampings[end - 1] > 0.0)
-            sl = slice(start, end)
-            stack = Stack.build(
-                n, Js[sl], targets[sl], weights[sl], dampings[sl], G, g_upper, g_lower, lower, upper, S, min_norm,
-                C, C @ x,
-            )  # fmt: skip
-            x_part = self.solve_part(part, stack, hard)
+            min_norm = end == count and not (end and levels[end - 1].damping > 0.0)
+            if part == 0:
+                A, bu, bl, breaks, S = _first_part(
+                    G, g_upper, g_lower, a.Js, a.ts, a.G, a.lower, a.upper, a.ends, a.weights, a.dampings,
+                    end, lower, upper, SCALE_SPREAD, min_norm,
+                )  # fmt: skip
+            else:
+                Gh, gu, gl = kept.rows(G, g_upper, g_lower)
+                A, bu, bl, breaks = _assemble_part(
+                    Gh, gu, gl, kept.C, kept.C @ x, a.Js, a.ts, a.G, a.lower, a.upper, a.ends, a.weights,
+                    a.dampings, start, end, lower, upper, S, min_norm,
+                )  # fmt: skip
+            x_part = self.solve_part(part, DaqpProblem(A, bu, bl, breaks, S, (A.shape, tuple(breaks.tolist()))), hard)
             if x_part is None:
                 return None
             x = x_part
-            if end < len(Js):
-                for J in Js[sl]:
-                    C = extend_basis(C, J)
+            if end < count:
+                kept = kept.after(levels[start:end], x)
             start = end
         return x
 
-    def solve_part(self, part: int, stack: Stack, hard: ExplicitBounds) -> Array | None:
+    def solve_part(self, part: int, stack: DaqpProblem, hard: ExplicitBounds) -> Array | None:
         """The solve of one part (``part`` 0 is a stack needing no cut), checked and clipped to the
         box; None if DAQP did not succeed or the point is not feasible."""
         if part == len(self._workspaces):
