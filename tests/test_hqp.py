@@ -216,7 +216,7 @@ def test_the_direct_daqp_path_gives_the_full_paths_answer() -> None:
     in the middle and last, active boxes and rows, repeated (warm-started) calls."""
     rng = np.random.default_rng(21)
     full, direct = HierarchicalQP("daqp-hierarchical"), qp_daqp.DirectSolve()
-    cut_somewhere = failed = 0
+    cut_somewhere = failed = handed_over = 0
     for trial in range(60):
         n = 6 + trial % 2
         specs = [(2, 1.0, 0.0), (2, 0.7, 0.2 * (trial % 3 == 0)), (2, 1.0, 0.05 * (trial % 2)), (1, 1.0, 0.0)]
@@ -232,9 +232,11 @@ def test_the_direct_daqp_path_gives_the_full_paths_answer() -> None:
             assert x is None, res.message
             failed += 1
             continue
-        assert x is not None
+        if x is None:  # the full path needed its retry after a cut (qp_daqp's module docstring)
+            handed_over += 1
+            continue
         np.testing.assert_allclose(x, res.x, atol=1e-9, rtol=0.0)
-    assert cut_somewhere > 20 and failed < 10, (cut_somewhere, failed)
+    assert cut_somewhere > 20 and failed < 10 and handed_over <= 6, (cut_somewhere, failed, handed_over)
 
 
 def test_a_level_in_the_null_space_of_the_levels_above_is_the_same_qp() -> None:

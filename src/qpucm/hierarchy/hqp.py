@@ -460,6 +460,13 @@ def scale_of(levels: Sequence[Level], n: int) -> Array:
     return np.asarray(_level_scale_kernel(tuple(lv.J for lv in levels), G, ends, SCALE_SPREAD))
 
 
+def kept_bounds(lower: Array, upper: Array, Gx: Array) -> tuple[Array, Array]:
+    """The bounds the levels below keep on inequality rows with bounds ``lower``, ``upper`` that
+    their level left at ``Gx = G x*``: ``min(lower, Gx)``, ``max(upper, Gx)`` (a met row within its
+    bounds, a violated one no worse)."""
+    return np.minimum(lower, Gx), np.maximum(upper, Gx)
+
+
 def stacked_inequalities(levels: Sequence[Level], n: int) -> tuple[Array, Array, Array, NDArray[np.int64]]:
     """The inequality rows of ``levels`` stacked: ``(G, lower, upper, ends)``, level ``i``'s rows
     ``ends[i]:ends[i + 1]`` (the form the compiled kernels read)."""

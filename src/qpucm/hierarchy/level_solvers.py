@@ -218,23 +218,38 @@ OSQP_SETTINGS = {
 
 
 class _OsqpWorkspace:
-    """An ``osqp.OSQP`` solver for one shape ``(n, equality rows, G rows)``: the rows
+    """An ``osqp.OSQP`` solver for one shape ``(n, equality rows, G rows, slacks)``: the rows
     ``[E; I; G]``, with fixed sparsity patterns (dense ``E``, ``G`` and upper triangle of ``P``,
     the identity's diagonal), so that the next problem of the same shape goes in by ``update``
     (no new setup; the iterate is kept).
 
     The identity's zeros are not stored: with them, OSQP's factorisation ordering changed
-    and the solves at this module's tolerances stalled at the iteration limit.
+    and the solves at this module's tolerances stalled at the iteration limit. For the same
+    reason a level's slack columns (:attr:`~qpucm.hierarchy.qp_cascade.LevelQP.slacks`) store
+    only their structure (their diagonal in ``P``, their identity row and their own row of
+    ``G``): with the zeros stored, a 2-row inequality level under one equality reached the
+    iteration limit (225 iterations without).
     """
 
     def __init__(self, osqp: Any, sparse: Any, qp: LevelQP) -> None:
-        n, m_eq, k = self.shape = (qp.n, qp.E.shape[0], qp.G.shape[0])
+        n, m_eq, k, ns = self.shape = (qp.n, qp.E.shape[0], qp.G.shape[0], qp.slacks)
+        ny = n - ns
         P_x, A_x, q, lower, upper = self._numbers(qp)
-        P_rows = np.concatenate([np.arange(j + 1) for j in range(n)])  # column j: rows 0..j
-        P = sparse.csc_matrix((P_x, P_rows, np.r_[0, np.cumsum(np.arange(1, n + 1))]), shape=(n, n))
-        per_column = m_eq + 1 + k  # E's rows, the identity's row j, G's rows
-        A_rows = np.concatenate([np.r_[np.arange(m_eq), m_eq + j, m_eq + n + np.arange(k)] for j in range(n)])
-        A_ptr = np.arange(0, per_column * n + 1, per_column)
+        # column j: rows 0..j (variables), row j only (slacks)
+        P_rows = np.concatenate([np.arange(j + 1) if j < ny else np.array([j]) for j in range(n)])
+        P_ptr = np.r_[0, np.cumsum([j + 1 if j < ny else 1 for j in range(n)])]
+        P = sparse.csc_matrix((P_x, P_rows, P_ptr), shape=(n, n))
+        # column j: E's rows, the identity's row j, G's rows (variables); the identity's row j and
+        # the slack's own row of G (slacks, whose rows are the last ns of G)
+        A_rows = np.concatenate(
+            [
+                np.r_[np.arange(m_eq), m_eq + j, m_eq + n + np.arange(k)]
+                if j < ny
+                else np.array([m_eq + j, m_eq + n + k - ns + (j - ny)])
+                for j in range(n)
+            ]
+        )
+        A_ptr = np.r_[0, np.cumsum([m_eq + 1 + k if j < ny else 2 for j in range(n)])]
         A = sparse.csc_matrix((A_x, A_rows, A_ptr), shape=(m_eq + n + k, n))
         self.solver = osqp.OSQP()
         self.solver.setup(P, q, A, lower, upper, **OSQP_SETTINGS)
@@ -248,21 +263,32 @@ class _OsqpWorkspace:
 
     def _numbers(self, qp: LevelQP) -> tuple[Array, Array, Array, Array, Array]:
         """``P``'s and ``A``'s stored entries (column by column), ``q``, ``l``, ``u``."""
-        P_x, A_x, lower, upper = _osqp_numbers(qp.H, qp.E, qp.d, qp.lower, qp.upper, qp.G, qp.g_lower, qp.g_upper)
+        P_x, A_x, lower, upper = _osqp_numbers(
+            qp.H, qp.E, qp.d, qp.lower, qp.upper, qp.G, qp.g_lower, qp.g_upper, qp.slacks
+        )
         return P_x, A_x, qp.f, lower, upper
 
 
 @kernel
 def _osqp_numbers(
-    H: Array, E: Array, d: Array, lower: Array, upper: Array, G: Array, g_lower: Array, g_upper: Array
+    H: Array, E: Array, d: Array, lower: Array, upper: Array, G: Array, g_lower: Array, g_upper: Array, slacks: int
 ) -> tuple[Array, Array, Array, Array]:
     """:meth:`_OsqpWorkspace._numbers` compiled: ``H``'s upper triangle and ``[E; I; G]``'s pattern
-    column by column, and the bounds of ``[E; I; G]`` (``d`` on both sides of ``E``)."""
+    column by column (a slack column: its diagonal, its identity row and its own row of ``G``),
+    and the bounds of ``[E; I; G]`` (``d`` on both sides of ``E``)."""
     n, m_eq, k = H.shape[0], E.shape[0], G.shape[0]
-    P_x = np.zeros(n * (n + 1) // 2)
-    A_x = np.zeros(n * (m_eq + 1 + k))
+    ny = n - slacks
+    P_x = np.zeros(ny * (ny + 1) // 2 + slacks)
+    A_x = np.zeros(ny * (m_eq + 1 + k) + 2 * slacks)
     p = a = 0
     for j in range(n):
+        if j >= ny:
+            P_x[p] = H[j, j]
+            A_x[a] = 1.0
+            A_x[a + 1] = G[k - slacks + j - ny, j]
+            p += 1
+            a += 2
+            continue
         for i in range(j + 1):
             P_x[p] = H[i, j]
             p += 1
@@ -294,8 +320,8 @@ class Osqp:
         self._osqp = require("osqp", "osqp", "osqp")
         self._sparse = require("scipy.sparse", "scipy", "osqp")
         # per level, one workspace per shape met (the levels' shapes change as constraints are frozen and freed)
-        self._work: dict[tuple[int, tuple[int, int, int]], _OsqpWorkspace] = {}
-        self._shapes: dict[int, tuple[int, int, int]] = {}  # the last shape of each level
+        self._work: dict[tuple[int, tuple[int, int, int, int]], _OsqpWorkspace] = {}
+        self._shapes: dict[int, tuple[int, int, int, int]] = {}  # the last shape of each level
 
     def __call__(self, key: int, qp: LevelQP) -> Outcome:
         if 2 * qp.E.shape[0] >= qp.n:  # at most half of the variables left
@@ -308,7 +334,7 @@ class Osqp:
         return self._solve(key, qp)
 
     def _solve(self, key: int, qp: LevelQP) -> Outcome:
-        shape = self._shapes[key] = (qp.n, qp.E.shape[0], qp.G.shape[0])
+        shape = self._shapes[key] = (qp.n, qp.E.shape[0], qp.G.shape[0], qp.slacks)
         try:
             work = self._work.get((key, shape))
             fresh = work is None
@@ -329,14 +355,15 @@ class Osqp:
         return Outcome(np.array(res.x), "ok", text, multipliers)
 
     def forget(self, key: int) -> bool:
-        return self._work.pop((key, self._shapes.get(key, (0, 0, 0))), None) is not None
+        return self._work.pop((key, self._shapes.get(key, (0, 0, 0, 0))), None) is not None
 
 
 def in_null_space(qp: LevelQP) -> tuple[Array, Array, LevelQP]:
     """``(x0, N, qp_z)``: ``qp`` over ``x = x0 + N z`` with ``x0 = E^T d`` and ``N`` an orthonormal
     basis of the null space of ``E`` (orthonormal rows), so that ``E x = d`` for every ``z``.
 
-    ``qp_z`` has no equalities and no bounds of its own; its rows are the box rows then the
+    ``qp_z`` has no equalities, no bounds and no slack columns of its own (``z`` mixes the
+    variables and the slacks); its rows are the box rows then the
     ``G`` rows of ``qp`` (``N`` and ``G N``, bounds shifted by ``x0``), so that its multipliers
     are those of ``qp``'s box and rows, in that order.
     """
@@ -346,8 +373,9 @@ def in_null_space(qp: LevelQP) -> tuple[Array, Array, LevelQP]:
     m = N.shape[1]
     none = np.full(m, np.inf)
     qp_z = dataclasses.replace(
-        qp, H=H, f=f, E=np.zeros((0, m)), d=np.zeros(0), lower=-none, upper=none, G=rows, g_lower=lower, g_upper=upper
-    )
+        qp, H=H, f=f, E=np.zeros((0, m)), d=np.zeros(0), lower=-none, upper=none, G=rows, g_lower=lower,
+        g_upper=upper, slacks=0,
+    )  # fmt: skip
     return x0, N, qp_z
 
 

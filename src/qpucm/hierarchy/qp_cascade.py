@@ -9,7 +9,8 @@ Level ``k`` (see :mod:`.hqp`) in the direct form, divided by ``w^2``, over ``[x;
 
 where ``G`` holds the hard rows and, below them, the inequality rows of the levels
 above with their bounds widened to contain the point their level reached
-(``min(l_i, G_i x_i*) <= G_i x <= max(u_i, G_i x_i*)``: the definition). The rows of
+(``min(l_i, G_i x_i*) <= G_i x <= max(u_i, G_i x_i*)``: the definition,
+:func:`~qpucm.hierarchy.hqp.kept_bounds`). The rows of
 ``E`` are an orthonormal basis (rank-revealing, so the equalities are independent, and
 consistent by construction: ``x_{k-1}*`` meets them) of the row space of
 
@@ -58,6 +59,7 @@ from .hqp import (
     extend_basis,
     failure,
     infeasibility,
+    kept_bounds,
     level_label,
 )
 from .level_solvers import LEVEL_SOLVERS, LevelSolver, Outcome
@@ -103,10 +105,12 @@ class Scaled:
 class LevelQP:
     """``min 1/2 x'Hx + f'x`` s.t. ``E x = d``, ``lower <= x <= upper``, ``g_lower <= G x <= g_upper``.
 
-    Absent bounds are ``+-inf``. The variables are ``[y; s]`` (``s``: the level's slacks, after
-    the ``n`` of the problem, unbounded); the box is theirs and ``G``'s rows are the hard rows,
-    those kept from the levels above, then the level's own ``[G_k S, I]`` (shapes change only
-    with the levels' rows, and a level's workspace follows its shape).
+    Absent bounds are ``+-inf``. The variables are ``[y; s]`` (``s``: the level's ``slacks``
+    slacks, after the problem's variables, unbounded); the box is theirs and ``G``'s rows are
+    the hard rows, those kept from the levels above, then the level's own ``[G_k S, I]``, the
+    last ``slacks`` rows (shapes change only with the levels' rows, and a level's workspace
+    follows its shape). A slack column is zero in ``E``, zero in ``H`` off its diagonal and
+    zero in ``G`` but for its own row (where it is 1).
     """
 
     H: Array
@@ -118,6 +122,7 @@ class LevelQP:
     G: Array
     g_lower: Array
     g_upper: Array
+    slacks: int = 0
 
     @staticmethod
     def of(
@@ -142,7 +147,7 @@ class LevelQP:
             J, target, ratio, hard.S, hard.lower, hard.upper, hard.G, hard.g_lower, hard.g_upper, E, y_prev,
             G_level, l_lower, l_upper,
         )  # fmt: skip
-        return LevelQP(H, f, E_all, d, lower, upper, G, g_lower, g_upper)
+        return LevelQP(H, f, E_all, d, lower, upper, G, g_lower, g_upper, G_level.shape[0])
 
     @property
     def n(self) -> int:
@@ -288,8 +293,7 @@ class Cascade:
             y = out.x[:n]
             E = extend_basis(E, np.vstack([level.J * S, self._frozen(kept, G_level, level, out)]))
             if G_level.shape[0]:  # the levels below keep these rows within their bounds or no worse
-                Gy = G_level @ y
-                kept = kept.with_rows(G_level, np.minimum(l_lower, Gy), np.maximum(l_upper, Gy))
+                kept = kept.with_rows(G_level, *kept_bounds(l_lower, l_upper, G_level @ y))
             damped_last = level.ratio > 0.0
         if E.shape[0] < n and not damped_last:
             out = self._level(len(problem.levels), LevelQP.of(kept, np.zeros((0, n)), np.zeros(0), 1.0, E, y))

@@ -51,6 +51,16 @@ What the hierarchical mode turned out to do, checked on DAQP 0.11:
   the next part starts with ``C x = C x*`` (the equality rows above, as independent
   rows) and the inequality rows above, with the bounds widened to contain ``x*``
   (:class:`Kept`), in its level 0;
+- the point a part reached is often a degenerate vertex of what it keeps for the next
+  part (more rows tight than variables: the equality rows ``C``, inequality rows met at
+  their bounds or violated ones at the value reached, active box bounds). DAQP's level
+  0 of the next part then found it, but the next level failed (exit 3) on 10 of 240
+  random stacks with inequality rows (113 of them cut after a damped level); a second
+  retry with ``primal_tol`` 1e-8 (:data:`AFTER_CUT_SETTINGS`) solved all ten, and
+  agrees with the cascade to 5e-8. It is only a retry, so that every other result keeps
+  the tighter tolerance. Widening the kept bounds by a margin instead (1e-9 relative)
+  ended most failures but moved ``x`` by up to 3e-6 where a kept row barely reaches
+  into what is left;
 - when a level fails (also when the hard constraints are infeasible) DAQP returns
   exit flag 3 and the point before that level, without saying which one: the failing
   level is then found by solving the hard constraints alone and the hierarchy cut
@@ -81,6 +91,7 @@ from .hqp import (
     extend_basis,
     failure,
     infeasibility,
+    kept_bounds,
     level_label,
     no_ends,
     no_rows,
@@ -93,6 +104,9 @@ RHO_SOFT = 1e-6
 """DAQP's soft-constraint weight ``rho`` in the hierarchical mode (see the module docstring)."""
 
 SETTINGS = {"rho_soft": RHO_SOFT, "primal_tol": 1e-10, "iter_limit": 10_000}
+
+AFTER_CUT_SETTINGS = {**SETTINGS, "primal_tol": 1e-8}
+"""The settings of a second retry of a part after a cut (see the module docstring)."""
 
 LEVEL_FAILED = 3
 """DAQP's exit flag when a level of a hierarchy failed (the previous point is returned)."""
@@ -129,7 +143,7 @@ def segments(problem: HQPProblem) -> list[Segment]:
 class Kept(NamedTuple):
     """What the parts above a cut keep for the next one, in ``x``: ``C x = C x*`` (``C``: an
     orthonormal basis of their equality rows) and their inequality rows ``G`` with the bounds
-    widened to contain ``x*`` (``min(l, G x*) <= G x <= max(u, G x*)``)."""
+    widened to contain ``x*`` (:func:`~qpucm.hierarchy.hqp.kept_bounds`)."""
 
     C: Array
     G: Array
@@ -155,11 +169,9 @@ class Kept(NamedTuple):
         if G.shape[0] == 0:
             return Kept(C, self.G, self.g_lower, self.g_upper)
         Gx = G @ x
+        lower, upper = kept_bounds(lower, upper, Gx)
         return Kept(
-            C,
-            np.vstack((self.G, G)),
-            np.concatenate((self.g_lower, np.minimum(lower, Gx))),
-            np.concatenate((self.g_upper, np.maximum(upper, Gx))),
+            C, np.vstack((self.G, G)), np.concatenate((self.g_lower, lower)), np.concatenate((self.g_upper, upper))
         )
 
     def rows(self, G: Array, g_upper: Array, g_lower: Array) -> tuple[Array, Array, Array]:
@@ -440,8 +452,9 @@ class Workspace:
     """A reused ``daqp.Model``: ``setup`` when the problem's shape changes, ``update``
     otherwise (which keeps the previous working set of level 0: a warm start)."""
 
-    def __init__(self, daqp: Any) -> None:
+    def __init__(self, daqp: Any, settings: dict[str, float] = SETTINGS) -> None:
         self._daqp = daqp
+        self._settings = settings
         self._model: Any = None
         self._signature: object = None
 
@@ -463,7 +476,7 @@ class Workspace:
         if self._model is not None and self._signature == stack.signature:
             return int(self._model.update(A=stack.A, bupper=bu, blower=bl))
         model = self._daqp.Model()
-        model.settings = SETTINGS
+        model.settings = self._settings
         sense = np.zeros(bu.shape[0], dtype=np.int32)
         flag, _ = model.setup(np.eye(n), np.zeros(n), stack.A, bu, bl, sense, stack.break_points)
         if flag < 0:  # a failed setup leaves a model that must not be touched again
@@ -498,6 +511,8 @@ class DaqpHierarchical:
             if not _usable(problem, flag, x_new):  # once more from a cold start, then find out why
                 self._workspaces[key] = Workspace(self._daqp)
                 flag, x_new = self._workspaces[key].solve(stack)
+            if not _usable(problem, flag, x_new) and not kept.empty:  # a degenerate level 0: looser
+                flag, x_new = Workspace(self._daqp, AFTER_CUT_SETTINGS).solve(stack)
             if not _usable(problem, flag, x_new):
                 return self._diagnose(problem, segment, kept, x, flag, x_new)
             assert x_new is not None
