@@ -216,7 +216,7 @@ def test_the_direct_daqp_path_gives_the_full_paths_answer() -> None:
     in the middle and last, active boxes and rows, repeated (warm-started) calls."""
     rng = np.random.default_rng(21)
     full, direct = HierarchicalQP("daqp-hierarchical"), qp_daqp.DirectSolve()
-    cut_somewhere = failed = 0
+    cut_somewhere = failed = handed_over = 0
     for trial in range(60):
         n = 6 + trial % 2
         specs = [(2, 1.0, 0.0), (2, 0.7, 0.2 * (trial % 3 == 0)), (2, 1.0, 0.05 * (trial % 2)), (1, 1.0, 0.0)]
@@ -227,21 +227,16 @@ def test_the_direct_daqp_path_gives_the_full_paths_answer() -> None:
         G = rng.normal(size=(2, n))
         hard = HardConstraints(np.full(n, -1.0), np.full(n, 1.0), G, np.full(2, 0.8), np.full(2, -0.8))
         res = full.solve(levels, hard)
-        x = direct.solve(
-            n,
-            [lv.J for lv in levels],
-            [lv.target for lv in levels],
-            [lv.weight for lv in levels],
-            [lv.damping for lv in levels],
-            (hard.lower, hard.upper, G, hard.g_lower, hard.g_upper),
-        )
+        x = direct.solve(n, levels, (hard.lower, hard.upper, G, hard.g_lower, hard.g_upper))
         if res.status != "ok":  # DAQP failed on the same first attempt: the direct path hands over
             assert x is None, res.message
             failed += 1
             continue
-        assert x is not None
+        if x is None:  # the full path needed its retry after a cut (qp_daqp's module docstring)
+            handed_over += 1
+            continue
         np.testing.assert_allclose(x, res.x, atol=1e-9, rtol=0.0)
-    assert cut_somewhere > 20 and failed < 10, (cut_somewhere, failed)
+    assert cut_somewhere > 20 and failed < 10 and handed_over <= 6, (cut_somewhere, failed, handed_over)
 
 
 def test_a_level_in_the_null_space_of_the_levels_above_is_the_same_qp() -> None:
@@ -339,7 +334,7 @@ def test_daqp_hierarchical_names_the_level_that_failed(monkeypatch: pytest.Monke
     hard = HardConstraints(np.full(6, -100.0), np.full(6, 100.0))
     real: Callable[..., tuple[int, np.ndarray | None]] = qp_daqp.Workspace.solve
 
-    def failing(self: qp_daqp.Workspace, stack: qp_daqp.Stack) -> tuple[int, np.ndarray | None]:
+    def failing(self: qp_daqp.Workspace, stack: qp_daqp.DaqpProblem) -> tuple[int, np.ndarray | None]:
         flag, x = real(self, stack)
         return (qp_daqp.LEVEL_FAILED, x) if len(stack.break_points) > 2 else (flag, x)  # two task levels or more
 
