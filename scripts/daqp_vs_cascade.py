@@ -22,14 +22,13 @@ def main() -> None:
     sc = scenarios.load("paper-rcm-helix")
     ctrl = Controller(sc, backend="hqp", solver="daqp-hierarchical", robot="panda")
     assert ctrl.robot is not None
-    ctrl._inside = None  # the general path: every step's problem goes through DirectSolve.solve
     cascade = HierarchicalQP("proxqp")
     seen: dict[str, tuple] = {}
     solve = qp_daqp.DirectSolve.solve
 
-    def spy(self: qp_daqp.DirectSolve, n: int, Js: list, ts: list, ws: list, mus: list, hard: tuple) -> object:
-        seen["problem"] = (Js, ts, ws, mus, hard)
-        return solve(self, n, Js, ts, ws, mus, hard)
+    def spy(self: qp_daqp.DirectSolve, n: int, levels: list[Level], hard: tuple) -> object:
+        seen["problem"] = (levels, hard)
+        return solve(self, n, levels, hard)
 
     qp_daqp.DirectSolve.solve = spy  # type: ignore[method-assign]
     state, tasks, joints = ctrl.start_state, [], []
@@ -39,11 +38,10 @@ def main() -> None:
         if cmd.phase == "done":
             break
         if cmd.phase == "inside" and "problem" in seen:
-            Js, ts, ws, mus, (lo, up, G, g_lo, g_up) = seen["problem"]
-            levels = [Level(f"l{i}", J, t, w, mu) for i, (J, t, w, mu) in enumerate(zip(Js, ts, ws, mus, strict=True))]
+            levels, (lo, up, G, g_lo, g_up) = seen["problem"]
             ref = cascade.solve(levels, HardConstraints(lo, up, G, g_up, g_lo)).x
-            tasks.append(max(float(np.abs(J @ (cmd.velocity - ref)).max() / max(np.abs(t).max(), 1e-12))
-                             for J, t in zip(Js[:2], ts[:2], strict=True)))  # fmt: skip
+            tasks.append(max(float(np.abs(lv.J @ (cmd.velocity - ref)).max() / max(np.abs(lv.target).max(), 1e-12))
+                             for lv in levels[:2]))  # fmt: skip
             joints.append(float(np.abs(cmd.velocity - ref).max() / np.abs(ref).max()))
         state = pin.integrate(ctrl.robot.model, state, cmd.velocity * sc.dt)
     tasks_a, joints_a = np.array(tasks), np.array(joints)

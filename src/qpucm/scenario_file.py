@@ -373,7 +373,9 @@ def _stack(t: _Table) -> Stack:
             out.append(tuple(names))
         return tuple(out)
 
-    given = {key: levels(key, t.data[key]) for key in PHASE_KEYS if key in t.data}
+    given: dict[str, tuple[tuple[str, ...], ...]] = {
+        key: levels(key, t.data[key]) for key in PHASE_KEYS if key in t.data
+    }
     hard_table = _Table(t.file, t.at("hard"), t.data.get("hard", {}), PHASE_KEYS)
     hard = {
         key: tuple(name for level in levels(f"hard.{key}", [value]) for name in level)

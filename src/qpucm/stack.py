@@ -41,7 +41,7 @@ class Stack(Mapping[str, Levels]):
 
     def __init__(
         self,
-        levels: Mapping[str, tuple[LevelSpec, ...]] | None = None,
+        levels: Mapping[str, tuple[LevelSpec, ...] | tuple[tuple[str, ...], ...]] | None = None,
         *,
         hard: Mapping[str, tuple[str, ...]] | None = None,
         on_robot: tuple[LevelSpec, ...] = (("no_spin",),),

@@ -52,7 +52,7 @@ class ProjectionBackend:
     """The paper's projection-gradient hierarchy: equality rows only, no hard constraints."""
 
     name = "projection"
-    solver = None
+    solver: str | None = None
     enforces_hard_constraints = False
     solves_inequalities = False
 

@@ -491,19 +491,9 @@ def no_ends(count: int) -> NDArray[np.int64]:
 
 
 @kernel
-def _column_scale_kernel(Js: tuple[Array, ...], spread: float) -> Array:
-    """:func:`column_scale` of the levels ``Js`` (equality rows only)."""
-    sq = np.zeros(Js[0].shape[1])
-    for lv in range(len(Js)):
-        J = Js[lv]
-        _add_squares(sq, J, 1.0 / max(np.sum(J * J), 1e-300))
-    return _equilibrated(sq, spread)
-
-
-@kernel
 def _level_scale_kernel(Js: tuple[Array, ...], G: Array, ends: NDArray[np.int64], spread: float) -> Array:
     """:func:`column_scale` of the levels ``Js`` with their inequality rows ``G[ends[i]:ends[i + 1]]``
-    (:func:`stacked_inequalities`); without inequality rows, :func:`_column_scale_kernel`."""
+    (:func:`stacked_inequalities`)."""
     sq = np.zeros(Js[0].shape[1])
     for lv in range(len(Js)):
         J, Gl = Js[lv], G[ends[lv] : ends[lv + 1]]

@@ -287,32 +287,6 @@ class DaqpProblem(NamedTuple):
 
 
 @kernel
-def _assemble(
-    G: Array,
-    g_upper: Array,
-    g_lower: Array,
-    C: Array,
-    d: Array,
-    Js: tuple[Array, ...],
-    ts: tuple[Array, ...],
-    weights: Array,
-    dampings: Array,
-    levels: int,
-    lower: Array,
-    upper: Array,
-    S: Array,
-    min_norm: bool,
-) -> tuple[Array, Array, Array, NDArray[np.int32]]:
-    """:func:`_assemble_part` of the first ``levels`` levels, without inequality rows (the
-    compiled inside phase's)."""
-    n = S.shape[0]
-    return _assemble_part(
-        G, g_upper, g_lower, C, d, Js, ts, np.zeros((0, n)), np.zeros(0), np.zeros(0),
-        np.zeros(len(Js) + 1, np.int64), weights, dampings, 0, levels, lower, upper, S, min_norm,
-    )  # fmt: skip
-
-
-@kernel
 def _first_part(
     G: Array,
     g_upper: Array,
