@@ -30,7 +30,7 @@ from .phases import Phase, PhaseMachine
 from .run_stack import PHASE_TASKS, RunStack
 from .scenario import Scenario
 from .stack import PhaseKey
-from .tasks import ApproachTask, PathFollowingTask, RCMTask, Task, TaskRecord, UCMWeight
+from .tasks import ApproachTask, Bounds, PathFollowingTask, RCMTask, Task, TaskRecord, UCMWeight
 
 if TYPE_CHECKING:
     from .robots import Robot
@@ -89,6 +89,7 @@ class Controller:
         self.ucm_weight = UCMWeight(sc.d_min, sc.d_max, sc.ucm_weight)
         self._limits = Limits(sc, self.robot)
         self._wall = self.tasks.get("ucm_wall") if sc.mode == "ucm" else None
+        self._enforced = self.backend.enforces_hard_constraints  # else the hard rows are not built
 
     @property
     def phase(self) -> Phase:
@@ -119,7 +120,7 @@ class Controller:
         if key is None:  # the path's end: stop
             v = np.zeros(k.n)
         else:
-            rows = [self._record(t, k, records).bounds for t in self._stack.hard[key]]
+            rows = [self._record(t, k, records).bounds for t in self._stack.hard[key]] if self._enforced else []
             hard = self._limits.hard(k, [b for b in rows if b is not None], events)
             solution = self._solve(key, k, records, hard)
             if (
@@ -153,28 +154,24 @@ class Controller:
         return self.backend.solve(levels, hard)
 
     def _record(self, task: Task, k: Kinematics, records: dict[str, TaskRecord]) -> TaskRecord:
-        """``task``'s record at ``k``, over the command's variables (evaluated once per step)."""
-        key = "chained " + task.name
-        rec = records.get(key)
+        """``task``'s record at ``k``, over the command's variables (evaluated and chained once per step)."""
+        rec = records.get(task.name)
         if rec is None:
-            rec = records.get(task.name)
-            if rec is None:
-                rec = records[task.name] = task.evaluate(k)
-            if k.J_e is not None and rec.space == "twist":  # rows over the twist: chain with J_e
-                b = rec.bounds
-                bounds = None if b is None else b._replace(G=b.G @ k.J_e)
-                rec = TaskRecord(
-                    rec.name,
-                    rec.error,
-                    rec.jacobian @ k.J_e,
-                    rec.target,
-                    rec.damping,
-                    rec.weight,
-                    bounds,
-                    rec.status,
-                    "joint",
-                )
-            records[key] = rec
+            rec = records[task.name] = task.evaluate(k)
+        if k.J_e is not None and rec.space == "twist":  # rows over the twist: chain with J_e, once
+            b = rec.bounds
+            bounds = None if b is None else Bounds(b.G @ k.J_e, b.lower, b.upper)
+            rec = records[task.name] = TaskRecord(
+                rec.name,
+                rec.error,
+                rec.jacobian @ k.J_e,
+                rec.target,
+                rec.damping,
+                rec.weight,
+                bounds,
+                rec.status,
+                "joint",
+            )
         return rec
 
     def _wall_ahead(self, wall: TaskRecord, d_norm: float, x: Array) -> bool:

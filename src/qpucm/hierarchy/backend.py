@@ -13,14 +13,15 @@ from collections.abc import Sequence
 from typing import Literal, NamedTuple, Protocol
 
 import numpy as np
+from numpy.typing import NDArray
 
 from .._array import Array
 from .._validate import choice
 from ..errors import InvalidArgumentError
 from ..tasks.task import Bounds, TaskRecord
-from .hqp import SOLVERS, HardConstraints, HierarchicalQP, Level
+from .hqp import SCALE_SPREAD, SOLVERS, HardConstraints, HierarchicalQP, Level, no_ends, no_rows
 from .projection import MIN_WEIGHT, LevelReport, ProjectionHierarchy, Projector
-from .qp_daqp import DirectSolve
+from .qp_daqp import DaqpProblem, DirectSolve, direct_problem
 
 BackendName = Literal["projection", "hqp"]
 BACKENDS: tuple[BackendName, ...] = ("projection", "hqp")
@@ -61,7 +62,7 @@ class ProjectionBackend:
         self.hierarchy = ProjectionHierarchy(projector)
 
     def solve(self, levels: Sequence[Sequence[TaskRecord]], hard: HardConstraints) -> BackendSolution:
-        sol = self.hierarchy.solve([merged(level) for level in levels], _size(hard))
+        sol = self.hierarchy.solve([level[0] if len(level) == 1 else merged(level) for level in levels], _size(hard))
         return BackendSolution(sol.velocity, sol.damped)
 
 
@@ -89,20 +90,63 @@ class HQPBackend:
 
     def solve(self, levels: Sequence[Sequence[TaskRecord]], hard: HardConstraints) -> BackendSolution:
         n = _size(hard)
-        records = [merged(level) for level in levels]
-        projection = self.hierarchy.solve(records, n, velocity=False)
-        taking = [
-            Level.checked_by_caller(r.name, r.jacobian, r.target, r.weight, r.weight * mu, *_rows(r.bounds))
-            for r, mu in zip(records, projection.info[:, 2].tolist(), strict=True)
-            if r.weight >= MIN_WEIGHT and (r.rows or r.bounds is not None)
-        ]
-        if self._direct is not None:
-            x = self._direct.solve(n, taking, _explicit(hard, n))
+        records = [r for r in map(merged, levels) if r.weight >= MIN_WEIGHT and (r.rows or r.bounds is not None)]
+        if not records:  # nothing takes part: the minimum-norm point within the hard constraints
+            res = self.qp.solve([], hard)
+            return BackendSolution(res.x, (), "" if res.ok else f"{res.status}: {res.message}")
+        info = np.empty((len(records), 4))
+        d = self.hierarchy.damping
+        Gl, lo, up, ends = _stacked_bounds(records, n)
+        bounds = _explicit(hard, n)
+        A, bu, bl, breaks, S, dampings, whole = direct_problem(
+            tuple(r.jacobian for r in records), tuple(r.target for r in records),
+            tuple(r.damping / r.weight for r in records), np.array([r.weight for r in records]),
+            Gl, lo, up, ends, bounds, (d.rcond, d.atol, d.threshold, d.max_damping), SCALE_SPREAD, info,
+        )  # fmt: skip
+        damped = _damped(records, info)
+        if self._direct is not None and whole:
+            x = self._direct.solve_part(0, DaqpProblem(A, bu, bl, breaks, S, (A.shape, tuple(breaks.tolist()))), bounds)
             if x is not None:
-                return BackendSolution(x, projection.damped)
-        res = self.qp.solve(taking, hard)
+                return BackendSolution(x, damped)
+        taking = [
+            Level.checked_by_caller(r.name, r.jacobian, r.target, r.weight, mu, *_rows(r.bounds))
+            for r, mu in zip(records, dampings.tolist(), strict=True)
+        ]
+        if self._direct is not None and not whole:
+            x = self._direct.solve(n, taking, bounds)
+            if x is not None:
+                return BackendSolution(x, damped)
+        res = self.qp.solve(taking, hard)  # the full path: retries, and says what failed
         x = res.x if math.isfinite(float(res.x.sum())) else np.zeros(n)
-        return BackendSolution(x, projection.damped, "" if res.status == "ok" else f"{res.status}: {res.message}")
+        return BackendSolution(x, damped, "" if res.ok else f"{res.status}: {res.message}")
+
+
+def _damped(records: Sequence[TaskRecord], info: Array) -> tuple[LevelReport, ...]:
+    """The reports of the levels whose adaptive damping was switched on (``info`` as the projection
+    hierarchy's kernel writes it)."""
+    if info[:, 3].max() <= 0.0:
+        return ()
+    return tuple(
+        LevelReport(r.name, int(rank), sigma, mu, True)
+        for r, (rank, sigma, mu, adaptive) in zip(records, info.tolist(), strict=True)
+        if adaptive > 0.0
+    )
+
+
+def _stacked_bounds(records: Sequence[TaskRecord], n: int) -> tuple[Array, Array, Array, NDArray[np.int64]]:
+    """The records' inequality rows stacked, each scaled by nothing (``(G, lower, upper, ends)``, level
+    ``i``'s rows ``ends[i]:ends[i + 1]``: :func:`~qpucm.hierarchy.hqp.stacked_inequalities`)."""
+    if all(r.bounds is None for r in records):
+        G, lower, upper = no_rows(n)
+        return G, lower, upper, no_ends(len(records))
+    parts = [r.bounds if r.bounds is not None else Bounds(*no_rows(n)) for r in records]
+    counts = [b.G.shape[0] for b in parts]
+    return (
+        np.vstack([b.G for b in parts]),
+        np.concatenate([b.lower for b in parts]),
+        np.concatenate([b.upper for b in parts]),
+        np.concatenate(([0], np.cumsum(counts))).astype(np.int64),
+    )
 
 
 def merged(records: Sequence[TaskRecord]) -> TaskRecord:

@@ -87,9 +87,9 @@ class ProjectionHierarchy:
         info = np.empty((len(levels), 4))
         d = self.damping
         _hierarchy_kernel(
-            tuple(np.ascontiguousarray(rec.jacobian) for rec in levels),
-            tuple(rec.target for rec in levels),
-            tuple(rec.damping / rec.weight if rec.weight >= MIN_WEIGHT else -1.0 for rec in levels),  # -1: skipped
+            tuple([np.ascontiguousarray(rec.jacobian) for rec in levels]),
+            tuple([rec.target for rec in levels]),
+            tuple([rec.damping / rec.weight if rec.weight >= MIN_WEIGHT else -1.0 for rec in levels]),  # -1: skipped
             self.projector == "exact",
             velocity,
             d.rcond,
@@ -99,7 +99,7 @@ class ProjectionHierarchy:
             v,
             info,
         )
-        return Solution(v, info, tuple(rec.name for rec in levels))
+        return Solution(v, info, tuple([rec.name for rec in levels]))
 
 
 @kernel

@@ -99,6 +99,7 @@ from .hqp import (
     stacked_inequalities,
 )
 from .level_solvers import daqp_code
+from .projection import _hierarchy_kernel
 
 RHO_SOFT = 1e-6
 """DAQP's soft-constraint weight ``rho`` in the hierarchical mode (see the module docstring)."""
@@ -591,6 +592,46 @@ class DirectSolve:
             return None
         clipped = _feasible_clipped(x, *hard, FEASIBILITY_TOL)
         return clipped if clipped.shape[0] else None
+
+
+@kernel
+def direct_problem(
+    Js: tuple[Array, ...],
+    ts: tuple[Array, ...],
+    fixed: tuple[float, ...],
+    weights: Array,
+    Gl: Array,
+    l_lower: Array,
+    l_upper: Array,
+    ends: NDArray[np.int64],
+    hard: ExplicitBounds,
+    damping: tuple[float, float, float, float],
+    spread: float,
+    info: Array,
+) -> tuple[Array, Array, Array, NDArray[np.int32], Array, Array, bool]:
+    """The ``hqp`` backend's step in one call, for levels that all take part: each level's damping
+    (the projection hierarchy's, :func:`~qpucm.hierarchy.projection._hierarchy_kernel`, whose
+    ``(rank, sigma_min, damping, adaptive)`` land in ``info``, times the level's weight), then, if
+    no level but the last is damped, the one DAQP problem of :class:`DirectSolve` (its first part).
+
+    ``fixed``: each level's fixed damping over its weight; ``damping``: the hierarchy's
+    ``(rcond, atol, threshold, max_damping)``; ``hard``: ``(lower, upper, G, g_lower, g_upper)``.
+    Returns ``(A, bupper, blower, break_points, S, dampings, whole)``; ``whole`` is False (and
+    ``A`` has no rows) when a damped level above another needs a cut."""
+    rcond, atol, threshold, max_damping = damping
+    lower, upper, G, g_lower, g_upper = hard
+    n = lower.shape[0]
+    _hierarchy_kernel(Js, ts, fixed, True, False, rcond, atol, threshold, max_damping, np.zeros(n), info)
+    count = len(Js)
+    dampings = weights * info[:, 2]
+    for i in range(count - 1):
+        if dampings[i] > 0.0:
+            return np.zeros((0, n)), np.zeros(0), np.zeros(0), np.zeros(0, np.int32), np.ones(n), dampings, False
+    A, bu, bl, breaks, S = _first_part(
+        G, g_upper, g_lower, Js, ts, Gl, l_lower, l_upper, ends, weights, dampings, count, lower, upper, spread,
+        not dampings[count - 1] > 0.0,
+    )  # fmt: skip
+    return A, bu, bl, breaks, S, dampings, True
 
 
 @kernel
