@@ -66,7 +66,8 @@ def vector(name: str, value: ArrayLike, size: int) -> NDArray[np.float64]:
 def all_finite(a: NDArray[np.float64]) -> bool:
     """True if no entry of ``a`` is NaN or infinite (the sum of finite entries is finite, or the
     entries are checked one by one: a sum can overflow)."""
-    return math.isfinite(float(a.sum())) or bool(np.isfinite(a).all())
+    total = sum(a.ravel().tolist()) if a.size <= 64 else float(a.sum())  # small: cheaper in plain floats
+    return math.isfinite(total) or bool(np.isfinite(a).all())
 
 
 def points(name: str, value: ArrayLike, min_distinct: int = 2) -> NDArray[np.float64]:

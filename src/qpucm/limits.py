@@ -89,14 +89,20 @@ class Limits:
 
 
 def _stacked(rows: Sequence[Bounds], G: Array, lower: Array, upper: Array) -> tuple[Array, Array, Array]:
-    """``rows`` then ``lower <= G x <= upper``, as one ``(G, lower, upper)``."""
+    """``rows`` then ``lower <= G x <= upper``, as one ``(G, lower, upper)`` (filled in place: this
+    runs at every step)."""
     if not rows:
         return G, lower, upper
-    return (
-        np.vstack([*(b.G for b in rows), G]),
-        np.concatenate([*(b.lower for b in rows), lower]),
-        np.concatenate([*(b.upper for b in rows), upper]),
-    )
+    k = sum(b.G.shape[0] for b in rows)
+    n, m = G.shape[1], G.shape[0]
+    G_all, lo, up = np.empty((k + m, n)), np.empty(k + m), np.empty(k + m)
+    r = 0
+    for b in rows:
+        e = r + b.G.shape[0]
+        G_all[r:e], lo[r:e], up[r:e] = b.G, b.lower, b.upper
+        r = e
+    G_all[k:], lo[k:], up[k:] = G, lower, upper
+    return G_all, lo, up
 
 
 @kernel
