@@ -233,14 +233,19 @@ def time_whole_runs(
         if run and count >= steps:
             break
     mean = total / count / 1e3
-    # simulate(): the same runs with the integration, the trajectory's rows and the metrics
-    sim_total = sim_steps = 0
+    # simulate(): the same runs with the integration, the trajectory's rows and the metrics, less the
+    # controller's construction (the robot's placement and inverse kinematics), timed on its own
+    sim_total = sim_steps = builds = build_total = 0
     while sim_steps < min(steps, count):
         t0 = clock()
+        Controller(sc, backend=backend, solver=solver, robot=robot, tasks=tasks)  # type: ignore[arg-type]
+        t1 = clock()
         res = qpucm.simulate(sc, backend=backend, solver=solver, robot=robot, tasks=tasks)  # type: ignore[arg-type]
-        sim_total += clock() - t0
+        sim_total += clock() - t1
+        build_total += t1 - t0
+        builds += 1
         sim_steps += len(res.trajectory)
-    return mean, count, sim_total / sim_steps / 1e3 - mean
+    return mean, count, (sim_total - build_total) / sim_steps / 1e3 - mean
 
 
 def time_floor(steps: int, warmup: int) -> Timing:
@@ -404,7 +409,10 @@ def main(argv: list[str] | None = None) -> int:
 
     print("\n## Whole closed-loop runs\n")
     print("`Controller.step` mean over whole runs (outside and inside phases: total time over steps), after one")
-    print("untimed run; `simulate()` overhead: its time per step minus that mean (integration, rows, metrics).\n")
+    print(
+        "untimed run; `simulate()` overhead: its time per step (less the controller's construction, timed on its own)"
+    )
+    print("minus that mean: the integration, the trajectory's rows and the metrics.\n")
     print("| run | backend | robot | steps | step mean | / Pink mean | simulate() overhead |")
     print("|---|---|---|---:|---:|---:|---:|")
     whole_steps = max(steps, 50) if not args.quick else 50

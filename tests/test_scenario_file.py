@@ -91,6 +91,16 @@ BAD = [
     ("csv-bad-row", MINIMAL + CSV_SEGMENT.format(csv="bad_row.csv"), "path[2].file", ["bad_row.csv line 3"]),
     ("csv-short-row", MINIMAL + CSV_SEGMENT.format(csv="short_row.csv"), "path[2].file", ["short_row.csv line 2"]),
     ("csv-bad-header", MINIMAL + CSV_SEGMENT.format(csv="bad_header.csv"), "path[2].file", ["x_mm, y_mm, z_mm"]),
+    (
+        "stack-unknown-task",
+        MINIMAL + '[stack]\nsafe = [["ucm"], ["plane"]]\n',
+        "stack.safe[1]",
+        ["a built-in task", "posture"],
+    ),
+    ("stack-unknown-key", MINIMAL + '[stack]\nbefore = [["rcm"]]\n', "stack.before", ["outside, inside, free"]),
+    ("stack-not-levels", MINIMAL + '[stack]\ninside = "rcm"\n', "stack.inside", ["an array of levels"]),
+    ("stack-bad-level", MINIMAL + "[stack]\ninside = [[1]]\n", "stack.inside[0]", ["a task name or an array"]),
+    ("stack-twice", MINIMAL + '[stack]\ninside = ["rcm", "rcm"]\n', "stack", ["each task in one level only"]),
 ]
 
 CSV_FILES = {
@@ -187,6 +197,16 @@ def test_bad_files(tmp_path: pathlib.Path, case: str, text: str, field: str, fra
     for fragment in fragments:
         assert fragment in message, (fragment, message)
     assert err.file == str(file) and err.field == field
+
+
+def test_stack_table() -> None:
+    sc = loads(
+        MINIMAL + '[stack]\nsafe = [["rcm"], "path_following"]\non_robot = []\n[stack.hard]\nsafe = ["ucm_wall"]\n'
+    )
+    assert sc.stack["safe"] == (("rcm",), ("path_following",))
+    assert sc.stack["inside"] == qpucm.PAPER_STACK["inside"]  # the keys not given are the paper's
+    assert sc.stack.on_robot == () and sc.stack.hard == {"safe": ("ucm_wall",)}
+    assert loads(MINIMAL).stack == qpucm.PAPER_STACK
 
 
 def test_missing_file_and_loads_source(tmp_path: pathlib.Path) -> None:

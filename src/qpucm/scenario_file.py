@@ -381,12 +381,12 @@ def _stack(t: _Table) -> Stack:
         key: tuple(name for level in levels(f"hard.{key}", [value]) for name in level)
         for key, value in hard_table.data.items()
     }
-    with t.blame():
-        return Stack(
-            given,
-            hard=hard,
-            on_robot=levels("on_robot", t.data["on_robot"]) if "on_robot" in t.data else (("no_spin",),),
-        )
+    on_robot = levels("on_robot", t.data["on_robot"]) if "on_robot" in t.data else (("no_spin",),)
+    try:
+        return Stack(given, hard=hard, on_robot=on_robot)
+    except InvalidArgumentError as e:  # Stack names a key as stack['inside']: blame stack.inside
+        key = re.match(r"(?:stack|hard)\['(\w+)'\]", e.argument)
+        raise ScenarioFileError(t.file, t.at(key.group(1)) if key else t.field, e.expected, e.value) from None
 
 
 def _start(file: str, doc: dict[str, Any], tool: Tool, incision: pin.SE3) -> pin.SE3:
