@@ -15,7 +15,8 @@ import pinocchio as pin
 from qpucm import scenarios
 from qpucm.controller import Controller
 from qpucm.hierarchy import qp_daqp
-from qpucm.hierarchy.hqp import HardConstraints, HierarchicalQP, Level
+from qpucm.hierarchy.hierarchical_qp import HierarchicalQP
+from qpucm.hierarchy.hqp import HardConstraints, Level
 
 
 def main() -> None:

@@ -13,7 +13,8 @@ import qpucm.hierarchy.qp_cascade as qp_cascade
 import qpucm.hierarchy.qp_daqp as qp_daqp
 from qpucm.errors import InvalidArgumentError, UnknownNameError
 from qpucm.hierarchy import Damping, ProjectionHierarchy
-from qpucm.hierarchy.hqp import SOLVERS, HardConstraints, HierarchicalQP, HQPResult, Level
+from qpucm.hierarchy.hierarchical_qp import HierarchicalQP
+from qpucm.hierarchy.hqp import SOLVERS, HardConstraints, HQPResult, Level
 from qpucm.tasks import TaskRecord
 
 PLAIN = Damping(rcond=1e-12, threshold=0.0, max_damping=0.0)

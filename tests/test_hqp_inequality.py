@@ -10,7 +10,8 @@ import pytest
 
 import qpucm.hierarchy.qp_daqp as qp_daqp
 from qpucm.errors import InvalidArgumentError
-from qpucm.hierarchy.hqp import SOLVERS, HardConstraints, HierarchicalQP, HQPResult, Level
+from qpucm.hierarchy.hierarchical_qp import HierarchicalQP
+from qpucm.hierarchy.hqp import SOLVERS, HardConstraints, HQPResult, Level
 
 INF = np.inf
 

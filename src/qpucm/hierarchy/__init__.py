@@ -1,7 +1,8 @@
 """Task hierarchies: the backends that solve the levels of a control step."""
 
 from .backend import BACKENDS, BackendName, BackendSolution, HierarchyBackend, make_backend
-from .hqp import SOLVERS, HardConstraints, HierarchicalQP, HQPResult, Level
+from .hierarchical_qp import HierarchicalQP
+from .hqp import SOLVERS, HardConstraints, HQPResult, Level
 from .linalg import Damping, damped_pinv
 from .projection import PROJECTORS, LevelReport, ProjectionHierarchy, Projector, Solution
 

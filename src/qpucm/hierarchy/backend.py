@@ -19,7 +19,8 @@ from .._array import Array
 from .._validate import choice
 from ..errors import InvalidArgumentError
 from ..tasks.task import Bounds, TaskRecord
-from .hqp import SCALE_SPREAD, SOLVERS, HardConstraints, HierarchicalQP, Level, no_ends, no_rows
+from .hierarchical_qp import HierarchicalQP
+from .hqp import SCALE_SPREAD, SOLVERS, HardConstraints, Level, no_ends, no_rows
 from .projection import MIN_WEIGHT, LevelReport, ProjectionHierarchy, Projector
 from .qp_daqp import DaqpProblem, DirectSolve, direct_problem
 
@@ -71,7 +72,7 @@ class HQPBackend:
 
     Each level carries the damping the projection hierarchy would give it (the level's fixed
     damping and the adaptive one near a singularity), so that both backends solve the same
-    hierarchy (see :class:`~qpucm.hierarchy.hqp.HierarchicalQP`); a level's inequality rows are
+    hierarchy (see :class:`~qpucm.hierarchy.hierarchical_qp.HierarchicalQP`); a level's inequality rows are
     soft at its priority. With "daqp-hierarchical", DAQP's direct path
     (:class:`~qpucm.hierarchy.qp_daqp.DirectSolve`) is tried first; the general path retries
     whatever it does not take, and says why a step failed.

@@ -60,7 +60,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from .._jit import kernel
-from .._validate import choice, finite_float
+from .._validate import finite_float
 from ..errors import InvalidArgumentError
 from ..tasks.task import Array
 from .linalg import jacobi_svd, matmul
@@ -343,42 +343,6 @@ class SolverPath(Protocol):
     def solve(self, problem: HQPProblem) -> HQPResult: ...
 
 
-class HierarchicalQP:
-    """Strict lexicographic least squares under hard constraints.
-
-    Level ``k`` minimises ``w_k^2 ||J_k x - t_k||^2 + mu_k^2 ||x||^2`` over the ``x``
-    meeting the hard constraints and ``J_i x = J_i x_i*`` for every level ``i`` above;
-    then ``min ||x||^2`` over what is left. With no hard constraint active and damping
-    (if any) on the last level only, this is the projection hierarchy's exact form; a
-    damped level above others is where the two part (see the module docstring).
-
-    Args:
-        solver: one of :data:`SOLVERS`. ``"daqp-hierarchical"`` uses DAQP's native
-            hierarchical mode (one workspace reused across calls); the others solve a
-            cascade of one QP per level with that solver, warm-started from the
-            previous call's solution of the same level.
-
-    Raises:
-        UnknownNameError: ``solver`` is not in :data:`SOLVERS`.
-        InvalidArgumentError: the solver's package is not installed (the message says
-            what to ``pip install``).
-    """
-
-    def __init__(self, solver: str = "daqp-hierarchical") -> None:
-        self.solver = choice("solver", solver, SOLVERS)
-        self._path = _make_solver_path(self.solver)
-
-    def solve(self, levels: Sequence[Level], hard: HardConstraints | None = None) -> HQPResult:
-        """The lexicographic solution of ``levels`` (highest priority first) under ``hard``.
-
-        Never raises for numerical trouble; raises InvalidArgumentError for inputs of
-        inconsistent shapes.
-        """
-        problem = HQPProblem.build(levels, hard)
-        result = self._path.solve(problem)
-        return _checked(result, problem, self.solver)
-
-
 def require(module: str, package: str, solver: str) -> ModuleType:
     """Import ``module`` or raise InvalidArgumentError saying how to install it."""
     try:
@@ -562,16 +526,6 @@ def _violation_kernel(x: Array, lower: Array, upper: Array, G: Array, g_lower: A
                 bound = min(bound, abs(up))
             worst = max(worst, gap / (1.0 + (bound if np.isfinite(bound) else 0.0)))
     return worst
-
-
-def _make_solver_path(solver: str) -> SolverPath:
-    if solver == "daqp-hierarchical":
-        from .qp_daqp import DaqpHierarchical
-
-        return DaqpHierarchical()
-    from .qp_cascade import Cascade
-
-    return Cascade(solver)
 
 
 def _checked(result: HQPResult, problem: HQPProblem, solver: str) -> HQPResult:
