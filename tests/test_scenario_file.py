@@ -100,7 +100,7 @@ BAD = [
     ("stack-unknown-key", MINIMAL + '[stack]\nbefore = [["rcm"]]\n', "stack.before", ["outside, inside, free"]),
     ("stack-not-levels", MINIMAL + '[stack]\ninside = "rcm"\n', "stack.inside", ["an array of levels"]),
     ("stack-bad-level", MINIMAL + "[stack]\ninside = [[1]]\n", "stack.inside[0]", ["a task name or an array"]),
-    ("stack-twice", MINIMAL + '[stack]\ninside = ["rcm", "rcm"]\n', "stack", ["each task in one level only"]),
+    ("stack-twice", MINIMAL + '[stack]\ninside = ["rcm", "rcm"]\n', "stack.inside", ["each task in one level only"]),
 ]
 
 CSV_FILES = {
