@@ -4,9 +4,11 @@ from __future__ import annotations
 
 from typing import NamedTuple
 
+import numpy as np
 import pinocchio as pin
 
 from ._array import Array
+from ._jit import kernel
 
 
 class Kinematics(NamedTuple):
@@ -27,3 +29,21 @@ class Kinematics(NamedTuple):
     def n(self) -> int:
         """The number of command variables: 6 (a twist) without a robot, else nv."""
         return 6 if self.J_e is None else int(self.J_e.shape[1])
+
+
+#: ``J_e`` for the compiled kernels when there is no robot (they then keep rows over the twist).
+NO_ROBOT: Array = np.zeros((0, 0))
+
+
+@kernel
+def chained(J: Array, J_e: Array) -> Array:
+    """``J @ J_e``: rows over the twist in R_e as rows over the joint velocities (``J_e``: the LOCAL
+    frame Jacobian of R_e, 6 x nv). By loops: a BLAS call costs more at these sizes."""
+    out = np.zeros((J.shape[0], J_e.shape[1]))
+    for i in range(J.shape[0]):
+        for k in range(6):
+            a = J[i, k]
+            if a != 0.0:
+                for j in range(J_e.shape[1]):
+                    out[i, j] += a * J_e[k, j]
+    return out

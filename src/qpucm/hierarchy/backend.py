@@ -88,23 +88,36 @@ class HQPBackend:
         #: the projection hierarchy whose reports give each level its damping
         self.hierarchy = ProjectionHierarchy("exact")
         self._direct = DirectSolve() if self.qp.solver == "daqp-hierarchical" else None
+        d = self.hierarchy.damping
+        self._damping = (d.rcond, d.atol, d.threshold, d.max_damping)
 
     def solve(self, levels: Sequence[Sequence[TaskRecord]], hard: HardConstraints) -> BackendSolution:
         n = _size(hard)
-        records = [r for r in map(merged, levels) if r.weight >= MIN_WEIGHT and (r.rows or r.bounds is not None)]
+        records: list[TaskRecord] = []
+        Js, ts, fixed, weights, inequalities = [], [], [], [], False
+        for level in levels:  # one pass: this runs at every control step
+            r = level[0] if len(level) == 1 else merged(level)
+            if r.weight >= MIN_WEIGHT and (r.rows or r.bounds is not None):
+                records.append(r)
+                Js.append(r.jacobian)
+                ts.append(r.target)
+                fixed.append(r.damping / r.weight)
+                weights.append(r.weight)
+                inequalities = inequalities or r.bounds is not None
         if not records:  # nothing takes part: the minimum-norm point within the hard constraints
             res = self.qp.solve([], hard)
             return BackendSolution(res.x, (), "" if res.ok else f"{res.status}: {res.message}")
         info = np.empty((len(records), 4))
-        d = self.hierarchy.damping
-        Gl, lo, up, ends = _stacked_bounds(records, n)
+        if inequalities:
+            Gl, lo, up, ends = _stacked_bounds(records, n)
+        else:
+            (Gl, lo, up), ends = no_rows(n), no_ends(len(records))
         bounds = _explicit(hard, n)
-        A, bu, bl, breaks, S, dampings, whole = direct_problem(
-            tuple(r.jacobian for r in records), tuple(r.target for r in records),
-            tuple(r.damping / r.weight for r in records), np.array([r.weight for r in records]),
-            Gl, lo, up, ends, bounds, (d.rcond, d.atol, d.threshold, d.max_damping), SCALE_SPREAD, info,
+        A, bu, bl, breaks, S, dampings, whole, adaptive = direct_problem(
+            tuple(Js), tuple(ts), tuple(fixed), np.array(weights), Gl, lo, up, ends, bounds, self._damping,
+            SCALE_SPREAD, info,
         )  # fmt: skip
-        damped = _damped(records, info)
+        damped = _damped(records, info) if adaptive else ()
         if self._direct is not None and whole:
             x = self._direct.solve_part(0, DaqpProblem(A, bu, bl, breaks, S, (A.shape, tuple(breaks.tolist()))), bounds)
             if x is not None:
@@ -125,8 +138,6 @@ class HQPBackend:
 def _damped(records: Sequence[TaskRecord], info: Array) -> tuple[LevelReport, ...]:
     """The reports of the levels whose adaptive damping was switched on (``info`` as the projection
     hierarchy's kernel writes it)."""
-    if info[:, 3].max() <= 0.0:
-        return ()
     return tuple(
         LevelReport(r.name, int(rank), sigma, mu, True)
         for r, (rank, sigma, mu, adaptive) in zip(records, info.tolist(), strict=True)

@@ -433,33 +433,33 @@ class Workspace:
         self._model: Any = None
         self._signature: object = None
 
-    def solve(self, stack: DaqpProblem) -> tuple[int, Array | None]:
+    def solve(self, qp: DaqpProblem) -> tuple[int, Array | None]:
         """Exit flag and point ``x = S y`` of the hierarchical solve."""
         try:
-            flag = self._load(stack)
+            flag = self._load(qp)
             if flag < 0:
                 return flag, None
             y, _, flag, _ = self._model.solve()
-            return int(flag), stack.S * np.asarray(y)
+            return int(flag), qp.S * np.asarray(y)
         except Exception:  # DAQP's own errors are numerical trouble; start afresh next time
             self._model = None
             return -8, None
 
-    def _load(self, stack: DaqpProblem) -> int:
-        n = stack.A.shape[1]
-        bu, bl = stack.bupper.copy(), stack.blower.copy()
-        if self._model is not None and self._signature == stack.signature:
-            return int(self._model.update(A=stack.A, bupper=bu, blower=bl))
+    def _load(self, qp: DaqpProblem) -> int:
+        n = qp.A.shape[1]
+        bu, bl = qp.bupper.copy(), qp.blower.copy()
+        if self._model is not None and self._signature == qp.signature:
+            return int(self._model.update(A=qp.A, bupper=bu, blower=bl))
         model = self._daqp.Model()
         model.settings = self._settings
         sense = np.zeros(bu.shape[0], dtype=np.int32)
-        flag, _ = model.setup(np.eye(n), np.zeros(n), stack.A, bu, bl, sense, stack.break_points)
+        flag, _ = model.setup(np.eye(n), np.zeros(n), qp.A, bu, bl, sense, qp.break_points)
         if flag < 0:  # a failed setup leaves a model that must not be touched again
             self._model = None
             return int(flag)
         rho = np.full(bu.shape[0], RHO_SOFT)
         model.soft_weights(rho_l=rho, rho_u=rho.copy())
-        self._model, self._signature = model, stack.signature
+        self._model, self._signature = model, qp.signature
         return int(flag)
 
 
@@ -481,13 +481,13 @@ class DaqpHierarchical:
         for key, segment in enumerate(parts):
             if kept.C.shape[0] == n:
                 break  # nothing left to choose
-            stack = DaqpProblem.of(problem, segment, kept, x)
-            flag, x_new = self._workspaces.setdefault(key, Workspace(self._daqp)).solve(stack)
+            qp = DaqpProblem.of(problem, segment, kept, x)
+            flag, x_new = self._workspaces.setdefault(key, Workspace(self._daqp)).solve(qp)
             if not _usable(problem, flag, x_new):  # once more from a cold start, then find out why
                 self._workspaces[key] = Workspace(self._daqp)
-                flag, x_new = self._workspaces[key].solve(stack)
+                flag, x_new = self._workspaces[key].solve(qp)
             if not _usable(problem, flag, x_new) and not kept.empty:  # a degenerate level 0: looser
-                flag, x_new = Workspace(self._daqp, AFTER_CUT_SETTINGS).solve(stack)
+                flag, x_new = Workspace(self._daqp, AFTER_CUT_SETTINGS).solve(qp)
             if not _usable(problem, flag, x_new):
                 return self._diagnose(problem, segment, kept, x, flag, x_new)
             assert x_new is not None
@@ -582,12 +582,12 @@ class DirectSolve:
             start = end
         return x
 
-    def solve_part(self, part: int, stack: DaqpProblem, hard: ExplicitBounds) -> Array | None:
-        """The solve of one part (``part`` 0 is a stack needing no cut), checked and clipped to the
+    def solve_part(self, part: int, qp: DaqpProblem, hard: ExplicitBounds) -> Array | None:
+        """The solve of one part (``part`` 0 is a problem needing no cut), checked and clipped to the
         box; None if DAQP did not succeed or the point is not feasible."""
         if part == len(self._workspaces):
             self._workspaces.append(Workspace(self._daqp))
-        flag, x = self._workspaces[part].solve(stack)
+        flag, x = self._workspaces[part].solve(qp)
         if flag not in OK_FLAGS or x is None:
             return None
         clipped = _feasible_clipped(x, *hard, FEASIBILITY_TOL)
@@ -608,7 +608,7 @@ def direct_problem(
     damping: tuple[float, float, float, float],
     spread: float,
     info: Array,
-) -> tuple[Array, Array, Array, NDArray[np.int32], Array, Array, bool]:
+) -> tuple[Array, Array, Array, NDArray[np.int32], Array, Array, bool, bool]:
     """The ``hqp`` backend's step in one call, for levels that all take part: each level's damping
     (the projection hierarchy's, :func:`~qpucm.hierarchy.projection._hierarchy_kernel`, whose
     ``(rank, sigma_min, damping, adaptive)`` land in ``info``, times the level's weight), then, if
@@ -616,22 +616,25 @@ def direct_problem(
 
     ``fixed``: each level's fixed damping over its weight; ``damping``: the hierarchy's
     ``(rcond, atol, threshold, max_damping)``; ``hard``: ``(lower, upper, G, g_lower, g_upper)``.
-    Returns ``(A, bupper, blower, break_points, S, dampings, whole)``; ``whole`` is False (and
-    ``A`` has no rows) when a damped level above another needs a cut."""
+    Returns ``(A, bupper, blower, break_points, S, dampings, whole, adaptive)``; ``whole`` is False
+    (and ``A`` has no rows) when a damped level above another needs a cut; ``adaptive``: whether a
+    level's adaptive damping was switched on."""
     rcond, atol, threshold, max_damping = damping
     lower, upper, G, g_lower, g_upper = hard
     n = lower.shape[0]
     _hierarchy_kernel(Js, ts, fixed, True, False, rcond, atol, threshold, max_damping, np.zeros(n), info)
     count = len(Js)
     dampings = weights * info[:, 2]
+    adaptive = info[:, 3].max() > 0.0
     for i in range(count - 1):
         if dampings[i] > 0.0:
-            return np.zeros((0, n)), np.zeros(0), np.zeros(0), np.zeros(0, np.int32), np.ones(n), dampings, False
+            none = np.zeros((0, n)), np.zeros(0), np.zeros(0), np.zeros(0, np.int32), np.ones(n)
+            return none[0], none[1], none[2], none[3], none[4], dampings, False, adaptive
     A, bu, bl, breaks, S = _first_part(
         G, g_upper, g_lower, Js, ts, Gl, l_lower, l_upper, ends, weights, dampings, count, lower, upper, spread,
         not dampings[count - 1] > 0.0,
     )  # fmt: skip
-    return A, bu, bl, breaks, S, dampings, True
+    return A, bu, bl, breaks, S, dampings, True, adaptive
 
 
 @kernel

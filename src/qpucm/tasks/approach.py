@@ -8,7 +8,7 @@ from numpy.typing import ArrayLike
 from .._array import Array
 from .._validate import positive
 from ..geometry.tool import Tool
-from ..kinematics import Kinematics
+from ..kinematics import Kinematics, chained
 from .incision_point import as_incision_frame
 from .task import Task, TaskRecord
 from .tip import TipKinematics
@@ -45,4 +45,7 @@ class ApproachTask(Task):
 
     def evaluate(self, k: Kinematics) -> TaskRecord:
         e = self._tip.position(k.oMe)
-        return TaskRecord(self.name, e, self._tip.jacobian(k.oMe), -self.gamma * e)
+        J = self._tip.jacobian(k.oMe)
+        if k.J_e is None:
+            return TaskRecord(self.name, e, J, -self.gamma * e)
+        return TaskRecord(self.name, e, chained(J, k.J_e), -self.gamma * e, space="joint")

@@ -4,7 +4,9 @@ The alignment (:class:`~qpucm.RCMTask`), the UCM level (:class:`~qpucm.UCMTask`)
 (:class:`~qpucm.UCMWallTask`) all start from the incision geometry (the incision in R_e, its
 projection on the tool, ``d_rcm``, ...). :class:`IncisionState` computes it with the alignment's two
 rows and the wall row for the last state asked for, into one buffer, so that the tasks sharing it
-(the controller shares the alignment's) cost one evaluation per control step.
+(the controller shares the alignment's) cost one evaluation per control step. On a robot the same
+call chains those rows with ``J_e`` (:func:`~qpucm.kinematics.chained`): the tasks' records are then
+rows over the joint velocities.
 """
 
 from __future__ import annotations
@@ -23,7 +25,7 @@ from ..geometry.incision import (
 )
 from ..geometry.straight_tool import line_projection
 from ..geometry.tool import Tool, ToolPoint
-from ..kinematics import Kinematics
+from ..kinematics import NO_ROBOT, Kinematics, chained
 from .incision_rows import _distance_row, _reduced_record
 
 # the buffer's slots: _incision_numbers' 14 first, then the rest
@@ -51,16 +53,19 @@ class IncisionState:
         self._out = np.zeros(SIZE)
         self._geometry: IncisionGeometry | None = None
         self._status = "ok"
+        self._joint = NO_ROBOT  # the alignment's rows and the wall row chained with J_e (3, nv)
 
     def _update(self, k: Kinematics) -> Array:
         if k is not self._k:
             out, radius = self._out, self.tool.compiled_arc
+            J_e = NO_ROBOT if k.J_e is None else k.J_e
             if radius is None:
                 r = k.oMe.actInv(self.incision_world)
                 proj = self.tool.project(r)
                 _incision_rest(r, proj.s, proj.point, proj.tangent, proj.curvature, out)
+                self._joint = _joint_rows(out, J_e)
             else:  # the tool's projection is a line or an arc: all in one compiled call
-                _incision_state(k.oMe.rotation, k.oMe.translation, self.incision_world, radius, out)
+                self._joint = _incision_state(k.oMe.rotation, k.oMe.translation, self.incision_world, radius, J_e, out)
             self._status = geometry_status(out[R_NORM], out[S], out[DENOMINATOR])
             self._geometry = None
             self._k = k
@@ -89,22 +94,26 @@ class IncisionState:
 
     def alignment(self, k: Kinematics) -> tuple[Array, Array, str]:
         """``(B^T L_ercm (m, 6), B^T e_rcm (m,), status)`` at ``k``: the alignment's well-posed rows
-        (``m = 2``, or 0 when the incision is at ``O_e``; see :func:`~qpucm.tasks.rcm.reduced_alignment_record`)."""
+        (``m = 2``, or 0 when the incision is at ``O_e``; see :func:`~qpucm.tasks.rcm.reduced_alignment_record`);
+        on a robot (``k.J_e`` given) the rows chained with ``J_e`` (m, nv)."""
         out = self._update(k)
         m = int(out[ROWS])
-        J = out[ALIGNMENT : ALIGNMENT + 6 * m].reshape(m, 6).copy()
+        J = out[ALIGNMENT : ALIGNMENT + 6 * m].reshape(m, 6).copy() if k.J_e is None else self._joint[:m].copy()
         return J, out[ALIGNMENT_E : ALIGNMENT_E + m].copy(), self._status
 
     def wall(self, k: Kinematics) -> tuple[float, Array, str]:
-        """``(||d_rcm|| [m], its rate per unit twist (6,), status)`` at ``k``."""
+        """``(||d_rcm|| [m], its rate per unit twist (6,) or, on a robot, per unit joint velocity (nv,),
+        status)`` at ``k``."""
         out = self._update(k)
-        return float(out[D_NORM]), out[WALL : WALL + 6].copy(), self._status
+        row = out[WALL : WALL + 6].copy() if k.J_e is None else self._joint[2].copy()
+        return float(out[D_NORM]), row, self._status
 
 
 @kernel
-def _incision_state(R_e: Array, p_e: Array, incision: Array, radius: float, out: Array) -> None:
+def _incision_state(R_e: Array, p_e: Array, incision: Array, radius: float, J_e: Array, out: Array) -> Array:
     """The buffer at the pose ``(R_e, p_e)`` of R_e for a tool whose projection is the line
-    (``radius`` 0) or the arc of ``radius`` (:func:`line_projection`, :func:`arc_projection`)."""
+    (``radius`` 0) or the arc of ``radius`` (:func:`line_projection`, :func:`arc_projection`); returns
+    :func:`_joint_rows`."""
     d = incision - p_e
     r = np.empty(3)
     for i in range(3):  # R^T d by a loop: a BLAS call costs more at 3 x 3
@@ -114,6 +123,19 @@ def _incision_state(R_e: Array, p_e: Array, incision: Array, radius: float, out:
     else:
         s, point, tangent, curvature = line_projection(r)
     _incision_rest(r, s, point, tangent, curvature, out)
+    return _joint_rows(out, J_e)
+
+
+@kernel
+def _joint_rows(out: Array, J_e: Array) -> Array:
+    """The alignment's two rows and the wall row of the buffer chained with ``J_e`` (3, nv), or an
+    empty array without a robot (``J_e`` :data:`~qpucm.kinematics.NO_ROBOT`)."""
+    if J_e.shape[0] != 6:
+        return np.zeros((0, 0))
+    rows = np.empty((3, 6))
+    rows[0:2] = out[ALIGNMENT : ALIGNMENT + 12].reshape((2, 6))
+    rows[2] = out[WALL : WALL + 6]
+    return chained(rows, J_e)
 
 
 @kernel

@@ -22,4 +22,7 @@ class NoSpinTask(Task):
         self._record = TaskRecord(self.name, np.zeros(3), np.hstack((np.zeros((3, 3)), np.eye(3))), np.zeros(3))
 
     def evaluate(self, k: Kinematics) -> TaskRecord:
-        return self._record
+        if k.J_e is None:
+            return self._record
+        # the rows [0 I] chained with J_e are J_e's angular rows
+        return TaskRecord(self.name, self._record.error, k.J_e[3:6].copy(), self._record.target, space="joint")

@@ -13,11 +13,11 @@ from .._jit import kernel
 from .._validate import negative, positive
 from ..geometry.tool import Tool
 from ..hierarchy.linalg import matmul, matvec
-from ..kinematics import Kinematics
+from ..kinematics import NO_ROBOT, Kinematics, chained
 from ..paths import Path, PathPoint, PathTracker
 from ..paths.path import track
 from .incision_point import as_incision_frame
-from .task import Task, TaskRecord
+from .task import Space, Task, TaskRecord
 from .tip import TipKinematics
 
 
@@ -56,10 +56,12 @@ def _path_following_step(
     cursor: NDArray[np.int64],
     v_tis: float,
     beta: float,
+    J_e: Array,
 ) -> tuple[Array, Array, Array, bool]:
     """:meth:`PathFollowingTask.evaluate` compiled, for the pose ``(R, p)`` of R_e and the incision
     frame ``(rRo^T, r_p)``: advances the tracker (``progress``, ``cursor``) and returns ``d_pf``,
-    the tip velocity ``v_t``, the Jacobian ``rRe (I, -[V_et]x)`` (3x6) and whether the end is reached."""
+    the tip velocity ``v_t``, the Jacobian ``rRe (I, -[V_et]x)`` (3x6; on a robot chained with its
+    ``J_e``, 3 x nv, :func:`~qpucm.kinematics.chained`) and whether the end is reached."""
     q = matvec(rRo, matvec(R, tip) + p - r_p)  # loops: a BLAS call costs more at 3 x 3
     projected = np.empty(6)  # what track writes: s, segment, at the end (1/0), the point (3)
     track(q, pts, dirs, lens, arc, window, progress, cursor, projected)
@@ -70,7 +72,7 @@ def _path_following_step(
     J = np.empty((3, 6))
     J[:, :3] = rRe
     J[:, 3:] = -matmul(rRe, np.array([[0.0, -tip[2], tip[1]], [tip[2], 0.0, -tip[0]], [-tip[1], tip[0], 0.0]]))
-    return d_pf, v_t, J, at_end
+    return d_pf, v_t, J if J_e.shape[0] != 6 else chained(J, J_e), at_end
 
 
 class PathFollowingTask(Task):
@@ -136,6 +138,7 @@ class PathFollowingTask(Task):
         d_pf, v_t, J, at_end = _path_following_step(
             oMe.rotation, oMe.translation, self._tip.rRo, self._r_p, self._tip.tip,
             path._points, path._dirs, path._lens, path._arc, tr.window, tr._progress, tr._cursor,
-            self.v_tis, self.beta,
+            self.v_tis, self.beta, NO_ROBOT if k.J_e is None else k.J_e,
         )  # fmt: skip
-        return TaskRecord(self.name, d_pf, J, v_t, status="end of path" if at_end else "ok")
+        space: Space = "twist" if k.J_e is None else "joint"
+        return TaskRecord(self.name, d_pf, J, v_t, status="end of path" if at_end else "ok", space=space)

@@ -92,4 +92,4 @@ class RCMTask(Task):
 
     def evaluate(self, k: Kinematics) -> TaskRecord:
         J, e2, status = self.state.alignment(k)
-        return TaskRecord(self.name, e2, J, -self.lam * e2, status=status)
+        return TaskRecord(self.name, e2, J, -self.lam * e2, status=status, space="twist" if k.J_e is None else "joint")

@@ -9,7 +9,7 @@ from .._validate import positive
 from ..geometry.tool import Tool
 from ..kinematics import Kinematics
 from .rcm import RCMTask
-from .task import TaskRecord
+from .task import Space, TaskRecord
 from .ucm_weight import UCMWeight, WeightKind
 
 
@@ -48,4 +48,5 @@ class UCMTask(RCMTask):
     def evaluate(self, k: Kinematics) -> TaskRecord:
         J, e2, status = self.state.alignment(k)
         d_norm, _ = self.state.distances(k)
-        return TaskRecord(self.name, e2, J, -self.lam * e2, self.damping, self.weight(d_norm), None, status)
+        space: Space = "twist" if k.J_e is None else "joint"
+        return TaskRecord(self.name, e2, J, -self.lam * e2, self.damping, self.weight(d_norm), None, status, space)

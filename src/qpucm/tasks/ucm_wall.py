@@ -12,7 +12,7 @@ from ..geometry.tool import Tool
 from ..kinematics import Kinematics
 from .incision_point import as_incision_frame
 from .incision_state import IncisionState
-from .task import Bounds, Task, TaskRecord
+from .task import Bounds, Space, Task, TaskRecord
 
 
 class UCMWallTask(Task):
@@ -69,4 +69,6 @@ class UCMWallTask(Task):
         d_norm, row, status = self.state.wall(k)
         upper = np.array([self.bound_gain * (self.d_cri - self.margin - d_norm)])
         bounds = Bounds(row[None, :], self._lower, upper)
-        return TaskRecord(self.name, np.array([d_norm]), self._no_rows, self._nothing, bounds=bounds, status=status)
+        space: Space = "twist" if k.J_e is None else "joint"
+        rows = self._no_rows if k.J_e is None else np.zeros((0, k.J_e.shape[1]))
+        return TaskRecord(self.name, np.array([d_norm]), rows, self._nothing, bounds=bounds, status=status, space=space)
