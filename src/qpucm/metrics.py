@@ -32,7 +32,11 @@ def compute_metrics(traj: Trajectory, completed: bool, robot: Robot | None = Non
     inside = traj.phase == "inside"
     out: dict[str, Any] = {name: summary(getattr(traj, col)[inside]) for name, col in SUMMARISED.items()}
     out["joint_limit_violation"] = (
-        0.0 if robot is None or traj.q.size == 0 else max(robot.limit_violation(q) for q in traj.q)
+        0.0
+        if robot is None or traj.q.size == 0
+        else float(
+            max(0.0, np.max(robot.q_min - traj.q), np.max(traj.q - robot.q_max))
+        )  # Robot.limit_violation, all rows
     )
     out["steps"] = len(traj)
     out["inside_steps"] = int(np.count_nonzero(inside))
