@@ -24,7 +24,7 @@ from .errors import InvalidArgumentError, UnknownNameError
 from .hierarchy.backend import BACKENDS, BackendName, BackendSolution, make_backend
 from .hierarchy.hqp import HardConstraints
 from .hierarchy.projection import Projector
-from .kinematics import Kinematics
+from .kinematics import Kinematics, chained
 from .limits import Limits
 from .phases import Phase, PhaseMachine
 from .run_stack import PHASE_TASKS, RunStack
@@ -160,11 +160,11 @@ class Controller:
             rec = records[task.name] = task.evaluate(k)
         if k.J_e is not None and rec.space == "twist":  # rows over the twist: chain with J_e, once
             b = rec.bounds
-            bounds = None if b is None else Bounds(b.G @ k.J_e, b.lower, b.upper)
+            bounds = None if b is None else Bounds(chained(b.G, k.J_e), b.lower, b.upper)
             rec = records[task.name] = TaskRecord(
                 rec.name,
                 rec.error,
-                rec.jacobian @ k.J_e,
+                chained(rec.jacobian, k.J_e),
                 rec.target,
                 rec.damping,
                 rec.weight,

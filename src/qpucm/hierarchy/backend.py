@@ -115,7 +115,7 @@ class HQPBackend:
         bounds = _explicit(hard, n)
         A, bu, bl, breaks, S, dampings, whole, adaptive = direct_problem(
             tuple(Js), tuple(ts), tuple(fixed), np.array(weights), Gl, lo, up, ends, bounds, self._damping,
-            SCALE_SPREAD, info,
+            SCALE_SPREAD, self._direct is not None, info,
         )  # fmt: skip
         damped = _damped(records, info) if adaptive else ()
         if self._direct is not None and whole:
@@ -146,8 +146,8 @@ def _damped(records: Sequence[TaskRecord], info: Array) -> tuple[LevelReport, ..
 
 
 def _stacked_bounds(records: Sequence[TaskRecord], n: int) -> tuple[Array, Array, Array, NDArray[np.int64]]:
-    """The records' inequality rows stacked, each scaled by nothing (``(G, lower, upper, ends)``, level
-    ``i``'s rows ``ends[i]:ends[i + 1]``: :func:`~qpucm.hierarchy.hqp.stacked_inequalities`)."""
+    """The records' inequality rows stacked as the compiled kernels read them: ``(G, lower, upper, ends)``,
+    level ``i``'s rows ``ends[i]:ends[i + 1]`` (as :func:`~qpucm.hierarchy.hqp.stacked_inequalities`)."""
     if all(r.bounds is None for r in records):
         G, lower, upper = no_rows(n)
         return G, lower, upper, no_ends(len(records))

@@ -607,6 +607,7 @@ def direct_problem(
     hard: ExplicitBounds,
     damping: tuple[float, float, float, float],
     spread: float,
+    build: bool,
     info: Array,
 ) -> tuple[Array, Array, Array, NDArray[np.int32], Array, Array, bool, bool]:
     """The ``hqp`` backend's step in one call, for levels that all take part: each level's damping
@@ -615,9 +616,10 @@ def direct_problem(
     no level but the last is damped, the one DAQP problem of :class:`DirectSolve` (its first part).
 
     ``fixed``: each level's fixed damping over its weight; ``damping``: the hierarchy's
-    ``(rcond, atol, threshold, max_damping)``; ``hard``: ``(lower, upper, G, g_lower, g_upper)``.
+    ``(rcond, atol, threshold, max_damping)``; ``hard``: ``(lower, upper, G, g_lower, g_upper)``;
+    ``build``: False for the dampings alone (the QP cascade's solvers need no DAQP problem).
     Returns ``(A, bupper, blower, break_points, S, dampings, whole, adaptive)``; ``whole`` is False
-    (and ``A`` has no rows) when a damped level above another needs a cut; ``adaptive``: whether a
+    (and ``A`` has no rows) when a damped level above another needs a cut, or without ``build``; ``adaptive``: whether a
     level's adaptive damping was switched on."""
     rcond, atol, threshold, max_damping = damping
     lower, upper, G, g_lower, g_upper = hard
@@ -626,10 +628,13 @@ def direct_problem(
     count = len(Js)
     dampings = weights * info[:, 2]
     adaptive = info[:, 3].max() > 0.0
+    whole = build
     for i in range(count - 1):
         if dampings[i] > 0.0:
-            none = np.zeros((0, n)), np.zeros(0), np.zeros(0), np.zeros(0, np.int32), np.ones(n)
-            return none[0], none[1], none[2], none[3], none[4], dampings, False, adaptive
+            whole = False
+    if not whole:
+        none = np.zeros((0, n)), np.zeros(0), np.zeros(0), np.zeros(0, np.int32), np.ones(n)
+        return none[0], none[1], none[2], none[3], none[4], dampings, False, adaptive
     A, bu, bl, breaks, S = _first_part(
         G, g_upper, g_lower, Js, ts, Gl, l_lower, l_upper, ends, weights, dampings, count, lower, upper, spread,
         not dampings[count - 1] > 0.0,
