@@ -113,8 +113,9 @@ def time_controller(
     return Timing("", np.array(step_t) / 1e3, np.array(integ_t) / 1e3, note)
 
 
-def time_pink(solver: str, steps: int, warmup: int) -> Timing:
-    """Pink's ``solve_ik`` on the Panda placed for paper-rcm-helix, with a moving frame target."""
+def _pink_setup() -> tuple[pin.Model, np.ndarray, object, list[object], object, pin.SE3, pin.SE3]:
+    """Pink on the Panda placed for paper-rcm-helix: ``(model, q, configuration, tasks, frame task,
+    start pose of R_e, its moving target)`` (frame task on R_e, posture task, the model's limits)."""
     import pink
     from pink.tasks import FrameTask, PostureTask
 
@@ -127,19 +128,26 @@ def time_pink(solver: str, steps: int, warmup: int) -> Timing:
     frame.set_target_from_configuration(conf)
     posture.set_target(q)
     start = conf.get_transform_frame_to_world(TOOL_MOUNT).copy()
-    target = start.copy()
-    tasks = [frame, posture]
+    return model, q, conf, [frame, posture], frame, start, start.copy()
+
+
+def time_pink(solver: str, steps: int, warmup: int) -> Timing:
+    """Pink's heavier use: ``Configuration.update(q)`` from the integrated ``q``, then ``solve_ik``."""
+    import pink
+
+    dt = scenarios.load(MODES["rcm"]).dt
+    model, q, conf, tasks, frame, start, target = _pink_setup()
     out: list[int] = []
     clock = time.perf_counter_ns
     for k in range(steps + warmup):
-        angle = 2.0 * math.pi * k * sc.dt / 5.0  # a 2 mm circle in 5 s
+        angle = 2.0 * math.pi * k * dt / 5.0  # a 2 mm circle in 5 s
         t0 = clock()
-        conf.update(q)
+        conf.update(q)  # type: ignore[attr-defined]
         target.translation = start.translation + 2e-3 * np.array([math.cos(angle) - 1.0, math.sin(angle), 0.0])
-        frame.set_target(target)
-        v = pink.solve_ik(conf, tasks, sc.dt, solver=solver, safety_break=False)
+        frame.set_target(target)  # type: ignore[attr-defined]
+        v = pink.solve_ik(conf, tasks, dt, solver=solver, safety_break=False)
         t1 = clock()
-        q = pin.integrate(model, q, v * sc.dt)
+        q = pin.integrate(model, q, v * dt)
         if k >= warmup:
             out.append(t1 - t0)
     return Timing(f"Pink solve_ik ({solver})", np.array(out) / 1e3)
@@ -148,28 +156,18 @@ def time_pink(solver: str, steps: int, warmup: int) -> Timing:
 def time_pink_plain(solver: str, steps: int, warmup: int) -> Timing:
     """Pink in its plain use: frame and posture tasks, ``solve_ik``, ``integrate_inplace``."""
     import pink
-    from pink.tasks import FrameTask, PostureTask
 
-    sc = scenarios.load(MODES["rcm"])
-    robot, q = place_for("panda", sc)
-    model = robot.model
-    conf = pink.Configuration(model, model.createData(), q)
-    frame = FrameTask(TOOL_MOUNT, position_cost=1.0, orientation_cost=1.0)
-    posture = PostureTask(cost=1e-3)
-    frame.set_target_from_configuration(conf)
-    posture.set_target(q)
-    start = conf.get_transform_frame_to_world(TOOL_MOUNT).copy()
-    target = start.copy()
-    tasks = [frame, posture]
+    dt = scenarios.load(MODES["rcm"]).dt
+    _, _, conf, tasks, frame, start, target = _pink_setup()
     out: list[int] = []
     clock = time.perf_counter_ns
     for k in range(steps + warmup):
-        angle = 2.0 * math.pi * k * sc.dt / 5.0  # a 2 mm circle in 5 s
+        angle = 2.0 * math.pi * k * dt / 5.0  # a 2 mm circle in 5 s
         target.translation = start.translation + 2e-3 * np.array([math.cos(angle) - 1.0, math.sin(angle), 0.0])
         t0 = clock()
-        frame.set_target(target)
-        v = pink.solve_ik(conf, tasks, sc.dt, solver=solver, safety_break=False)
-        conf.integrate_inplace(v, sc.dt)
+        frame.set_target(target)  # type: ignore[attr-defined]
+        v = pink.solve_ik(conf, tasks, dt, solver=solver, safety_break=False)
+        conf.integrate_inplace(v, dt)  # type: ignore[attr-defined]
         t1 = clock()
         if k >= warmup:
             out.append(t1 - t0)

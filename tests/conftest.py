@@ -1,8 +1,6 @@
-"""Shared test helpers: finite differences on SE(3) and random states near an incision."""
+"""Shared test helpers: random states near an incision, the tools (finite differences: ``fd_registry.py``)."""
 
 from __future__ import annotations
-
-from collections.abc import Callable
 
 import numpy as np
 import pinocchio as pin
@@ -11,21 +9,6 @@ import pytest
 import qpucm
 
 INCISION = pin.SE3(pin.exp3(np.array([0.2, -0.1, 0.3])), np.array([0.01, 0.02, 0.1]))
-
-
-def numeric_jacobian(f: Callable[[pin.SE3], np.ndarray], oMe: pin.SE3, h: float = 1e-6) -> np.ndarray:
-    """Central differences of ``f`` over ``oMe * exp6(xi)``: columns are d f / d xi_i."""
-    cols = []
-    for i in range(6):
-        xi = np.zeros(6)
-        xi[i] = h
-        cols.append((np.atleast_1d(f(oMe * pin.exp6(xi))) - np.atleast_1d(f(oMe * pin.exp6(-xi)))) / (2 * h))
-    return np.array(cols).T
-
-
-def relative_error(J: np.ndarray, J_ref: np.ndarray) -> float:
-    """Frobenius-norm relative error of ``J`` against ``J_ref``."""
-    return float(np.linalg.norm(J - J_ref) / max(np.linalg.norm(J_ref), 1e-12))
 
 
 def pose_near_incision(

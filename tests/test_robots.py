@@ -9,7 +9,7 @@ from importlib import resources
 import numpy as np
 import pinocchio as pin
 import pytest
-from conftest import relative_error
+from fd_registry import relative_error
 
 import qpucm
 from qpucm import robots
