@@ -90,6 +90,7 @@ class Controller:
         self._limits = Limits(sc, self.robot)
         self._wall = self.tasks.get("ucm_wall") if sc.mode == "ucm" else None
         self._enforced = self.backend.enforces_hard_constraints  # else the hard rows are not built
+        self._ucm = sc.mode == "ucm"
 
     @property
     def phase(self) -> Phase:
@@ -195,8 +196,7 @@ class Controller:
         app, pf = records.get("approach"), records.get("path_following")
         e_app = math.nan if app is None else math.hypot(*app.error.tolist())
         d_pf = math.nan if pf is None else math.hypot(*pf.error.tolist())
-        inside_ucm = self.scenario.mode == "ucm" and self.phase == "inside"
-        alpha = self.ucm_weight(d_norm) if inside_ucm else math.nan
+        alpha = self.ucm_weight(d_norm) if self._ucm and self._phases.phase == "inside" else math.nan
         return StepErrors(angle, d_norm, d_pf, e_app, alpha, self.path_following.tracker.s)
 
     def _kinematics(self, state: pin.SE3 | ArrayLike) -> Kinematics:

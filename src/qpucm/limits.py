@@ -48,6 +48,9 @@ class Limits:
         self._neg_box = -self._box
         self._no_rows = np.zeros((0, 6))
         self._none = np.zeros(0)
+        self._box_only = HardConstraints.checked_by_caller(
+            self._neg_box, self._box, self._no_rows, self._none, self._none
+        )
 
     def hard(self, k: Kinematics, rows: Sequence[Bounds], events: StepEvents) -> HardConstraints:
         """The hard constraints at ``k``, the ``rows`` of hard tasks (over the command) first."""

@@ -35,6 +35,8 @@ class Solution(NamedTuple):
     velocity: Array
     info: Array
     names: tuple[str, ...]
+    #: whether a level's adaptive damping was switched on
+    adaptive: bool = False
 
     @property
     def levels(self) -> tuple[LevelReport, ...]:
@@ -47,9 +49,7 @@ class Solution(NamedTuple):
     @property
     def damped(self) -> tuple[LevelReport, ...]:
         """The levels whose adaptive damping was switched on."""
-        if not self.info.shape[0] or self.info[:, 3].max() <= 0.0:
-            return ()
-        return tuple(level for level in self.levels if level.adaptive)
+        return tuple(level for level in self.levels if level.adaptive) if self.adaptive else ()
 
 
 class ProjectionHierarchy:
@@ -83,23 +83,20 @@ class ProjectionHierarchy:
         if not levels:
             return Solution(np.zeros(n), np.zeros((0, 4)), ())
         # one compiled call; level l's rank, sigma_min, damping and adaptive flag land in info[l]
+        Js, ts, fixed, names = [], [], [], []
+        for rec in levels:  # one pass: this runs at every control step
+            Js.append(np.ascontiguousarray(rec.jacobian))
+            ts.append(rec.target)
+            fixed.append(rec.damping / rec.weight if rec.weight >= MIN_WEIGHT else -1.0)  # -1: skipped
+            names.append(rec.name)
         v = np.zeros(n)
         info = np.empty((len(levels), 4))
         d = self.damping
-        _hierarchy_kernel(
-            tuple([np.ascontiguousarray(rec.jacobian) for rec in levels]),
-            tuple([rec.target for rec in levels]),
-            tuple([rec.damping / rec.weight if rec.weight >= MIN_WEIGHT else -1.0 for rec in levels]),  # -1: skipped
-            self.projector == "exact",
-            velocity,
-            d.rcond,
-            d.atol,
-            d.threshold,
-            d.max_damping,
-            v,
-            info,
-        )
-        return Solution(v, info, tuple([rec.name for rec in levels]))
+        adaptive = _hierarchy_kernel(
+            tuple(Js), tuple(ts), tuple(fixed), self.projector == "exact", velocity,
+            d.rcond, d.atol, d.threshold, d.max_damping, v, info,
+        )  # fmt: skip
+        return Solution(v, info, tuple(names), adaptive)
 
 
 @kernel
@@ -115,11 +112,13 @@ def _hierarchy_kernel(
     max_damping: float,
     v: Array,
     info: Array,
-) -> None:
+) -> bool:
     """:meth:`ProjectionHierarchy.solve` compiled: adds the velocity to ``v`` (zeros on entry) and
-    writes, per level, ``(rank, sigma_min, damping, adaptive)`` to ``info``; ``fixed[l] < 0``: skipped."""
+    writes, per level, ``(rank, sigma_min, damping, adaptive)`` to ``info``; ``fixed[l] < 0``: skipped.
+    Returns whether a level's adaptive damping was switched on."""
     n = v.shape[0]
     P = np.eye(n)
+    any_adaptive = False
     for lv in range(len(Js)):
         Jl, x = Js[lv], targets[lv]
         info[lv, 0], info[lv, 1], info[lv, 2], info[lv, 3] = 0.0, np.nan, np.inf, 0.0
@@ -131,6 +130,7 @@ def _hierarchy_kernel(
         A = matmul(Jl, P) if exact else Jl
         inv, keep, sigma, rank, mu, adaptive = damped_pinv_pair(A, fixed[lv], rcond, atol, threshold, max_damping)
         info[lv, 0], info[lv, 1], info[lv, 2], info[lv, 3] = rank, sigma, mu, 1.0 if adaptive else 0.0
+        any_adaptive = any_adaptive or adaptive
         if exact:
             if velocity:
                 v += matvec(inv, x - matvec(Jl, v))
@@ -140,3 +140,4 @@ def _hierarchy_kernel(
         else:
             v += matvec(P, matvec(inv, x))
             P = matmul(P, np.eye(n) - matmul(inv, Jl))
+    return any_adaptive

@@ -624,10 +624,9 @@ def direct_problem(
     rcond, atol, threshold, max_damping = damping
     lower, upper, G, g_lower, g_upper = hard
     n = lower.shape[0]
-    _hierarchy_kernel(Js, ts, fixed, True, False, rcond, atol, threshold, max_damping, np.zeros(n), info)
+    adaptive = _hierarchy_kernel(Js, ts, fixed, True, False, rcond, atol, threshold, max_damping, np.zeros(n), info)
     count = len(Js)
     dampings = weights * info[:, 2]
-    adaptive = info[:, 3].max() > 0.0
     whole = build
     for i in range(count - 1):
         if dampings[i] > 0.0:
