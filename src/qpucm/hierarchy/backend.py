@@ -21,6 +21,7 @@ from ..errors import InvalidArgumentError
 from ..tasks.task import Bounds, TaskRecord
 from .hierarchical_qp import HierarchicalQP
 from .hqp import SCALE_SPREAD, SOLVERS, HardConstraints, Level, no_ends, no_rows
+from .linalg import Damping
 from .projection import MIN_WEIGHT, LevelReport, ProjectionHierarchy, Projector
 from .qp_daqp import DaqpProblem, DirectSolve, direct_problem
 
@@ -85,10 +86,10 @@ class HQPBackend:
     def __init__(self, solver: str = "daqp-hierarchical") -> None:
         self.qp = HierarchicalQP(solver)
         self.solver: str | None = self.qp.solver
-        #: the projection hierarchy whose reports give each level its damping
-        self.hierarchy = ProjectionHierarchy("exact")
+        #: the projection hierarchy's damping settings, which give each level its damping here too
+        self.damping = Damping()
         self._direct = DirectSolve() if self.qp.solver == "daqp-hierarchical" else None
-        d = self.hierarchy.damping
+        d = self.damping
         self._damping = (d.rcond, d.atol, d.threshold, d.max_damping)
 
     def solve(self, levels: Sequence[Sequence[TaskRecord]], hard: HardConstraints) -> BackendSolution:
