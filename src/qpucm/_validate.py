@@ -53,7 +53,9 @@ def negative(name: str, value: object) -> float:
 
 
 def vector(name: str, value: ArrayLike, size: int) -> NDArray[np.float64]:
-    """Return ``value`` as a finite float array of shape ``(size,)``."""
+    """Return ``value`` as a finite float array of shape ``(size,)`` (a copy)."""
+    if type(value) is np.ndarray and value.dtype == np.float64 and value.shape == (size,) and all_finite(value):
+        return value.copy()  # the common case (a joint configuration at every step), without a conversion
     try:
         a = np.array(value, dtype=float).reshape(-1)
     except (TypeError, ValueError):

@@ -18,7 +18,7 @@ import pinocchio as pin
 from numpy.typing import ArrayLike
 
 from ._array import Array
-from ._validate import all_finite, pose, vector
+from ._validate import pose, vector
 from .command import Command, StepErrors, StepEvents
 from .errors import InvalidArgumentError, UnknownNameError
 from .hierarchy.backend import BACKENDS, BackendName, BackendSolution, make_backend
@@ -202,11 +202,7 @@ class Controller:
     def _kinematics(self, state: pin.SE3 | ArrayLike) -> Kinematics:
         if self.robot is None:
             return Kinematics(pose("state", state))
-        nq = self.robot.model.nq
-        if type(state) is np.ndarray and state.dtype == np.float64 and state.shape == (nq,) and all_finite(state):
-            q = state.copy()  # the common case, checked without a conversion
-        else:
-            q = vector("state", state, nq)
+        q = vector("state", state, self.robot.model.nq)
         oMe, J_e = self.robot.kinematics(q, self._data)
         return Kinematics(oMe, q, J_e)
 

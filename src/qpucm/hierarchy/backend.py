@@ -64,7 +64,7 @@ class ProjectionBackend:
         self.hierarchy = ProjectionHierarchy(projector)
 
     def solve(self, levels: Sequence[Sequence[TaskRecord]], hard: HardConstraints) -> BackendSolution:
-        sol = self.hierarchy.solve([level[0] if len(level) == 1 else merged(level) for level in levels], _size(hard))
+        sol = self.hierarchy.solve([merged(level) for level in levels], _size(hard))
         return BackendSolution(sol.velocity, sol.damped)
 
 
@@ -97,7 +97,7 @@ class HQPBackend:
         records: list[TaskRecord] = []
         Js, ts, fixed, weights, inequalities = [], [], [], [], False
         for level in levels:  # one pass: this runs at every control step
-            r = level[0] if len(level) == 1 else merged(level)
+            r = merged(level)
             if r.weight >= MIN_WEIGHT and (r.rows or r.bounds is not None):
                 records.append(r)
                 Js.append(r.jacobian)

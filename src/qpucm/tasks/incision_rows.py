@@ -49,8 +49,13 @@ def _alignment_rows(
 def _reduced_record(
     u: Array, up: Array, r: Array, k: Array, kappa: Array, r_norm: float, p_norm: float, den: float
 ) -> tuple[Array, Array]:
-    """``(B^T L_ercm, B^T e_rcm)`` with ``B = (b1, b2 = u x b1)`` normal to ``u_er``; ``b1`` is the
-    coordinate axis least aligned with ``u_er``, made normal to it (as :func:`orthonormal_complement`)."""
+    """The two meaningful rows of the alignment (docs/design.md, numerical pitfalls):
+    ``(B^T L_ercm, B^T e_rcm)`` with ``B = (b1, b2 = u x b1)`` normal to ``u_er``; ``b1`` is the
+    coordinate axis least aligned with ``u_er``, made normal to it (as :func:`orthonormal_complement`).
+
+    ``e_rcm`` is normal to ``u_er`` by construction, and its rate along ``u_er`` is
+    ``-e_rcm . d u_er/dt``: second order, the tiny third singular value. Rows in ``B`` keep all of
+    ``e_rcm`` and drop it."""
     i = int(np.argmin(np.abs(u)))
     b1 = -u[i] * u
     b1[i] += 1.0

@@ -19,27 +19,26 @@ from ..geometry.curved_tool import arc_projection
 from ..geometry.incision import (
     COINCIDENT,
     MIN_DENOMINATOR,
-    IncisionGeometry,
     _incision_numbers,
     geometry_status,
 )
 from ..geometry.straight_tool import line_projection
-from ..geometry.tool import Tool, ToolPoint
+from ..geometry.tool import Tool
 from ..kinematics import NO_ROBOT, Kinematics, chained
 from .incision_rows import _distance_row, _reduced_record
 
 # the buffer's slots: _incision_numbers' 14 first, then the rest
 U_ER, D, U_ET = 0, 3, 6  # u_er, d_rcm, u_et' (3 each)
 R_NORM, D_NORM, P_NORM, DENOMINATOR, ANGLE = 9, 10, 11, 12, 13  # ||V_er||, ||d_rcm||, ||V_et'||, 1 - d.kappa, angle
-R = 14  # the incision in R_e (3)
-S, POINT, TANGENT, CURVATURE = 17, 18, 21, 24  # the projection: arc length, point, tangent, curvature (3 each)
-ROWS, ALIGNMENT, ALIGNMENT_E = 27, 28, 40  # row count (0 or 2), B^T L_ercm (2 x 6), B^T e_rcm (2)
-WALL = 42  # d ||d_rcm|| / dt per unit twist (6)
-SIZE = 48
+S = 14  # the projection's arc length on the tool [m]
+ROWS, ALIGNMENT, ALIGNMENT_E = 15, 16, 28  # row count (0 or 2), B^T L_ercm (2 x 6), B^T e_rcm (2)
+WALL = 30  # d ||d_rcm|| / dt per unit twist (6)
+SIZE = 36
 
 
 class IncisionState:
-    """The incision's geometry and rows at the last state asked for (units: [m], in R_e).
+    """The incision's distances and rows at the last state asked for (units: [m], in R_e; the full
+    :class:`~qpucm.geometry.incision.IncisionGeometry` of a pose: ``RCMTask.geometry``).
 
     Args:
         tool: the tool, in R_e.
@@ -51,7 +50,6 @@ class IncisionState:
         self.incision_world = np.array(incision_world, dtype=float)
         self._k: Kinematics | None = None
         self._out = np.zeros(SIZE)
-        self._geometry: IncisionGeometry | None = None
         self._status = "ok"
         self._joint = NO_ROBOT  # the alignment's rows and the wall row chained with J_e (3, nv)
 
@@ -67,25 +65,8 @@ class IncisionState:
             else:  # the tool's projection is a line or an arc: all in one compiled call
                 self._joint = _incision_state(k.oMe.rotation, k.oMe.translation, self.incision_world, radius, J_e, out)
             self._status = geometry_status(out[R_NORM], out[S], out[DENOMINATOR])
-            self._geometry = None
             self._k = k
         return self._out
-
-    def geometry(self, k: Kinematics) -> IncisionGeometry:
-        """The :class:`~qpucm.geometry.incision.IncisionGeometry` at ``k``."""
-        out = self._update(k)
-        if self._geometry is None:
-            s = float(out[S])
-            proj = ToolPoint(
-                s, out[POINT : POINT + 3].copy(), out[TANGENT : TANGENT + 3].copy(),
-                out[CURVATURE : CURVATURE + 3].copy(), 0.0 <= s <= self.tool.length,
-            )  # fmt: skip
-            r_norm, d_norm, p_norm, den, angle = out[R_NORM : ANGLE + 1].tolist()
-            self._geometry = IncisionGeometry(
-                out[R : R + 3].copy(), r_norm, out[U_ER : U_ER + 3].copy(), proj, out[D : D + 3].copy(), d_norm,
-                out[U_ET : U_ET + 3].copy(), p_norm, max(den, MIN_DENOMINATOR), self._status, angle,
-            )  # fmt: skip
-        return self._geometry
 
     def distances(self, k: Kinematics) -> tuple[float, float]:
         """``(||d_rcm|| [m], RCM angle [rad])`` at ``k``."""
@@ -94,7 +75,7 @@ class IncisionState:
 
     def alignment(self, k: Kinematics) -> tuple[Array, Array, str]:
         """``(B^T L_ercm (m, 6), B^T e_rcm (m,), status)`` at ``k``: the alignment's well-posed rows
-        (``m = 2``, or 0 when the incision is at ``O_e``; see :func:`~qpucm.tasks.rcm.reduced_alignment_record`);
+        (``m = 2``, or 0 when the incision is at ``O_e``; see :func:`~.incision_rows._reduced_record`);
         on a robot (``k.J_e`` given) the rows chained with ``J_e`` (m, nv)."""
         out = self._update(k)
         m = int(out[ROWS])
@@ -142,8 +123,7 @@ def _joint_rows(out: Array, J_e: Array) -> Array:
 def _incision_rest(r: Array, s: float, point: Array, tangent: Array, curvature: Array, out: Array) -> None:
     """The buffer from the incision ``r`` in R_e and its projection on the tool."""
     _incision_numbers(r, point, tangent, curvature, out)
-    out[R : R + 3], out[S] = r, s
-    out[POINT : POINT + 3], out[TANGENT : TANGENT + 3], out[CURVATURE : CURVATURE + 3] = point, tangent, curvature
+    out[S] = s
     r_norm = out[R_NORM]
     out[ROWS] = 0.0
     if r_norm >= COINCIDENT:

@@ -13,7 +13,7 @@ from ..geometry.incision import COINCIDENT, IncisionGeometry, incision_geometry
 from ..geometry.tool import Tool
 from ..kinematics import Kinematics
 from .incision_point import as_incision_frame
-from .incision_rows import _alignment_rows, _reduced_record
+from .incision_rows import _alignment_rows
 from .incision_state import IncisionState
 from .task import Task, TaskRecord
 
@@ -39,28 +39,15 @@ def _inputs(g: IncisionGeometry) -> tuple[Array, Array, Array, Array, Array, flo
     return g.u_er, g.u_et, g.r, g.proj.tangent, g.proj.curvature, g.r_norm, g.p_norm, g.denominator
 
 
-def reduced_alignment_record(g: IncisionGeometry) -> tuple[Array, Array]:
-    """The two meaningful rows of the alignment task (docs/design.md, numerical pitfalls): ``(B^T L_ercm, B^T e_rcm)``.
-
-    ``e_rcm`` is normal to ``u_er`` by construction, and its rate along ``u_er`` is
-    ``-e_rcm . d u_er/dt``: second order, the tiny third singular value. Rows in a
-    basis ``B`` of the plane normal to ``u_er`` (:func:`~.incision_rows._reduced_record`) keep all of
-    ``e_rcm`` and drop it.
-    """
-    if g.r_norm < COINCIDENT:
-        return np.zeros((0, 6)), np.zeros(0)
-    return _reduced_record(*_inputs(g))
-
-
 class RCMTask(Task):
     """Alignment of the tool with the incision point (paper eqs 6-17, 40-41).
 
     The error ``e_rcm = u_et' x u_er`` (eq 11, in R_e, dimensionless; ``||e_rcm||``
     is the sine of the RCM angle) is driven by ``d e_rcm/dt = -lam e_rcm`` (eq 40).
     :meth:`error` and :meth:`jacobian` return eq 11 and eq 13 (three rows);
-    :meth:`evaluate` exports the two well-posed rows (:func:`reduced_alignment_record`).
-    :meth:`evaluate` reads the rows from :attr:`incision` (one compiled evaluation per state, which
-    the tasks of one incision share: the controller gives the UCM tasks the alignment's).
+    :meth:`evaluate` exports the two well-posed rows (:func:`~.incision_rows._reduced_record`), read
+    from :attr:`state` (one compiled evaluation per state, which the tasks of one incision share:
+    the controller gives the UCM tasks the alignment's).
 
     Args:
         tool: the tool, in R_e.
