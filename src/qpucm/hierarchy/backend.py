@@ -23,7 +23,7 @@ from .hierarchical_qp import HierarchicalQP
 from .hqp import SCALE_SPREAD, SOLVERS, HardConstraints, Level, no_ends, no_rows
 from .linalg import Damping
 from .projection import MIN_WEIGHT, LevelReport, ProjectionHierarchy, Projector
-from .qp_daqp import DaqpProblem, DirectSolve, direct_problem
+from .qp_daqp import DaqpProblem, DirectSolve, direct_problem, minimum_norm_point
 
 BackendName = Literal["projection", "hqp"]
 BACKENDS: tuple[BackendName, ...] = ("projection", "hqp")
@@ -114,20 +114,23 @@ class HQPBackend:
         else:
             (Gl, lo, up), ends = no_rows(n), no_ends(len(records))
         bounds = _explicit(hard, n)
-        A, bu, bl, breaks, S, dampings, whole, adaptive = direct_problem(
+        A, bu, bl, breaks, S, C, dampings, whole, adaptive = direct_problem(
             tuple(Js), tuple(ts), tuple(fixed), np.array(weights), Gl, lo, up, ends, bounds, self._damping,
             SCALE_SPREAD, self._direct is not None, info,
         )  # fmt: skip
         damped = _damped(records, info) if adaptive else ()
         if self._direct is not None and whole:
             x = self._direct.solve_part(0, DaqpProblem(A, bu, bl, breaks, S, (A.shape, tuple(breaks.tolist()))), bounds)
+            if x is not None and C.shape[0]:
+                x = minimum_norm_point(C, x, bounds)  # dependent rows: min ||x|| after the part
+                x = x if x.shape[0] else None
             if x is not None:
                 return BackendSolution(x, damped)
         taking = [
             Level.checked_by_caller(r.name, r.jacobian, r.target, r.weight, mu, *_rows(r.bounds))
             for r, mu in zip(records, dampings.tolist(), strict=True)
         ]
-        if self._direct is not None and not whole:
+        if self._direct is not None:
             x = self._direct.solve(n, taking, bounds)
             if x is not None:
                 return BackendSolution(x, damped)

@@ -61,6 +61,14 @@ What the hierarchical mode turned out to do, checked on DAQP 0.11:
   the tighter tolerance. Widening the kept bounds by a margin instead (1e-9 relative)
   ended most failures but moved ``x`` by up to 3e-6 where a kept row barely reaches
   into what is left;
+- the minimum-norm level does not act when the rows hardened above it are not independent
+  (the robot stacks: ``rcm``, ``path_following`` and ``no_spin``'s 3 rows give 8 rows of rank
+  6 over 7 joints): the answer is then the minimum of ``||y||``, not of ``||x||``, and the
+  self-motion differed from the cascade's by up to 30 % on the Panda. Such a part ends without
+  it, and the minimum-norm level is a part of its own over the independent rows ``C`` it keeps
+  (:func:`dependent_rows`): in closed form, ``x = C^T C x*``, where that meets the hard
+  constraints and nothing else is kept (:func:`minimum_norm_point`), else one more DAQP solve.
+  The self-motion then agrees with the cascade to about 1e-7;
 - when a level fails (also when the hard constraints are infeasible) DAQP returns
   exit flag 3 and the point before that level, without saying which one: the failing
   level is then found by solving the hard constraints alone and the hierarchy cut
@@ -85,6 +93,7 @@ from .hqp import (
     HQPResult,
     Level,
     QPStatus,
+    _extend_basis_kernel,
     _level_scale_kernel,
     _violation_kernel,
     column_scale,
@@ -99,12 +108,18 @@ from .hqp import (
     stacked_inequalities,
 )
 from .level_solvers import daqp_code
+from .linalg import matvec
 from .projection import _hierarchy_kernel
 
 RHO_SOFT = 1e-6
 """DAQP's soft-constraint weight ``rho`` in the hierarchical mode (see the module docstring)."""
 
-SETTINGS = {"rho_soft": RHO_SOFT, "primal_tol": 1e-10, "iter_limit": 10_000}
+ZERO_TOL = 1e-11
+"""DAQP's ``zero_tol``: its setup reads a row of squared norm below it as a zero row, and calls the
+problem infeasible (exit -1) if that row's bounds exclude 0. :func:`_assemble_part` writes such a task
+row as a zero row whose bounds contain 0 (what it asks of ``x`` is below round-off)."""
+
+SETTINGS = {"rho_soft": RHO_SOFT, "primal_tol": 1e-10, "zero_tol": ZERO_TOL, "iter_limit": 10_000}
 
 AFTER_CUT_SETTINGS = {**SETTINGS, "primal_tol": 1e-8}
 """The settings of a second retry of a part after a cut (see the module docstring)."""
@@ -393,11 +408,13 @@ def _assemble_part(
             for j in range(n):
                 A[r, j] = cw * (J[i, j] * S[j])
             bu[n + r] = bl[n + r] = cw * t[i]
+            _negligible_to_zero(A, bu, bl, n, r)
             r += 1
         for i in range(ends[lv], ends[lv + 1]):
             for j in range(n):
                 A[r, j] = cw * (Gl[i, j] * S[j])
             bu[n + r], bl[n + r] = cw * l_upper[i], cw * l_lower[i]  # +-inf stays +-inf (cw > 0)
+            _negligible_to_zero(A, bu, bl, n, r)
             r += 1
         if damped:
             for j in range(n):
@@ -410,6 +427,23 @@ def _assemble_part(
             r += 1
         breaks[levels + 1] = n + r
     return A, bu, bl, breaks
+
+
+@kernel
+def _negligible_to_zero(A: Array, bu: Array, bl: Array, n: int, r: int) -> None:
+    """Row ``r`` of a task level as DAQP reads it: a zero row if its squared norm is below
+    :data:`ZERO_TOL`, and then bounds that contain 0 (else DAQP's setup calls it infeasible).
+
+    Such a row arises in a damped level of weight near 0 (the UCM level at ``alpha_obs`` ~ 1e-8,
+    whose damping rows outweigh its task rows by 1e4): its pull on ``x`` is below 1e-12 relative."""
+    total = 0.0
+    for j in range(A.shape[1]):
+        total += A[r, j] * A[r, j]
+    if total < ZERO_TOL:
+        for j in range(A.shape[1]):
+            A[r, j] = 0.0
+        bl[n + r] = min(bl[n + r], 0.0)
+        bu[n + r] = max(bu[n + r], 0.0)
 
 
 @kernel
@@ -478,9 +512,22 @@ class DaqpHierarchical:
         x = np.zeros(n)
         kept = Kept.nothing(n)
         parts = segments(problem)
-        for key, segment in enumerate(parts):
+        key = 0
+        while key < len(parts):
+            segment = parts[key]
             if kept.C.shape[0] == n:
                 break  # nothing left to choose
+            if segment.min_norm and segment.levels and dependent_rows(kept.C, tuple(lv.J for _, lv in segment.levels)):
+                parts[key : key + 1] = [Segment(segment.levels, False), Segment((), True)]
+                segment = parts[key]
+            if not segment.levels and kept.G.shape[0] == 0:  # min ||x|| alone: closed form if feasible
+                x_mn = minimum_norm_point(
+                    kept.C, x, (problem.lower, problem.upper, problem.G, problem.g_lower, problem.g_upper)
+                )
+                if x_mn.shape[0]:
+                    x = x_mn
+                    key += 1
+                    continue
             qp = DaqpProblem.of(problem, segment, kept, x)
             flag, x_new = self._workspaces.setdefault(key, Workspace(self._daqp)).solve(qp)
             if not _usable(problem, flag, x_new):  # once more from a cold start, then find out why
@@ -494,6 +541,7 @@ class DaqpHierarchical:
             x = np.clip(x_new, problem.lower, problem.upper)
             if key + 1 < len(parts):  # the next part keeps what this one reached
                 kept = kept.after([level for _, level in segment.levels], x)
+            key += 1
         return HQPResult(x, "ok", "", len(problem.levels))
 
     def _diagnose(
@@ -558,10 +606,19 @@ class DirectSolve:
         kept = _NOTHING_KEPT.get(n) or _NOTHING_KEPT.setdefault(n, Kept.nothing(n))
         start = 0
         S = np.ones(n)
-        for part, end in enumerate(cuts):
+        part = 0
+        while part < len(cuts):
+            end = cuts[part]
             if kept.C.shape[0] == n:
                 break  # nothing left to choose
             min_norm = end == count and not (end and levels[end - 1].damping > 0.0)
+            if min_norm and end > start and dependent_rows(kept.C, a.Js[start:end]):
+                cuts.append(count)  # min ||x|| in a part of its own (see the module docstring)
+                min_norm = False
+            if end == start and kept.G.shape[0] == 0:  # that part: closed form if feasible
+                x_mn = minimum_norm_point(kept.C, x, hard)
+                if x_mn.shape[0]:
+                    return x_mn
             if part == 0:
                 A, bu, bl, breaks, S = _first_part(
                     G, g_upper, g_lower, a.Js, a.ts, a.G, a.lower, a.upper, a.ends, a.weights, a.dampings,
@@ -577,9 +634,10 @@ class DirectSolve:
             if x_part is None:
                 return None
             x = x_part
-            if end < count:
+            if part + 1 < len(cuts):
                 kept = kept.after(levels[start:end], x)
             start = end
+            part += 1
         return x
 
     def solve_part(self, part: int, qp: DaqpProblem, hard: ExplicitBounds) -> Array | None:
@@ -618,9 +676,11 @@ def direct_problem(
     ``fixed``: each level's fixed damping over its weight; ``damping``: the hierarchy's
     ``(rcond, atol, threshold, max_damping)``; ``hard``: ``(lower, upper, G, g_lower, g_upper)``;
     ``build``: False for the dampings alone (the QP cascade's solvers need no DAQP problem).
-    Returns ``(A, bupper, blower, break_points, S, dampings, whole, adaptive)``; ``whole`` is False
+    Returns ``(A, bupper, blower, break_points, S, C, dampings, whole, adaptive)``; ``whole`` is False
     (and ``A`` has no rows) when a damped level above another needs a cut, or without ``build``; ``adaptive``: whether a
-    level's adaptive damping was switched on."""
+    level's adaptive damping was switched on. ``C`` has rows when the levels' rows are dependent (see
+    :func:`dependent_rows`): the problem then ends without ``min ||x||``, which is ``C^T C x`` after it
+    (:func:`minimum_norm_point`) where that is feasible."""
     rcond, atol, threshold, max_damping = damping
     lower, upper, G, g_lower, g_upper = hard
     n = lower.shape[0]
@@ -631,14 +691,54 @@ def direct_problem(
     for i in range(count - 1):
         if dampings[i] > 0.0:
             whole = False
+    min_norm = not dampings[count - 1] > 0.0
+    C = np.zeros((0, n))
+    if whole and min_norm:
+        basis = row_basis(C, Js)
+        if basis.shape[0] < _row_count(Js):  # dependent rows: min ||x|| in closed form after the part
+            whole, min_norm, C = Gl.shape[0] == 0, False, basis
     if not whole:
         none = np.zeros((0, n)), np.zeros(0), np.zeros(0), np.zeros(0, np.int32), np.ones(n)
-        return none[0], none[1], none[2], none[3], none[4], dampings, False, adaptive
+        return none[0], none[1], none[2], none[3], none[4], C, dampings, False, adaptive
     A, bu, bl, breaks, S = _first_part(
         G, g_upper, g_lower, Js, ts, Gl, l_lower, l_upper, ends, weights, dampings, count, lower, upper, spread,
-        not dampings[count - 1] > 0.0,
+        min_norm,
     )  # fmt: skip
-    return A, bu, bl, breaks, S, dampings, True, adaptive
+    return A, bu, bl, breaks, S, C, dampings, True, adaptive
+
+
+@kernel
+def _row_count(Js: tuple[Array, ...]) -> int:
+    rows = 0
+    for J in Js:
+        rows += J.shape[0]
+    return rows
+
+
+@kernel
+def row_basis(C: Array, Js: tuple[Array, ...]) -> Array:
+    """Orthonormal rows spanning ``C``'s (orthonormal rows kept from the parts above) and those of
+    ``Js`` (the levels of a part, in order), as :class:`Kept` finds them
+    (:func:`~qpucm.hierarchy.hqp.extend_basis`)."""
+    basis = C
+    for J in Js:
+        basis = _extend_basis_kernel(basis, J)
+    return basis
+
+
+def dependent_rows(C: Array, Js: tuple[Array, ...]) -> bool:
+    """Whether the rows of ``Js`` and ``C`` (see :func:`row_basis`) are not independent: DAQP's
+    minimum-norm level then does not act (see the module docstring)."""
+    return bool(row_basis(C, Js).shape[0] < C.shape[0] + _row_count(Js))
+
+
+@kernel
+def minimum_norm_point(C: Array, x: Array, hard: ExplicitBounds) -> Array:
+    """The minimum-norm point with ``C x' = C x`` (``C``: orthonormal rows), ``C^T C x``, clipped to
+    the box if it meets ``hard = (lower, upper, G, g_lower, g_upper)`` within the feasibility
+    tolerance; else an empty array (a DAQP part then finds it)."""
+    lower, upper, G, g_lower, g_upper = hard
+    return _feasible_clipped(matvec(C.T.copy(), matvec(C, x)), lower, upper, G, g_lower, g_upper, FEASIBILITY_TOL)
 
 
 @kernel
