@@ -77,7 +77,7 @@ def test_hqp_keeps_the_tool_inside_the_wall(name: str, robot: str | None) -> Non
 
 @pytest.mark.parametrize("solver", qpucm.hierarchy.SOLVERS)
 def test_an_infeasible_step_is_safe_and_says_why(solver: str) -> None:
-    sc = qpucm.scenarios.load("bench-ucm-spiral-straight")
+    sc = qpucm.scenarios.load("bench-ucm-spiral-straight", lost_distance=0.1)  # not a lost state here
     ctrl = qpucm.Controller(sc, backend="hqp", solver=solver)
     ctrl.phase = "inside"
     # 50 mm beyond a 1 mm wall: getting back within one period needs more than the twist bounds allow
@@ -89,7 +89,7 @@ def test_an_infeasible_step_is_safe_and_says_why(solver: str) -> None:
 
 
 def test_a_joint_beyond_its_limit_is_driven_back_and_reported() -> None:
-    sc = qpucm.scenarios.load("paper-rcm-helix")
+    sc = qpucm.scenarios.load("paper-rcm-helix", lost_distance=0.1)  # 50 mm off the incision: not lost here
     ctrl = qpucm.Controller(sc, backend="hqp", robot="hexapod")
     q = ctrl.start_state
     q[2] = ctrl.robot.q_max[2] + 0.05  # 50 mm beyond the z travel

@@ -11,12 +11,14 @@ from qpucm.paths import Line
 
 
 def _controller(tool: qpucm.Tool, mode: str = "rcm") -> qpucm.Controller:
+    """Without the lost-state check (``lost_distance`` 1 m): these states are singular, and reachable."""
     sc = qpucm.Scenario(
         tool=tool,
         incision=pin.SE3.Identity(),
         path=Line([0, 0, 0], [0, 0.01, 0]),
         mode=mode,  # type: ignore[arg-type]
         start=qpucm.aligned_start(tool, pin.SE3.Identity()),
+        lost_distance=1.0,
     )
     return qpucm.Controller(sc)
 

@@ -9,9 +9,11 @@ import pinocchio as pin
 from ._array import Array
 from .phases import Phase, Region
 
-#: What a step did, from best to worst; a command carries the worst that applied.
-Status = Literal["ok", "damped", "degraded", "saturated", "failed"]
-SEVERITY: tuple[Status, ...] = ("ok", "damped", "degraded", "saturated", "failed")
+#: What a step did, from best to worst; a command carries the worst that applied. "fault": the state
+#: is lost (beyond any reachable one); "stalled": no progress for the scenario's ``stall_time``. Both
+#: come with a zero command.
+Status = Literal["ok", "damped", "degraded", "saturated", "failed", "fault", "stalled"]
+SEVERITY: tuple[Status, ...] = ("ok", "damped", "degraded", "saturated", "failed", "fault", "stalled")
 
 
 class StepErrors(NamedTuple):
@@ -42,7 +44,8 @@ class Command(NamedTuple):
         phase: "outside" | "inside" | "done".
         region: UCM region ("free" | "safe" | "critical"), "-" in RCM mode or outside.
         stack: the task names in priority order that were solved.
-        status: the worst of "ok" < "damped" < "degraded" < "saturated" < "failed".
+        status: the worst of "ok" < "damped" < "degraded" < "saturated" < "failed" < "fault"
+            (a lost state: zero command) < "stalled" (no progress: zero command, the run stops).
         notes: what happened, one sentence per event (damping, degenerate geometry,
             a solver's exit code, saturation, a switch to alignment-first ahead of the UCM wall).
         errors: the errors at the state the command was computed from.

@@ -27,6 +27,7 @@ from .hierarchy.projection import Projector
 from .kinematics import Kinematics, chained
 from .limits import Limits
 from .phases import Phase, PhaseMachine
+from .progress import RunWatch
 from .run_stack import PHASE_TASKS, RunStack
 from .scenario import Scenario
 from .stack import PhaseKey
@@ -91,6 +92,7 @@ class Controller:
         self._wall = self.tasks.get("ucm_wall") if sc.mode == "ucm" else None
         self._enforced = self.backend.enforces_hard_constraints  # else the hard rows are not built
         self._ucm = sc.mode == "ucm"
+        self._watch = RunWatch(sc)
 
     @property
     def phase(self) -> Phase:
@@ -109,16 +111,23 @@ class Controller:
     def reset(self) -> None:
         """Back to the outside phase, at the start of the path."""
         self._phases.reset()
+        self._watch.reset()
 
     def step(self, state: pin.SE3 | ArrayLike) -> Command:
         """The command for ``state``: the pose ``oMe`` (no robot) or the joint configuration ``q``."""
         k = self._kinematics(state)
         events = StepEvents()
         d_norm, angle = self._incision.distances(k)
-        records = self._phases.advance(k, angle)
+        lost = self._watch.lost(self.phase, d_norm, angle)
+        records = {} if lost or self._watch.stalled else self._phases.advance(k, angle)
+        errors = self._errors(d_norm, angle, records)
+        stalled = self._watch.update(self.phase, errors)
         key, region = self._phases.key(d_norm)
         names: tuple[str, ...] = ()
-        if key is None:  # the path's end: stop
+        if stalled or lost:
+            events.add("stalled" if stalled else "fault", stalled or lost)
+            key, v = None, np.zeros(k.n)
+        elif key is None:  # the path's end: stop
             v = np.zeros(k.n)
         else:
             rows = [self._record(t, k, records).bounds for t in self._stack.hard[key]] if self._enforced else []
@@ -145,7 +154,7 @@ class Controller:
             names,
             events.status,
             tuple(events.notes),
-            self._errors(d_norm, angle, records),
+            errors,
         )
 
     def _solve(

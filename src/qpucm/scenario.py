@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import math
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -58,6 +59,11 @@ class Scenario:
         max_linear_speed: bound on the commanded ``||v||`` [m/s].
         max_angular_speed: bound on the commanded ``||omega||`` [rad/s].
         path_window: how far ahead the path projection looks [m].
+        lost_distance: inside, an ``||d_rcm||`` beyond this is a lost state (a pose jump, a camera
+            glitch): the step is a "fault" with a zero command [m]; above ``d_cri`` in UCM mode.
+        lost_angle: likewise for the RCM angle [rad].
+        stall_time: a run whose tip neither comes closer to the incision nor moves on along the
+            path for this long is "stalled" and stops [s] (see :mod:`qpucm.progress`).
         stack: which tasks are solved in which priority order, per phase key (default
             :data:`~qpucm.PAPER_STACK`, sec. 5.2).
         name, description: for listings.
@@ -86,6 +92,9 @@ class Scenario:
     max_linear_speed: float = 0.05
     max_angular_speed: float = 1.0
     path_window: float = 2e-3
+    lost_distance: float = 10e-3
+    lost_angle: float = math.radians(45.0)
+    stall_time: float = 5.0
     stack: Stack = PAPER_STACK
     name: str = "custom"
     description: str = ""
@@ -104,12 +113,20 @@ class Scenario:
             raise InvalidArgumentError("stack", "a qpucm.Stack", self.stack)
         for name in ("lam", "gamma", "v_tis", "ucm_damping", "dt", "duration", "approach_tolerance"):
             object.__setattr__(self, name, positive(name, getattr(self, name)))
-        for name in ("angle_tolerance", "max_linear_speed", "max_angular_speed", "path_window"):
+        for name in ("angle_tolerance", "max_linear_speed", "max_angular_speed", "path_window", "stall_time"):
             object.__setattr__(self, name, positive(name, getattr(self, name)))
         object.__setattr__(self, "beta", negative("beta", self.beta))
         UCMWeight(self.d_min, self.d_max, self.ucm_weight)  # validates d_min < d_max and the kind
         if positive("d_cri", self.d_cri) < self.d_max:
             raise InvalidArgumentError("d_cri", f"a distance >= d_max = {self.d_max}", self.d_cri)
+        object.__setattr__(self, "lost_angle", positive("lost_angle", self.lost_angle))
+        object.__setattr__(self, "lost_distance", positive("lost_distance", self.lost_distance))
+        if self.lost_angle > math.pi:
+            raise InvalidArgumentError("lost_angle", "an angle in (0, pi] [rad]", self.lost_angle)
+        floor = "d_cri" if self.mode == "ucm" else "approach_tolerance"
+        if self.lost_distance <= getattr(self, floor):
+            expected = f"a distance [m] above {floor} = {getattr(self, floor)}"
+            raise InvalidArgumentError("lost_distance", expected, self.lost_distance)
 
     def replace(self, **overrides: Any) -> Scenario:
         """A copy with some fields changed; an unknown field name is an error naming it."""

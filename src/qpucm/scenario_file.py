@@ -100,10 +100,10 @@ _MISSING: Any = type("_Missing", (), {"__repr__": lambda self: "nothing"})()
 _SCALE = {"": 1.0, "_mm": MM, "_mm_s": MM, "_deg": DEG, "_deg_s": DEG}
 # numeric Scenario fields: the unit suffix a file may use instead of SI
 _NUMERIC = {
-    **dict.fromkeys(("lam", "gamma", "beta", "ucm_damping", "dt", "duration"), ""),
-    **dict.fromkeys(("d_min", "d_max", "d_cri", "approach_tolerance", "path_window"), "_mm"),
+    **dict.fromkeys(("lam", "gamma", "beta", "ucm_damping", "dt", "duration", "stall_time"), ""),
+    **dict.fromkeys(("d_min", "d_max", "d_cri", "approach_tolerance", "path_window", "lost_distance"), "_mm"),
     **dict.fromkeys(("v_tis", "max_linear_speed"), "_mm_s"),
-    "angle_tolerance": "_deg",
+    **dict.fromkeys(("angle_tolerance", "lost_angle"), "_deg"),
     "max_angular_speed": "_deg_s",
 }
 _TOP = ("name", "description", "mode", "base", "tool", "incision", "start", "path", "gains", "ucm", "stack", "run")

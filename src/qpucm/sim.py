@@ -5,7 +5,7 @@ from __future__ import annotations
 import csv
 import os
 from collections import Counter
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any, cast
 
@@ -140,6 +140,22 @@ def trajectory_row(
     )
 
 
+def run_status(traj: Trajectory, completed: bool, notes: Sequence[str] = ()) -> dict[str, Any]:
+    """How a run ended, as metrics: ``status`` "completed", "stalled" (the controller stopped it: no
+    progress for the scenario's ``stall_time``), "fault" (stalled on a lost state) or "time limit";
+    ``stop_reason`` (a sentence, "" when completed) and ``fault_steps`` (steps with a lost state).
+    ``notes``: the last step's notes (they say why it stalled)."""
+    faults = int(np.count_nonzero(traj.status == "fault"))
+    last = str(traj.status[-1]) if len(traj) else "ok"
+    if completed:
+        return {"status": "completed", "stop_reason": "", "fault_steps": faults}
+    if last != "stalled":
+        return {"status": "time limit", "stop_reason": f"time limit: {traj.t[-1]:.4g} s", "fault_steps": faults}
+    reason = next((n for n in notes if n.startswith("stalled")), "stalled")
+    lost = len(traj) > 1 and str(traj.status[-2]) == "fault"
+    return {"status": "fault" if lost else "stalled", "stop_reason": reason, "fault_steps": faults}
+
+
 def simulate(
     scenario: Scenario,
     backend: BackendName = "projection",
@@ -186,6 +202,8 @@ def simulate(
         if cmd.phase == "done":
             completed = True
             break
+        if cmd.status == "stalled":  # the controller stopped the run
+            break
         if ctrl.robot is None:
             state = oMe * pin.exp6(cmd.velocity * dt)
         else:
@@ -193,5 +211,6 @@ def simulate(
     cols = list(zip(*rows, strict=True))
     traj = Trajectory(*(np.array(c) for c in cols))
     metrics = compute_metrics(traj, completed, ctrl.robot)
+    metrics.update(run_status(traj, completed, cmd.notes))
     solver = ctrl.backend.solver
     return Result(scenario, backend, projector, solver, ctrl.robot, traj, metrics, completed, dict(notes))
