@@ -667,7 +667,7 @@ def direct_problem(
     spread: float,
     build: bool,
     info: Array,
-) -> tuple[Array, Array, Array, NDArray[np.int32], Array, Array, bool, bool]:
+) -> tuple[Array, Array, Array, NDArray[np.int32], Array, Array, Array, bool, bool]:
     """The ``hqp`` backend's step in one call, for levels that all take part: each level's damping
     (the projection hierarchy's, :func:`~qpucm.hierarchy.projection._hierarchy_kernel`, whose
     ``(rank, sigma_min, damping, adaptive)`` land in ``info``, times the level's weight), then, if
