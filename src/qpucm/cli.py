@@ -2,30 +2,37 @@
 
 Exit codes: 0 success, 2 bad usage or bad input, 1 a run that failed (did not reach
 the end of its path, or raised; for a sweep: a case raised), 130 an interrupted sweep.
-Errors are one line; ``--debug`` adds the traceback.
+Errors are one line (argparse's: one line and a hint); ``--debug`` adds the traceback; a run
+that did not reach the end of its path says why in one line. The scenario overrides take the
+units of the scenario files: mm, mm/s, deg (:data:`OVERRIDES`).
 """
 
 from __future__ import annotations
 
 import argparse
+import difflib
 import json
 import logging
 import math
 import os
 import pathlib
+import re
 import signal
 import sys
 import traceback
-from collections.abc import Iterator, Sequence
-from typing import Any
+from collections.abc import Callable, Iterator, Sequence
+from contextlib import contextmanager
+from typing import Any, NoReturn
 
+import numpy as np
 from tqdm import tqdm
 
-from . import scenarios
+from . import __version__, scenarios
 from ._validate import non_negative
 from .backend_options import parse_backends
 from .errors import InvalidArgumentError, QpucmError
 from .hierarchy import BACKENDS, PROJECTORS, SOLVERS, Projector
+from .metrics import for_mode
 from .replay import run_record
 from .robots import ROBOTS
 from .scenario import Scenario
@@ -44,30 +51,87 @@ from .tables import (
     write_blocks,
 )
 
-# Scenario fields a user may override from the command line, with their units.
-OVERRIDES = {
-    "lam": "alignment gain lambda [1/s]",
-    "gamma": "approach gain gamma [1/s]",
-    "v_tis": "tissue speed [m/s]",
-    "beta": "return gain beta [1/s], < 0",
-    "d_min": "UCM free radius [m]",
-    "d_max": "UCM safe radius [m]",
-    "d_cri": "UCM critical radius [m]",
-    "dt": "control period [s]",
-    "duration": "time limit [s]",
-    "approach_tolerance": "the inside phase starts when the tip is this close to the incision [m]",
-    "angle_tolerance": "... and the RCM angle below this [rad]",
+MM, DEG = 1e-3, math.pi / 180.0  # a millimetre and a degree in SI units
+
+#: Scenario fields a user may override from the command line: (unit, its value in SI, help). The
+#: units are the scenario files' (``v_tis_mm_s``, ``d_min_mm``, ...) and the tables' (mm, deg).
+OVERRIDES: dict[str, tuple[str, float, str]] = {
+    "lam": ("1/s", 1.0, "alignment gain lambda"),
+    "gamma": ("1/s", 1.0, "approach gain gamma"),
+    "v_tis": ("mm/s", MM, "tissue speed"),
+    "beta": ("1/s", 1.0, "return gain beta, < 0"),
+    "d_min": ("mm", MM, "UCM free radius"),
+    "d_max": ("mm", MM, "UCM safe radius"),
+    "d_cri": ("mm", MM, "UCM critical radius (the wall)"),
+    "dt": ("s", 1.0, "control period"),
+    "duration": ("s", 1.0, "time limit"),
+    "approach_tolerance": ("mm", MM, "the inside phase starts when the tip is this close to the incision"),
+    "angle_tolerance": ("deg", DEG, "... and the RCM angle below this"),
 }
+STALL_S = 1.0  # [s] a run whose path progress stood still this long at its end is reported as stuck
+
+
+class _Parser(argparse.ArgumentParser):
+    """An ``ArgumentParser`` whose errors are one line and a hint, not the usage text."""
+
+    commands: dict[str, argparse.ArgumentParser] = {}  # the subcommands' parsers, by name
+
+    def error(self, message: str) -> NoReturn:
+        hint = f"'{self.prog} --help' lists the options"
+        unknown = [w for w in message.partition("unrecognized arguments: ")[2].split() if w.startswith("--")]
+        choice = re.search(r"invalid choice: '([^']*)' \(choose from (.*)\)", message)
+        if unknown:
+            options = [o for a in self._actions for o in a.option_strings if o.startswith("--")]
+            close = difflib.get_close_matches(unknown[0].split("=")[0], options, n=1)
+        elif choice:
+            close = difflib.get_close_matches(choice[1], re.findall(r"[\w:.-]+", choice[2]), n=1)
+        else:
+            close = []
+        if close:
+            hint = f"did you mean {close[0]}? " + hint
+        self.exit(2, f"{self.prog}: error: {message}\nhint: {hint}\n")
+
+
+def _add_overrides(p: argparse.ArgumentParser) -> None:
+    g = p.add_argument_group("scenario overrides, in the units of the scenario files (mm, mm/s, deg)")
+    for name, (unit, _, text) in OVERRIDES.items():
+        g.add_argument(
+            f"--{name.replace('_', '-')}", dest=name, type=float, metavar=unit.upper(), help=f"{text} [{unit}]"
+        )
+
+
+def _overrides(args: argparse.Namespace) -> dict[str, float]:
+    """The overridden scenario fields, in SI units."""
+    return {k: getattr(args, k) * OVERRIDES[k][1] for k in OVERRIDES if getattr(args, k) is not None}
+
+
+def _load(scenario: str, args: argparse.Namespace) -> tuple[Scenario, RunOptions, dict[str, float]]:
+    """``load_any`` with the command line's overrides (also returned, in SI); an override the scenario
+    refuses is blamed on its option, with the value the user typed in its unit."""
+    overrides = _overrides(args)
+    try:
+        sc, defaults = load_any(scenario, overrides)
+    except InvalidArgumentError as exc:
+        if exc.argument in overrides:
+            unit = OVERRIDES[exc.argument][0]
+            typed = getattr(args, exc.argument)
+            exc.args = (f"{exc} (from --{exc.argument.replace('_', '-')} {typed:g} [{unit}])",)
+        raise
+    return sc, defaults, overrides
 
 
 def _add_camera(p: argparse.ArgumentParser) -> None:
     """The camera-feedback options (a :class:`~qpucm.sensor.PoseSensor`), shared by run and drive."""
     g = p.add_argument_group("camera feedback (no robot): the controller sees a held, noisy, late pose")
-    g.add_argument("--camera-rate", type=float, help="frame rate [Hz] (e.g. 20, as in the paper); off if not given")
-    g.add_argument("--camera-noise-mm", type=float, default=0.0, help="position noise, std per axis [mm]")
-    g.add_argument("--camera-noise-deg", type=float, default=0.0, help="orientation noise, std per axis [deg]")
-    g.add_argument("--camera-latency", type=float, default=0.0, help="capture to availability [s]")
-    g.add_argument("--camera-seed", type=int, default=0, help="seed of the noise")
+    g.add_argument(
+        "--camera-rate", type=float, metavar="HZ", help="frame rate [Hz] (e.g. 20, as in the paper); off if not given"
+    )
+    g.add_argument("--camera-noise-mm", type=float, default=0.0, metavar="MM", help="position noise, std per axis [mm]")
+    g.add_argument(
+        "--camera-noise-deg", type=float, default=0.0, metavar="DEG", help="orientation noise, std per axis [deg]"
+    )
+    g.add_argument("--camera-latency", type=float, default=0.0, metavar="S", help="capture to availability [s]")
+    g.add_argument("--camera-seed", type=int, default=0, metavar="N", help="seed of the noise")
 
 
 def _sensor(args: argparse.Namespace) -> PoseSensor | None:
@@ -96,8 +160,9 @@ def _secret(path: pathlib.Path | None) -> bytes | None:
     return env.encode() if env else None
 
 
-def _parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="qpucm", description="Constrained motion (RCM/UCM) of surgical tools.")
+def _parser() -> _Parser:
+    p = _Parser(prog="qpucm", description="Constrained motion (RCM/UCM) of surgical tools.")
+    p.add_argument("--version", action="version", version=f"qpucm {__version__}")
     p.add_argument("--debug", action="store_true", help="show the traceback of an error")
     sub = p.add_subparsers(dest="command", required=True)
     sub.add_parser("list", help="list the built-in scenarios")
@@ -115,8 +180,7 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--projector", choices=PROJECTORS, help="projector of the projection backend (default exact)")
     run.add_argument("--out", default="out", type=pathlib.Path, help="output folder (default ./out)")
     run.add_argument("--single", action="store_true", help="only the scenario's defaults, not the paper's sweep")
-    for name, text in OVERRIDES.items():
-        run.add_argument(f"--{name.replace('_', '-')}", dest=name, type=float, help=text)
+    _add_overrides(run)
     _add_camera(run)
 
     serve = sub.add_parser("serve-sim", help="a simulated robot behind the TCP link (one controller at a time)")
@@ -156,8 +220,7 @@ def _parser() -> argparse.ArgumentParser:
         help="a command is void this many control periods after its state (default 5)",
     )
     drive.add_argument("--reconnect-timeout", type=float, default=10.0, help="give up reconnecting after [s]")
-    for name, text in OVERRIDES.items():
-        drive.add_argument(f"--{name.replace('_', '-')}", dest=name, type=float, help=text)
+    _add_overrides(drive)
     _add_camera(drive)
 
     compare = sub.add_parser("compare", help="run one scenario with several backends: one table, overlaid plots")
@@ -170,10 +233,16 @@ def _parser() -> argparse.ArgumentParser:
     compare.add_argument("--robot", choices=("none", *ROBOTS), help="robot model (default none)")
     compare.add_argument("--out", default="out/compare", type=pathlib.Path, help="output folder")
 
-    view = sub.add_parser("view", help="replay a run folder in 3D (Meshcat); --html exports a self-contained file")
-    view.add_argument("run_dir", type=pathlib.Path, help="a folder written by 'qpucm run'")
-    view.add_argument("--html", type=pathlib.Path, help="write the animated scene to this HTML file")
-    view.add_argument("--open", action="store_true", help="open the live viewer in a browser")
+    view = sub.add_parser(
+        "view",
+        help="replay a run folder in 3D (Meshcat); --html exports a self-contained file",
+        description="Replay a run in 3D. Without --html, a live viewer serves the replay until Enter or Ctrl-C.",
+    )
+    view.add_argument(
+        "run_dir", type=pathlib.Path, help="a folder written by 'qpucm run' or 'drive', or a folder holding one"
+    )
+    view.add_argument("--html", type=pathlib.Path, help="write the animated scene to this HTML file (and exit)")
+    view.add_argument("--open", action="store_true", help="serve the live viewer and open it in a browser")
 
     sweep = sub.add_parser(
         "sweep",
@@ -201,20 +270,85 @@ def _parser() -> argparse.ArgumentParser:
     tables.add_argument("--scenario", action="append", choices=scenarios.names(), help="only these scenario(s)")
     tables.add_argument("--write", action="store_true", help="write the tables into the docs pages, not stdout")
     tables.add_argument("--docs", type=pathlib.Path, default=pathlib.Path("docs"), help="docs folder (default: docs)")
+    p.commands = dict(sub.choices)
     return p
 
 
+@contextmanager
+def _path_bar(sc: Scenario, label: str) -> Iterator[Callable[[float, float], None]]:
+    """A progress bar (on stderr) over the path's arc length [mm]; yields the callback
+    ``progress(s, length)`` [m] of :func:`~qpucm.simulate`."""
+    total = round(sc.path.length / MM, 1)
+    shown = "{l_bar}{bar}| {n:.1f}/{total:.1f} mm of the path [{elapsed}]"
+    with tqdm(desc=label, total=total, file=sys.stderr, mininterval=0.5, bar_format=shown) as bar:
+
+        def progress(s: float, length: float) -> None:
+            reached = min(round(s / MM, 1), total)
+            if reached > bar.n:
+                bar.update(reached - bar.n)
+
+        yield progress
+
+
 def _simulate(sc: Scenario, label: str, **options: Any) -> Result:
-    """``simulate`` with a progress bar over the steps (on stderr)."""
-    with tqdm(desc=label, unit="step", file=sys.stderr, mininterval=0.5, leave=True) as bar:
+    """``simulate`` with a progress bar over the path (on stderr)."""
+    with _path_bar(sc, label) as progress:
+        return simulate(sc, progress=progress, **options)
 
-        def progress(k: int, total: int) -> None:
-            bar.total = total
-            bar.update(k - bar.n)
 
-        r = simulate(sc, progress=progress, **options)
-        bar.set_postfix_str("done" if r.completed else "not done")
-    return r
+def why_not_done(r: Result) -> str:
+    """Why the run ``r`` did not reach the end of its path, in one line: the stop reason its
+    metrics give, else the time limit or stop with where the tip was, and what held it there
+    (a stall of the path progress, a joint at its limit, the UCM wall, failed steps)."""
+    m, sc, tr = r.metrics, r.scenario, r.trajectory
+    if m.get("stop_reason"):
+        return f"{m.get('status', 'stopped')}: {m['stop_reason']}"
+    if len(tr) == 0:
+        return "no step was run"
+    t, s, length = float(tr.t[-1]), float(tr.progress[-1]), sc.path.length
+    if str(tr.phase[-1]) == "outside":
+        where = f"with the tip still outside, {float(tr.e_app_mm[-1]):.3g} mm from the incision"
+    else:
+        where = f"at {s / MM:.1f} of {length / MM:.1f} mm of the path ({100.0 * s / length:.0f} %)"
+    if t >= sc.duration - 0.5 * sc.dt:
+        head = f"time limit {sc.duration:g} s reached {where}"
+    else:
+        head = f"stopped at t = {t:g} s {where}"
+    causes = _causes(r)
+    if not causes and t >= sc.duration - 0.5 * sc.dt:
+        causes = ["--duration raises the time limit"]
+    return head + "".join(f"; {c}" for c in causes)
+
+
+def _causes(r: Result) -> list[str]:
+    """What held the end of run ``r`` back, as short phrases (none if nothing did)."""
+    sc, tr, causes = r.scenario, r.trajectory, []
+    moved = np.flatnonzero(tr.progress < tr.progress[-1] - 1e-6)  # steps before the last micrometre of progress
+    still = float(tr.t[-1] - tr.t[moved[-1] + 1]) if moved.size else float(tr.t[-1] - tr.t[0])
+    if str(tr.phase[-1]) != "outside" and still >= STALL_S:
+        causes.append(f"stalled: no path progress for the last {still:.3g} s")
+    robot = r.robot
+    if robot is not None and tr.q.size:
+        q = tr.q[-1]
+        tol = 1e-3 * (robot.q_max - robot.q_min)
+        for j in np.flatnonzero((q <= robot.q_min + tol) | (q >= robot.q_max - tol)):
+            side = "lower" if q[j] <= robot.q_min[j] + tol[j] else "upper"
+            causes.append(f"joint {robot.model.names[int(j) + 1]} at its {side} limit")
+    if sc.mode == "ucm" and str(tr.region[-1]) == "critical":
+        causes.append(
+            f"the tool against the UCM wall ({float(tr.d_rcm_mm[-1]):.3g} mm >= d_cri {sc.d_cri / MM:.3g} mm)"
+        )
+    failed = int(r.metrics.get("status_counts", {}).get("failed", 0))
+    if failed:
+        causes.append(f"{failed} failed steps (zero command)")
+    return causes
+
+
+def _explain(results: dict[str, Result]) -> None:
+    """One line on stderr for each run that did not reach the end of its path."""
+    for label, r in results.items():
+        if not r.completed:
+            print(f"qpucm: {label} did not reach the end of its path: {why_not_done(r)}", file=sys.stderr)
 
 
 def _write(result: Result, folder: pathlib.Path, run: dict[str, Any]) -> list[pathlib.Path]:
@@ -223,7 +357,7 @@ def _write(result: Result, folder: pathlib.Path, run: dict[str, Any]) -> list[pa
 
     folder.mkdir(parents=True, exist_ok=True)
     (folder / "run.json").write_text(json.dumps(run, indent=2) + "\n")
-    (folder / "metrics.json").write_text(json.dumps(result.metrics, indent=2) + "\n")
+    (folder / "metrics.json").write_text(json.dumps(for_mode(result.metrics, result.scenario.mode), indent=2) + "\n")
     result.trajectory.to_csv(folder / "timeseries.csv")
     return [folder / "run.json", folder / "metrics.json", folder / "timeseries.csv", *save_plots(result, folder)]
 
@@ -240,24 +374,24 @@ def _simulate_options(args: argparse.Namespace, defaults: RunOptions) -> dict[st
 
 
 def _run(args: argparse.Namespace) -> int:
-    overrides = {k: getattr(args, k) for k in OVERRIDES if getattr(args, k) is not None}
-    base, defaults = load_any(args.scenario, overrides)
+    base, defaults, overrides = _load(args.scenario, args)
     options = {**_simulate_options(args, defaults), "sensor": _sensor(args)}
     swept = base.paper.parameter if base.paper is not None else ""
     values = base.variants.get(swept, ()) if swept and swept not in overrides and not args.single else ()
     runs = [(base.replace(**{swept: v}), {swept: v}) for v in values] or [(base, {})]
-    results, written = [], []
+    results: dict[str, Result] = {}
+    written = []
     for sc, variant in runs:
         label = sc.name + "".join(f" {k}={v:g}" for k, v in variant.items())
-        r = _simulate(sc, label, **options)
-        results.append(r)
+        r = results[label] = _simulate(sc, label, **options)
         record = run_record(args.scenario, {**overrides, **variant}, options["backend"], options["robot"])
         written += _write(r, args.out.joinpath(*(f"{k}={v:g}" for k, v in variant.items())), record)
     paper = base.paper
     print(f"\n{base.name}: ours / paper ({paper.source if paper else 'no paper figures'})")
-    print(table(rows_for(results)))
+    print(table(rows_for(list(results.values()))))
     print("\nwrote " + ", ".join(str(p) for p in written))
-    return 0 if all(r.completed for r in results) else 1
+    _explain(results)
+    return 0 if all(r.completed for r in results.values()) else 1
 
 
 def _serve_sim(args: argparse.Namespace) -> int:
@@ -295,8 +429,7 @@ def _drive(args: argparse.Namespace) -> int:
     from .link.client import drive
 
     logging.basicConfig(level=logging.INFO, stream=sys.stderr, format="%(asctime)s %(name)s %(levelname)s %(message)s")
-    overrides = {k: getattr(args, k) for k in OVERRIDES if getattr(args, k) is not None}
-    sc, defaults = load_any(args.scenario, overrides)
+    sc, defaults, overrides = _load(args.scenario, args)
     options = _simulate_options(args, defaults)
     sensor, secret = _sensor(args), _secret(args.secret_file)
     with tqdm(desc=f"{sc.name} over {args.host}:{args.port}", unit="step", file=sys.stderr, mininterval=0.5) as bar:
@@ -323,6 +456,7 @@ def _drive(args: argparse.Namespace) -> int:
     print(f"\n{sc.name} over the link: ours / paper ({paper.source if paper else 'no paper figures'})")
     print(table(rows_for([r])))
     print("\nwrote " + ", ".join(str(p) for p in written))
+    _explain({f"{sc.name} over the link": r})
     return 0 if r.completed else 1
 
 
@@ -340,9 +474,10 @@ def _compare(args: argparse.Namespace) -> int:
     args.out.mkdir(parents=True, exist_ok=True)
     fig = compare_errors(results)
     fig.savefig(args.out / "compare_errors.png", dpi=120)
-    summary = {label: r.metrics for label, r in results.items()}
+    summary = {label: for_mode(r.metrics, r.scenario.mode) for label, r in results.items()}
     (args.out / "compare.json").write_text(json.dumps(summary, indent=2) + "\n")
     print(f"\nwrote {args.out / 'compare_errors.png'}, {args.out / 'compare.json'}")
+    _explain({f"{sc.name} with {label}": r for label, r in results.items()})
     return 0 if all(r.completed for r in results.values()) else 1
 
 
@@ -381,14 +516,47 @@ def _sweep(args: argparse.Namespace) -> int:
     return 1 if outcome.failed else 0
 
 
+def run_dirs(folder: pathlib.Path) -> list[pathlib.Path]:
+    """The run folders (holding ``run.json``) that ``folder`` is or holds, sorted."""
+    if (folder / "run.json").is_file():
+        return [folder]
+    return sorted(p.parent for p in folder.rglob("run.json")) if folder.is_dir() else []
+
+
 def _view(args: argparse.Namespace) -> int:
     from .replay import replay
 
-    url = replay(args.run_dir, html=args.html, open_browser=args.open)
-    print(f"replay at {url}" + (f"; wrote {args.html}" if args.html else ""))
-    if args.open and args.html is None:
-        input("press Enter to stop the viewer ")
+    found = run_dirs(args.run_dir)
+    if not found:
+        raise InvalidArgumentError(
+            "RUN_DIR",
+            "a folder written by 'qpucm run' or 'qpucm drive' (with run.json), or one above it",
+            str(args.run_dir),
+        )
+    if len(found) > 1:
+        shown = ", ".join(str(p) for p in found[:8]) + (", ..." if len(found) > 8 else "")
+        raise InvalidArgumentError("RUN_DIR", f"one run folder ({args.run_dir} holds {len(found)}: give one)", shown)
+    (run_dir,) = found
+    live = args.open or args.html is None
+    vis = replay(run_dir, html=args.html, open_browser=args.open)
+    if args.html is not None:
+        print(f"wrote {args.html}: the replay of {run_dir}, a self-contained file to open in a browser")
+    if live:  # the viewer's server lives as long as this process: say where it is only while it serves
+        print(f"live replay of {run_dir} at {vis.url()} (press Enter or Ctrl-C to stop it)", flush=True)
+        _serve_until_stopped()
     return 0
+
+
+def _serve_until_stopped() -> None:
+    """Wait for Enter on a terminal, else for Ctrl-C or SIGTERM."""
+    signal.signal(signal.SIGTERM, signal.default_int_handler)
+    try:
+        if sys.stdin is not None and sys.stdin.isatty():
+            input()
+        else:
+            signal.pause() if hasattr(signal, "pause") else input()
+    except (KeyboardInterrupt, EOFError):
+        pass
 
 
 def _matrix(names: Sequence[str]) -> Iterator[str]:
@@ -461,7 +629,10 @@ def _tables(args: argparse.Namespace) -> int:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``qpucm`` command."""
-    args = _parser().parse_args(argv)
+    parser = _parser()
+    args, unknown = parser.parse_known_args(argv)
+    if unknown:  # the subcommand's parser names its own options in the hint
+        parser.commands.get(args.command, parser).error("unrecognized arguments: " + " ".join(unknown))
     commands = {
         "run": _run,
         "compare": _compare,

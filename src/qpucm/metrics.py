@@ -7,12 +7,16 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from .errors import InvalidArgumentError
+
 if TYPE_CHECKING:
     from .robots import Robot
     from .sim import Trajectory
 
 #: Metric name -> the trajectory column it summarises (inside phase only).
 SUMMARISED = {"rcm_angle_deg": "rcm_angle_deg", "ucm_lateral_mm": "d_rcm_mm", "pf_mm": "d_pf_mm"}
+#: The summarised metrics of a run in each mode: an RCM run has no UCM wall, so no ``ucm_lateral_mm``.
+MODE_METRICS = {"rcm": ("rcm_angle_deg", "pf_mm"), "ucm": ("rcm_angle_deg", "ucm_lateral_mm", "pf_mm")}
 
 
 def summary(x: np.ndarray) -> dict[str, float]:
@@ -22,15 +26,33 @@ def summary(x: np.ndarray) -> dict[str, float]:
     return {"median": float(np.median(x)), "mean": float(np.mean(x)), "std": float(np.std(x)), "max": float(np.max(x))}
 
 
-def compute_metrics(traj: Trajectory, completed: bool, robot: Robot | None = None) -> dict[str, Any]:
+def _names(mode: str) -> tuple[str, ...]:
+    if mode not in MODE_METRICS:
+        raise InvalidArgumentError("mode", "'rcm' or 'ucm'", mode)
+    return MODE_METRICS[mode]
+
+
+def for_mode(metrics: dict[str, Any], mode: str) -> dict[str, Any]:
+    """``metrics`` without the summaries a run in ``mode`` ("rcm" | "ucm") does not report."""
+    foreign = set(SUMMARISED) - set(_names(mode))
+    return {k: v for k, v in metrics.items() if k not in foreign}
+
+
+def compute_metrics(
+    traj: Trajectory, completed: bool, robot: Robot | None = None, mode: str | None = None
+) -> dict[str, Any]:
     """The docs/design.md metrics: for each of ``rcm_angle_deg``, ``ucm_lateral_mm`` (``||d_rcm||``)
     and ``pf_mm`` (``||d_pf||``), median / mean / std / max over the inside phase; plus
     ``joint_limit_violation`` (the largest excursion of a joint beyond its position limits
     over the whole run, in the joint's unit [m or rad]; 0 without a robot), ``steps``,
     ``inside_steps``, ``completed``, ``duration_s`` and ``status_counts``.
+
+    With ``mode`` ("rcm" | "ucm", the scenario's), only that mode's summaries (:data:`MODE_METRICS`):
+    an RCM run has no ``ucm_lateral_mm``. Without it, every summary.
     """
     inside = traj.phase == "inside"
-    out: dict[str, Any] = {name: summary(getattr(traj, col)[inside]) for name, col in SUMMARISED.items()}
+    names = _names(mode) if mode is not None else tuple(SUMMARISED)
+    out: dict[str, Any] = {name: summary(getattr(traj, SUMMARISED[name])[inside]) for name in names}
     out["joint_limit_violation"] = (
         0.0
         if robot is None or traj.q.size == 0

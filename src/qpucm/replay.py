@@ -4,12 +4,17 @@ A run folder written by ``qpucm run`` holds ``run.json`` (what was run) and ``ti
 (the logged poses and joint positions); :func:`replay` rebuilds the scene from them: the robot
 (Panda meshes from example-robot-data, the hexapod's platform as a plate), the tool, the
 incision point (and the UCM wall), the reference path and the tip's trace, and animates it.
+The camera is framed on the incision scene (path, tip trace, incision and wall), whose size is
+millimetres, not on the robot.
 """
 
 from __future__ import annotations
 
+import contextlib
 import csv
+import io
 import json
+import math
 import pathlib
 from typing import Any
 
@@ -22,6 +27,9 @@ from .scenario import Scenario
 from .scenario_file import load_any
 
 FPS = 25  # animation frames per second of simulated time
+FOV_DEG = 75.0  # the vertical field of view of Meshcat's default camera [deg]
+_MARGIN = 1.2  # the camera stands this much farther than the distance at which the scene fills the view
+_MIN_RADIUS = 5e-3  # [m] the smallest scene radius framed
 
 
 def run_record(scenario: str, overrides: dict[str, float], backend: str, robot: str | None) -> dict[str, Any]:
@@ -62,6 +70,8 @@ def _visual_model(robot: Robot) -> pin.GeometryModel:
         fingers = [full.model.getJointId(n) for n in ("panda_finger_joint1", "panda_finger_joint2")]
         _, (visual,) = pin.buildReducedModel(full.model, [full.visual_model], fingers, pin.neutral(full.model))
         for obj in visual.geometryObjects:
+            if "hand" in obj.name or "finger" in obj.name:  # the tool is mounted on the flange in their place
+                continue
             if obj.parentJoint == 0:  # attached to the world: follows the base placement
                 obj.placement = robot.base * obj.placement
             geom.addGeometryObject(obj)
@@ -73,10 +83,39 @@ def _visual_model(robot: Robot) -> pin.GeometryModel:
     return geom
 
 
-def replay(run_dir: str | pathlib.Path, html: str | pathlib.Path | None = None, open_browser: bool = False) -> str:
+def scene_points(sc: Scenario, oMe: np.ndarray) -> np.ndarray:
+    """The points (n, 3) of the incision scene in the world [m]: the path, the tip's trace along the
+    logged poses ``oMe`` (N, 7 XYZQUAT), the incision point and, for UCM, the wall circle ``d_cri``."""
+    path = np.array([sc.incision.act(p) for p in sc.path.points])
+    trace = np.array([pin.XYZQUATToSE3(x).act(sc.tool.tip) for x in oMe]).reshape(-1, 3)
+    points = [path, trace, sc.incision.translation[None, :]]
+    if sc.mode == "ucm":
+        a = np.linspace(0.0, 2 * np.pi, 73)
+        points.append(np.array([sc.incision.act(sc.d_cri * np.array([np.cos(x), 0.0, np.sin(x)])) for x in a]))
+    return np.vstack(points)
+
+
+def camera_view(sc: Scenario, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Where Meshcat's camera looks from to frame ``points`` (n, 3) [m, world]: the target (3,),
+    the middle of their bounding box, and the camera's position (3,) in the world.
+
+    The camera looks from outside the body (against ``r_y``) and aside, from the distance at which
+    the sphere around the points fills the vertical field of view, times a margin.
+    """
+    lo, hi = points.min(axis=0), points.max(axis=0)
+    target = (lo + hi) / 2.0
+    radius = max(float(np.max(np.linalg.norm(points - target, axis=1))), _MIN_RADIUS)
+    distance = _MARGIN * radius / math.sin(math.radians(FOV_DEG) / 2.0)
+    R = sc.incision.rotation
+    direction = -R[:, 1] + 0.6 * (R[:, 0] + R[:, 2])  # out of the body and aside
+    return target, target + distance * direction / np.linalg.norm(direction)
+
+
+def replay(run_dir: str | pathlib.Path, html: str | pathlib.Path | None = None, open_browser: bool = False) -> Any:
     """Replay the run in ``run_dir`` in Meshcat; with ``html``, write a self-contained HTML file.
 
-    Returns the viewer's URL (a local Meshcat server, on 127.0.0.1).
+    Returns the ``meshcat.Visualizer``: its local server (on 127.0.0.1, at ``.url()``) lives as long
+    as this process does.
     """
     import meshcat
     import meshcat.animation as mc_anim
@@ -84,24 +123,30 @@ def replay(run_dir: str | pathlib.Path, html: str | pathlib.Path | None = None, 
     from pinocchio.visualize import MeshcatVisualizer
 
     sc, robot, t, oMe, q = _read_run(pathlib.Path(run_dir))
-    vis = meshcat.Visualizer()
+    with contextlib.redirect_stdout(io.StringIO()):  # meshcat prints its URL, which may not outlive us
+        vis = meshcat.Visualizer()
+    # Everything is drawn under "scene", shifted so that the framed target sits at the world origin:
+    # Meshcat's orbit controls look at the origin whatever the camera's frame
+    target, eye = camera_view(sc, scene_points(sc, oMe))
+    scene = vis["scene"]
+    scene.set_transform(pin.SE3(np.eye(3), -target).homogeneous)
     viz = None
     if robot is not None:
         viz = MeshcatVisualizer(robot.model, pin.GeometryModel(), _visual_model(robot))
         viz.initViewer(viewer=vis)
-        viz.loadViewerModel()
+        viz.loadViewerModel(rootNodeName="scene/robot")
     o_path = np.array([sc.incision.act(p) for p in sc.path.points]).T
-    vis["path"].set_object(mg.Line(mg.PointsGeometry(o_path), mg.LineBasicMaterial(color=0x222222)))
-    vis["incision"].set_object(mg.Sphere(0.4e-3), mg.MeshLambertMaterial(color=0xD62728))
-    vis["incision"].set_transform(sc.incision.homogeneous)
+    scene["path"].set_object(mg.Line(mg.PointsGeometry(o_path), mg.LineBasicMaterial(color=0x222222)))
+    scene["incision"].set_object(mg.Sphere(0.4e-3), mg.MeshLambertMaterial(color=0xD62728))
+    scene["incision"].set_transform(sc.incision.homogeneous)
     if sc.mode == "ucm":
         a = np.linspace(0.0, 2 * np.pi, 73)
         ring = np.array([sc.incision.act(sc.d_cri * np.array([np.cos(x), 0.0, np.sin(x)])) for x in a]).T
-        vis["wall"].set_object(mg.Line(mg.PointsGeometry(ring), mg.LineBasicMaterial(color=0xD62728)))
+        scene["wall"].set_object(mg.Line(mg.PointsGeometry(ring), mg.LineBasicMaterial(color=0xD62728)))
     tool = sc.tool.sample(60).T
-    vis["tool"].set_object(mg.Line(mg.PointsGeometry(tool), mg.LineBasicMaterial(color=0x1F77B4, linewidth=4)))
+    scene["tool"].set_object(mg.Line(mg.PointsGeometry(tool), mg.LineBasicMaterial(color=0x1F77B4, linewidth=4)))
     tip_trace = np.array([pin.XYZQUATToSE3(x).act(sc.tool.tip) for x in oMe]).T
-    vis["tip_trace"].set_object(mg.Line(mg.PointsGeometry(tip_trace), mg.LineBasicMaterial(color=0x2CA02C)))
+    scene["tip_trace"].set_object(mg.Line(mg.PointsGeometry(tip_trace), mg.LineBasicMaterial(color=0x2CA02C)))
 
     anim = mc_anim.Animation(default_framerate=FPS)
     every = max(1, round(1.0 / (FPS * sc.dt)))
@@ -110,21 +155,23 @@ def replay(run_dir: str | pathlib.Path, html: str | pathlib.Path | None = None, 
         frames.append(len(t) - 1)
     for frame, k in enumerate(frames):
         with anim.at_frame(vis, frame) as f:
-            f["tool"].set_transform(pin.XYZQUATToSE3(oMe[k]).homogeneous)
+            f["scene/tool"].set_transform(pin.XYZQUATToSE3(oMe[k]).homogeneous)
             if viz is not None:
                 viz.viewer = f  # record the robot's placements into this frame
                 viz.display(q[k])
     if viz is not None:
         viz.viewer = vis
         viz.display(q[0])
-    vis["tool"].set_transform(pin.XYZQUATToSE3(oMe[0]).homogeneous)
+    scene["tool"].set_transform(pin.XYZQUATToSE3(oMe[0]).homogeneous)
     vis.set_animation(anim, play=True, repetitions=1)
-    # look at the incision from above and aside, from about three times the scene's size
-    size = 1.5 if robot is not None else 3.0 * sc.tool.length
-    vis["/Cameras/default"].set_transform(pin.SE3(np.eye(3), sc.incision.translation).homogeneous)
-    vis["/Cameras/default/rotated/<object>"].set_property("position", [size, 0.6 * size, size])
+    # the camera's position is set in its frame "rotated", turned +90 deg about x (y up):
+    # a world offset (x, y, z) is (x, z, -y) there
+    x, y, z = eye - target
+    camera = vis["/Cameras/default/rotated/<object>"]
+    camera.set_property("position", [float(x), float(z), float(-y)])
+    camera.set_property("near", float(np.linalg.norm(eye - target)) / 100.0)  # the default, 1 cm, cuts a mm scene
     if html is not None:
         pathlib.Path(html).write_text(vis.static_html(), encoding="utf-8")
     if open_browser:
         vis.open()
-    return str(vis.url())
+    return vis

@@ -146,7 +146,7 @@ def simulate(
     robot: str | Robot | None = None,
     solver: str | None = None,
     projector: Projector = "exact",
-    progress: Callable[[int, int], None] | None = None,
+    progress: Callable[[float, float], None] | None = None,
     sensor: PoseSensor | None = None,
     tasks: Mapping[str, Task] | None = None,
 ) -> Result:
@@ -155,8 +155,8 @@ def simulate(
     Without a robot the pose is integrated as ``oMe <- oMe * exp6(v_e dt)``; with one,
     ``q <- integrate(q, dq dt)`` from the configuration inverse kinematics finds for
     ``scenario.start``. Returns a :class:`Result`; ``Result.metrics`` summarises the
-    inside phase (see :func:`~qpucm.metrics.compute_metrics`). ``progress(k, n_max)`` is
-    called after each step ``k`` (n_max: the step count at the time limit).
+    inside phase (see :func:`~qpucm.metrics.compute_metrics`). ``progress(s, length)`` is
+    called after each step with the arc length ``s`` reached on the path and the path's ``length`` [m].
 
     With a ``sensor`` (no robot only), the controller steps on ``sensor.measure(t, oMe)``
     (a held, noisy, late camera frame) while the trajectory logs the true pose and its errors.
@@ -182,7 +182,7 @@ def simulate(
         rows.append(trajectory_row(ctrl, k * dt, cmd, oMe, e, state, rMo, tip_e))
         notes.update(note.split(" (")[0] for note in cmd.notes)
         if progress is not None:
-            progress(k + 1, n_max)
+            progress(float(e.progress), scenario.path.length)
         if cmd.phase == "done":
             completed = True
             break
