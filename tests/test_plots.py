@@ -137,3 +137,27 @@ def test_joint_plot_needs_a_robot_run() -> None:
     assert len(fig.axes) == 6
     limits = [line.get_ydata()[0] for line in fig.axes[1].get_lines()[1:]]
     assert limits == pytest.approx([-50.0, 50.0])  # the y travel, in mm
+
+
+def test_titles_name_the_scenario_lambda_and_the_backend(rcm: Result) -> None:
+    on_robot = qpucm.simulate(qpucm.scenarios.load("paper-rcm-helix", duration=1.0, lam=0.1), robot="hexapod")
+    for title in (plots.plot_path_3d(rcm).axes[0].get_title(), plots.plot_errors(rcm).get_suptitle()):
+        assert "paper-rcm-helix" in title and "$\\lambda$ = 1," in title and "projection:exact" in title, title
+    title = plots.plot_joints(on_robot).get_suptitle()
+    assert "$\\lambda$ = 0.1," in title and "projection:exact, hexapod" in title, title
+    title = plots.compare_errors({"a": rcm, "b": on_robot}).get_suptitle()
+    assert "paper-rcm-helix ($\\lambda$ = 1)" in title and "($\\lambda$ = 0.1)" in title
+    assert "projection:exact" in title and "projection:exact, hexapod" in title
+
+
+def test_compare_errors_keeps_coinciding_curves_apart(rcm: Result) -> None:
+    fig = plots.compare_errors({"a": rcm, "b": rcm, "c": rcm})  # three runs on the very same curves
+    for ax in fig.axes:
+        runs = [line for line in ax.lines if str(line.get_label()).split(":")[0] in ("a", "b", "c")]
+        firsts = [runs[i] for i in range(0, len(runs), len(runs) // 3)]
+        styles = {(line.get_linestyle(), line.get_marker()) for line in firsts}
+        widths = [line.get_linewidth() for line in firsts]
+        assert len(styles) == 3, "each run its own line style and marker"
+        assert widths == sorted(widths, reverse=True) and widths[0] > widths[-1], "the first widest, under the rest"
+        marks = [line.get_markevery() for line in firsts]
+        assert len({m[0] for m in marks}) == 3, "the marks of the runs do not fall on one another"  # type: ignore[index]

@@ -27,6 +27,36 @@ PHASE_COLOURS = {"outside": "#f6d7b0", "inside": "#cfe3f5"}
 _DECADES = 2.0  # a log axis is used when positive values span more than this many decades
 _LOG_FLOOR = 1e-6  # a log axis shows values down to this fraction of the largest one
 _OUTSIDE: dict[str, Any] = {"loc": "upper left", "bbox_to_anchor": (1.01, 1.0), "fontsize": 8}
+# overlaid runs: each its own line style, marker and width (wider first), so a curve hidden under
+# another one stays visible around it
+_LINE_STYLES = ("-", "--", "-.", ":")
+_MARKERS = ("o", "s", "^", "D", "v", "P")
+_MARKS_PER_CURVE = 12
+
+
+def backend_label(result: Result) -> str:
+    """How ``result`` was run: ``projection:exact`` or ``hqp:SOLVER``, and the robot if any."""
+    how = f"projection:{result.projector}" if result.backend == "projection" else f"hqp:{result.solver}"
+    return how + (f", {result.robot.name}" if result.robot is not None else "")
+
+
+def run_title(result: Result) -> str:
+    """The scenario, its mode, lambda and the backend of ``result``, for a figure's title."""
+    sc = result.scenario
+    return f"{sc.name} ({sc.mode.upper()}, $\\lambda$ = {sc.lam:g}, {backend_label(result)})"
+
+
+def _style(i: int, n: int, length: int) -> dict[str, Any]:
+    """Line keywords of run ``i`` of ``n`` overlaid runs whose curves have ``length`` points."""
+    every = max(1, length // _MARKS_PER_CURVE)
+    return {
+        "ls": _LINE_STYLES[i % len(_LINE_STYLES)],
+        "lw": 1.0 + 1.2 * (n - 1 - i) / max(n - 1, 1),
+        "marker": _MARKERS[i % len(_MARKERS)],
+        "ms": 4.0,
+        "markevery": (i * every // n, every),  # marks of different runs do not fall on one another
+        "alpha": 0.85,
+    }
 
 
 def _figure(figsize: tuple[float, float]) -> Figure:
@@ -114,7 +144,7 @@ def plot_path_3d(result: Result, ax: Axes3D | None = None) -> Figure:
     ax.set_xlabel("$x_r$ [mm]")
     ax.set_ylabel("$y_r$ (depth) [mm]", labelpad=10)
     ax.set_zlabel("$z_r$ [mm]")
-    ax.set_title(f"{sc.name}: tool tip path in $R_r$ ({sc.mode.upper()}, {result.backend})")
+    ax.set_title(f"tool tip path in $R_r$: {run_title(result)}", fontsize=10)
     ax.legend(loc="upper left", fontsize=8, framealpha=0.8)
     return fig
 
@@ -148,10 +178,11 @@ def _phase_legend(ax: Axes) -> None:
 def _top_axis(ax: Axes, results: dict[str, Result], ucm: bool, single: bool) -> None:
     """RCM angle [deg] (or, if ``ucm``, lateral error [mm] with d lines) of every run."""
     curves = []
-    for label, r in results.items():
+    for i, (label, r) in enumerate(results.items()):
         y = r.trajectory.d_rcm_mm if ucm else r.trajectory.rcm_angle_deg
         name = ("lateral error" if ucm else "RCM angle") if single else label
-        ax.plot(r.trajectory.t, y, lw=1.2, label=name)
+        style = {"lw": 1.2} if single else _style(i, len(results), len(y))
+        ax.plot(r.trajectory.t, y, color=f"C{i}", label=name, **style)
         curves.append(y)
     if ucm:
         sc = next(iter(results.values())).scenario
@@ -176,8 +207,13 @@ def _bottom_axis(ax: Axes, results: dict[str, Result], single: bool) -> None:
         d_pf = np.where(tr.phase == "inside", tr.d_pf_mm, np.nan)  # the final "done" row is left out
         pf = "path error $d_{pf}$ (inside)" if single else f"{label}: $d_{{pf}}$"
         app = "approach error $e_{app}$ (outside)" if single else f"{label}: $e_{{app}}$"
-        ax.plot(tr.t, d_pf, color="tab:blue" if single else colour, lw=1.2, label=pf)
-        ax.plot(tr.t, tr.e_app_mm, color="tab:orange" if single else colour, ls="--", lw=1.2, label=app)
+        if single:
+            ax.plot(tr.t, d_pf, color="tab:blue", lw=1.2, label=pf)
+            ax.plot(tr.t, tr.e_app_mm, color="tab:orange", ls="--", lw=1.2, label=app)
+        else:  # the run's style for d_pf; its e_app thinner, without marks, in the same colour
+            style = _style(i, len(results), len(tr))
+            ax.plot(tr.t, d_pf, color=colour, label=pf, **style)
+            ax.plot(tr.t, tr.e_app_mm, color=colour, ls=style["ls"], lw=0.8, alpha=0.85, label=app)
         curves += [d_pf, tr.e_app_mm]
     ax.set_ylabel("error [mm]")
     ax.set_xlabel("time [s]")
@@ -208,20 +244,21 @@ def _errors_figure(results: dict[str, Result], title: str, single: bool) -> Figu
 def plot_errors(result: Result) -> Figure:
     """Errors against time [s]: top the RCM angle [deg] (RCM) or lateral error [mm] (UCM),
     bottom the path error d_pf and the approach error e_app [mm]; phases shaded."""
-    sc = result.scenario
-    return _errors_figure({sc.name: result}, f"{sc.name}: errors ({sc.mode.upper()}, {result.backend})", True)
+    return _errors_figure({result.scenario.name: result}, f"errors: {run_title(result)}", True)
 
 
 def compare_errors(results: dict[str, Result]) -> Figure:
     """Overlay several runs' error curves (as :func:`plot_errors`), labelled by the dict keys.
 
     The top axis shows the lateral error [mm] if every run is UCM (d lines of the first run),
-    otherwise the RCM angle [deg] of every run.
+    otherwise the RCM angle [deg] of every run. Each run has its own colour, line style, marker
+    and width (the first widest), so that curves which coincide stay visible.
     """
     if not results:
         raise ValueError("compare_errors needs at least one result")
-    names = ", ".join(dict.fromkeys(r.scenario.name for r in results.values()))
-    return _errors_figure(dict(results), f"{names}: errors, comparison", False)
+    names = ", ".join(dict.fromkeys(f"{r.scenario.name} ($\\lambda$ = {r.scenario.lam:g})" for r in results.values()))
+    backends = ", ".join(dict.fromkeys(backend_label(r) for r in results.values()))
+    return _errors_figure(dict(results), f"errors: {names}; {backends}", False)
 
 
 def plot_joints(result: Result) -> Figure:
@@ -246,7 +283,7 @@ def plot_joints(result: Result) -> Figure:
         ax.set_ylabel(f"{robot.model.names[j + 1]}\n[{unit}]", fontsize=8)
         _shade_phases(ax, result)
     axes[-1].set_xlabel("time [s]")
-    fig.suptitle(f"{result.scenario.name}: joint positions and limits ({robot.name}, {result.backend})")
+    fig.suptitle(f"joint positions and limits: {run_title(result)}")
     return fig
 
 
