@@ -106,3 +106,41 @@ def test_cli_report_prints_the_table_and_writes_the_plots(tmp_path: pathlib.Path
     out = qpucm("sweep", "--report", str(tmp_path), "--out", str(tmp_path))
     assert out.returncode == 2 and "--report: expected no SPEC, --out" in out.stderr
     assert json.loads((tmp_path / "sweep.json").read_text())["grid"] == ["lam", "v_tis", "duration"]
+
+
+DECADE = """\
+scenario = "paper-rcm-helix"
+backends = ["projection"]
+[grid]
+lam = [0.5, 1.0, 2.0, 5.0]
+v_tis = [0.002, 0.00201]
+"""
+
+
+def test_a_decade_is_a_log_axis_and_no_axis_has_offset_notation(tmp_path: pathlib.Path) -> None:
+    spec = loads_spec(DECADE)
+    cases = expand(spec)
+    write_manifest(tmp_path, _manifest(spec, cases))
+    for c in cases:
+        record = _fake(c)
+        record["metrics"]["pf_mm"] = {k: 10.0 + 1e3 * (c.params["v_tis"] - 0.002) for k in record["metrics"]["pf_mm"]}
+        write_record(tmp_path, record)
+    sweep = load_sweep(tmp_path)
+    assert metric_vs_parameter(sweep, "lam").axes[-1].get_xscale() == "log"  # 0.5 to 5: one decade
+    for fig in (metric_vs_parameter(sweep, "v_tis"), heatmap(sweep, "lam", "v_tis")):
+        fig.canvas.draw()
+        for ax in fig.axes:
+            for axis in (ax.xaxis, ax.yaxis):
+                assert axis.get_offset_text().get_text() == "", (ax.get_ylabel(), axis.get_offset_text().get_text())
+
+
+def test_an_rcm_sweep_reports_no_lateral_error(tmp_path: pathlib.Path) -> None:
+    spec = loads_spec(SPEC)
+    cases = expand(spec)
+    write_manifest(tmp_path, _manifest(spec, cases))
+    for c in cases:
+        record = _fake(c)
+        record["metrics"]["ucm_lateral_mm"] = {k: 0.3 for k in record["metrics"]["ucm_lateral_mm"]}  # as on main
+        write_record(tmp_path, record)
+    sweep = load_sweep(tmp_path)
+    assert "ucm_lateral_mm.max" not in sweep.metrics and "ucm_lateral_mm" not in summary(sweep)

@@ -5,6 +5,8 @@ are drawn on Agg canvases as :mod:`qpucm.plots` does; one PNG per swept paramete
 (``vs_<param>.png``, a panel per metric, a series per backend and robot: every case as a dot,
 the mean over the other parameters as a line for grid parameters) and, for a two-parameter
 grid, ``heatmap_<p1>_<p2>.png`` (the mean of each metric per grid cell, per backend and robot).
+A parameter swept over a decade or more is drawn on a log axis; no axis uses offset notation.
+An RCM sweep reports no ``ucm_lateral_mm``.
 """
 
 from __future__ import annotations
@@ -16,10 +18,15 @@ from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
+from matplotlib.axes import Axes
+from matplotlib.axis import Axis
 from matplotlib.colors import LogNorm
 from matplotlib.figure import Figure
+from matplotlib.ticker import ScalarFormatter
 
-from ..errors import InvalidArgumentError
+from .. import scenarios
+from ..errors import InvalidArgumentError, QpucmError
+from ..metrics import MODE_METRICS, SUMMARISED
 from ..plots import _auto_scale, _figure
 from ..tables import format_number
 from . import store
@@ -29,6 +36,7 @@ __all__ = ["METRICS", "Sweep", "heatmap", "load_sweep", "metric_vs_parameter", "
 #: The metrics reported, as "metric.statistic" keys; those with no finite non-zero value are left out.
 METRICS = ("rcm_angle_deg.mean", "ucm_lateral_mm.max", "pf_mm.median", "pf_mm.max", "joint_limit_violation")
 REPORT = "report"
+_DECADE = 10.0  # a parameter whose positive values span this ratio or more is drawn on a log axis
 
 
 class Sweep:
@@ -42,7 +50,10 @@ class Sweep:
         self.grid: list[str] = [p for p in manifest.get("grid", []) if p in varied]
         self.parameters: list[str] = self.grid + list(manifest.get("random", []))
         ok = [r for r in records if r.get("status") == "ok"]
-        self.metrics = [m for m in METRICS if any(_finite_nonzero(value(r, m)) for r in ok)]
+        mode = _mode(manifest)
+        foreign = set(SUMMARISED) - set(MODE_METRICS[mode]) if mode is not None else set()
+        reported = [m for m in METRICS if m.split(".")[0] not in foreign]
+        self.metrics = [m for m in reported if any(_finite_nonzero(value(r, m)) for r in ok)]
 
     def series(self) -> dict[str, list[dict[str, Any]]]:
         """The ok records by "backend, robot" label."""
@@ -51,6 +62,33 @@ class Sweep:
             if r.get("status") == "ok":
                 out[_label(r)].append(r)
         return dict(out)
+
+
+def _mode(manifest: dict[str, Any]) -> str | None:
+    """The mode ("rcm" | "ucm") of the sweep's scenario, if it can be known (None if not)."""
+    name = manifest.get("scenario")
+    if name in scenarios.names():
+        return scenarios.load(name).mode
+    from .cases import load_base
+    from .spec import load_spec
+
+    try:  # a scenario file: through the spec, if it is still where it was
+        return load_base(load_spec(manifest["spec"])).mode
+    except (QpucmError, OSError, KeyError, TypeError):
+        return None
+
+
+def _plain(axis: Axis) -> None:
+    """Tick labels as plain numbers: no offset (``+1e-3``) and no multiplier above the axis."""
+    if axis.get_scale() == "linear":
+        formatter = ScalarFormatter(useOffset=False)
+        formatter.set_scientific(False)
+        axis.set_major_formatter(formatter)
+
+
+def _plain_axes(ax: Axes) -> None:
+    _plain(ax.xaxis)
+    _plain(ax.yaxis)
 
 
 def _label(r: dict[str, Any]) -> str:
@@ -118,7 +156,7 @@ def summary(sweep: Sweep, markdown: bool = False) -> str:
 
 def _log_axis(values: Sequence[float]) -> bool:
     pos = [v for v in values if math.isfinite(v) and v > 0]
-    return len(pos) == len(values) and bool(pos) and max(pos) / min(pos) >= 100.0
+    return len(pos) == len(values) and bool(pos) and max(pos) / min(pos) >= _DECADE
 
 
 def metric_vs_parameter(sweep: Sweep, parameter: str) -> Figure:
@@ -142,6 +180,8 @@ def metric_vs_parameter(sweep: Sweep, parameter: str) -> Figure:
         ax.grid(True, alpha=0.4)
     if _log_axis(xs_all):
         axes[-1].set_xscale("log")
+    for ax in axes:
+        _plain_axes(ax)
     axes[0].legend(fontsize=8, loc="best")
     axes[-1].set_xlabel(f"{parameter} (SI units)")
     kind = "grid: dots are cases, lines their mean" if parameter in sweep.grid else "random draws"
@@ -168,7 +208,8 @@ def heatmap(sweep: Sweep, p1: str, p2: str) -> Figure:
             finite = z[np.isfinite(z)]
             log = finite.size > 0 and finite.min() > 0 and finite.max() / finite.min() > 100.0
             img = ax.imshow(z, origin="lower", aspect="auto", cmap="viridis", norm=LogNorm() if log else None)
-            fig.colorbar(img, ax=ax, shrink=0.9)
+            bar = fig.colorbar(img, ax=ax, shrink=0.9)
+            _plain(bar.ax.yaxis)
             for a in range(len(v1)):
                 for b in range(len(v2)):
                     ax.text(a, b, format_number(z[b, a]), ha="center", va="center", fontsize=7, color="w")
