@@ -1,7 +1,9 @@
-"""The 3D replay: `qpucm view RUN_DIR --html FILE` exports a scene that headless Chromium renders."""
+"""The 3D replay: `qpucm view RUN_DIR --html FILE` exports a scene that headless Chromium renders, and its
+camera frames the incision scene. Only the rendering needs Debian's Chromium."""
 
 from __future__ import annotations
 
+import math
 import os
 import pathlib
 import shutil
@@ -13,15 +15,52 @@ import matplotlib.image as mpimg
 import numpy as np
 import pytest
 
+import qpucm
+from qpucm.replay import FOV_DEG, camera_view, scene_points
+
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
-if CHROMIUM is None and os.environ.get("CI") != "true":  # .ci/run installs it; elsewhere it may be absent
-    pytest.skip("Debian's chromium is not installed (apt-get install chromium)", allow_module_level=True)
+# .ci/run installs it; elsewhere it may be absent
+needs_chromium = pytest.mark.skipif(
+    CHROMIUM is None and os.environ.get("CI") != "true",
+    reason="Debian's chromium is not installed (apt-get install chromium)",
+)
 
 
 def _qpucm(*args: str) -> subprocess.CompletedProcess[str]:
     return subprocess.run([sys.executable, "-m", "qpucm", *args], capture_output=True, text=True, timeout=600)
 
 
+def _in_view(eye: np.ndarray, target: np.ndarray, points: np.ndarray, aspect: float = 4 / 3) -> np.ndarray:
+    """``points`` (n, 3) [m] in the normalised view [-1, 1]^2 of a camera at ``eye`` looking at ``target``
+    (z up, Meshcat's vertical field of view); NaN rows behind the camera."""
+    forward = (target - eye) / np.linalg.norm(target - eye)
+    right = np.cross(forward, [0.0, 0.0, 1.0])
+    right /= np.linalg.norm(right)
+    up = np.cross(right, forward)
+    v = points - eye
+    depth = v @ forward
+    half = math.tan(math.radians(FOV_DEG) / 2.0)
+    xy = np.column_stack([v @ right / (half * aspect), v @ up / half]) / depth[:, None]
+    xy[depth <= 0] = np.nan
+    return xy
+
+
+@pytest.mark.parametrize("robot", [None, "panda"])
+def test_the_camera_frames_the_millimetre_scale_incision_scene(robot: str | None) -> None:
+    sc = qpucm.scenarios.load("bench-ucm-spiral-curved", duration=8.0)
+    r = qpucm.simulate(sc, robot=robot)
+    target, eye = camera_view(sc, scene_points(sc, r.trajectory.oMe))
+    path = np.array([sc.incision.act(p) for p in sc.path.points])
+    tip = r.trajectory.tip @ sc.incision.rotation.T + sc.incision.translation
+    for points in (path, tip, sc.incision.translation[None, :]):
+        xy = _in_view(eye, target, points)
+        assert np.all(np.abs(xy) <= 1.0), "the whole scene is in view"
+    xy = _in_view(eye, target, path)
+    extent = np.ptp(xy, axis=0).max() / 2.0
+    assert extent > 0.3, f"the path fills {extent:.0%} of the view: too small to see without zooming"
+
+
+@needs_chromium
 @pytest.mark.parametrize("robot", ["none", "panda"])
 def test_exported_replay_renders_in_headless_chromium(tmp_path: pathlib.Path, robot: str) -> None:
     assert CHROMIUM is not None, "CI must install Debian's chromium (see .ci/run)"
