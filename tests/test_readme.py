@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import pathlib
 import re
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -40,3 +42,24 @@ def test_the_stack_example_runs() -> None:
     cmd = _run(BLOCKS[1])["cmd"]
     assert cmd.velocity.shape == (6,) and np.all(np.isfinite(cmd.velocity))  # type: ignore[attr-defined]
     assert cmd.status != "failed"  # type: ignore[attr-defined]
+
+
+def test_the_readme_gives_the_test_count_and_the_tests_that_need_chromium() -> None:
+    root = README.parent
+    out = subprocess.run(
+        [sys.executable, "-m", "pytest", "--collect-only", "-q", "-o", "addopts=", "-p", "no:cacheprovider", "tests"],
+        cwd=root, capture_output=True, text=True, timeout=300,
+    )  # fmt: skip
+    assert out.returncode == 0, out.stdout[-2000:] + out.stderr[-2000:]
+    ids = [line for line in out.stdout.splitlines() if line.startswith("tests/")]
+    chromium = [i for i in ids if "::test_exported_replay_renders_in_headless_chromium" in i]
+    text = " ".join(README.read_text(encoding="utf-8").split())
+    said = re.search(
+        r"(\d+) tests; the (\d+) of `tests/test_replay\.py::(\w+)` need Chromium.*?: (\d+) pass then", text
+    )
+    assert said, "the README's quick start gives the test count and says which tests need Chromium"
+    total, need, name, without = int(said[1]), int(said[2]), said[3], int(said[4])
+    assert name == "test_exported_replay_renders_in_headless_chromium"
+    assert (total, need, without) == (len(ids), len(chromium), len(ids) - len(chromium)), (
+        f"pytest collects {len(ids)} tests, {len(chromium)} of them need Chromium: update the README"
+    )
