@@ -65,7 +65,7 @@ def test_bad_input_is_one_line_and_exit_code_2(tmp_path: pathlib.Path) -> None:
 def test_run_on_a_robot_writes_the_time_series_and_the_joint_plot(tmp_path: pathlib.Path) -> None:
     out = _qpucm("run", "bench-rcm-spiral", "--backend", "hqp", "--robot", "panda", "--out", str(tmp_path))
     assert out.returncode == 0, out.stderr
-    assert "step" in out.stderr  # the progress bar
+    assert "32.1/32.1 mm of the path" in out.stderr  # the progress bar, over the path
     header = (tmp_path / "timeseries.csv").read_text().splitlines()[0].split(",")
     for column in ("t_s", "rcm_angle_deg", "d_pf_mm", "tip_x_mm", "q0", "dq6"):
         assert column in header
