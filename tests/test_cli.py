@@ -83,11 +83,11 @@ def test_compare_puts_backends_side_by_side(tmp_path: pathlib.Path) -> None:
     args = _readme_compare()
     assert args == ["compare", "bench-rcm-spiral", "--backends", "projection,projection:paper,hqp:quadprog"]
     out = _qpucm(*args, "--out", str(tmp_path))
-    # the README's example: the paper's projector does not reach the end of the spiral, and says why
-    assert out.returncode == 1
+    # the README's example: the paper's projector stalls on the spiral, the controller stops it and says why
+    assert out.returncode == 3
     (why,) = [line for line in out.stderr.splitlines() if "did not reach" in line]
     assert why.startswith("qpucm: bench-rcm-spiral with projection:paper did not reach the end of its path: ")
-    assert "time limit 60 s reached at " in why and "mm of the path" in why
+    assert "stalled: no progress for 5 s (inside, at 13 of 32.07 mm of the path)" in why, why
     for label in ("[exact]", "[paper]", "[hqp:quadprog]"):
         assert label in out.stdout
     assert json.loads((tmp_path / "compare.json").read_text()).keys() == {
@@ -231,6 +231,16 @@ def test_an_rcm_run_reports_no_lateral_error(short_runs: dict[str, qpucm.Result]
     r = short_runs["rcm"]
     rcm = compute_metrics(r.trajectory, r.completed, r.robot, mode="rcm")
     assert set(rcm) == set(r.metrics) - {"ucm_lateral_mm"} and rcm == for_mode(r.metrics, "rcm")
-    assert compute_metrics(r.trajectory, r.completed, r.robot, mode="ucm") == r.metrics
+    every = compute_metrics(r.trajectory, r.completed, r.robot, mode="ucm")
+    assert every == {k: r.metrics[k] for k in every}
     with pytest.raises(ValueError, match="mode"):
         for_mode(r.metrics, "rcn")
+
+
+def test_a_stalled_run_exits_3_and_says_why(tmp_path: pathlib.Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """A slow approach (gamma 0.01 / s) with a stall time of 0.5 s: the controller stops the run."""
+    args = ["run", "paper-rcm-helix", "--single", "--gamma", "0.01", "--stall-time", "0.5", "--out", str(tmp_path)]
+    assert main(args) == 3
+    err = capsys.readouterr().err
+    assert "did not reach the end of its path: stalled: no progress for 0.5 s (outside, the tip " in err, err
+    assert json.loads((tmp_path / "metrics.json").read_text())["status"] == "stalled"

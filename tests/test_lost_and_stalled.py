@@ -93,7 +93,7 @@ def test_a_lost_state_that_persists_ends_the_run_as_a_fault() -> None:
     r = qpucm.simulate(sc, backend="hqp", sensor=GlitchingCamera(rate=1e3, start=6.0, end=1e9))
     assert not r.completed
     assert r.metrics["status"] == "fault"
-    assert r.metrics["stop_reason"].startswith("stalled: no progress for 1 s"), r.metrics["stop_reason"]
+    assert r.metrics["stop_reason"].startswith("no progress for 1 s"), r.metrics["stop_reason"]
     assert r.trajectory.t[-1] == pytest.approx(7.0, abs=0.1)  # the last progress before 6 s, then 1 s
 
 
@@ -111,7 +111,7 @@ def test_a_tool_entering_across_the_incision_stalls(backend: str) -> None:
     r = qpucm.simulate(sc.replace(start=_across(sc)), backend=backend)  # type: ignore[arg-type]
     assert not r.completed
     assert r.metrics["status"] == "stalled"
-    assert r.metrics["stop_reason"].startswith("stalled: no progress for 5 s (inside, at 0 of"), r.metrics
+    assert r.metrics["stop_reason"].startswith("no progress for 5 s (inside, at 0 of"), r.metrics
     assert r.trajectory.status[-1] == "stalled" and not np.any(r.trajectory.twist[-1])
     assert r.trajectory.t[-1] == pytest.approx(sc.stall_time, abs=2 * sc.dt)
 
@@ -133,7 +133,7 @@ def test_slow_progress_is_not_a_stall() -> None:
     sc = qpucm.scenarios.load("paper-rcm-helix", gamma=0.3, v_tis=2 * PROGRESS_STEP, stall_time=1.0)
     r = qpucm.simulate(sc.replace(duration=30.0), backend="hqp")
     assert np.count_nonzero(r.trajectory.phase == "inside") > 500
-    assert r.metrics["status"] == "time limit" and r.metrics["stop_reason"].startswith("time limit")
+    assert r.metrics["status"] == "time limit" and r.metrics["stop_reason"] == ""
 
 
 @pytest.mark.parametrize(

@@ -67,6 +67,8 @@ OVERRIDES: dict[str, tuple[str, float, str]] = {
     "duration": ("s", 1.0, "time limit"),
     "approach_tolerance": ("mm", MM, "the inside phase starts when the tip is this close to the incision"),
     "angle_tolerance": ("deg", DEG, "... and the RCM angle below this"),
+    "stall_time": ("s", 1.0, "a run without progress for this long stops, stalled (exit 3)"),
+    "lost_distance": ("mm", MM, "inside, ||d_rcm|| beyond this is a lost state: a fault step, zero command"),
 }
 STALL_S = 1.0  # [s] a run whose path progress stood still this long at its end is reported as stuck
 
@@ -344,6 +346,14 @@ def _causes(r: Result) -> list[str]:
     return causes
 
 
+def _exit_code(results: Sequence[Result]) -> int:
+    """0 if every run reached the end of its path; 3 if the controller stopped one (stalled, or its
+    state lost: ``metrics["status"]`` "stalled" or "fault"); else 1."""
+    if all(r.completed for r in results):
+        return 0
+    return 3 if any(r.metrics.get("status") in ("stalled", "fault") for r in results) else 1
+
+
 def _explain(results: dict[str, Result]) -> None:
     """One line on stderr for each run that did not reach the end of its path."""
     for label, r in results.items():
@@ -391,7 +401,7 @@ def _run(args: argparse.Namespace) -> int:
     print(table(rows_for(list(results.values()))))
     print("\nwrote " + ", ".join(str(p) for p in written))
     _explain(results)
-    return 0 if all(r.completed for r in results.values()) else 1
+    return _exit_code(list(results.values()))
 
 
 def _serve_sim(args: argparse.Namespace) -> int:
@@ -457,7 +467,7 @@ def _drive(args: argparse.Namespace) -> int:
     print(table(rows_for([r])))
     print("\nwrote " + ", ".join(str(p) for p in written))
     _explain({f"{sc.name} over the link": r})
-    return 0 if r.completed else 1
+    return _exit_code([r])
 
 
 def _compare(args: argparse.Namespace) -> int:
@@ -478,7 +488,7 @@ def _compare(args: argparse.Namespace) -> int:
     (args.out / "compare.json").write_text(json.dumps(summary, indent=2) + "\n")
     print(f"\nwrote {args.out / 'compare_errors.png'}, {args.out / 'compare.json'}")
     _explain({f"{sc.name} with {label}": r for label, r in results.items()})
-    return 0 if all(r.completed for r in results.values()) else 1
+    return _exit_code(list(results.values()))
 
 
 def _sweep(args: argparse.Namespace) -> int:

@@ -40,16 +40,20 @@ class RunWatch:
         self._best = math.inf  # outside: the smallest approach error; inside: minus the largest arc length
         self.idle = 0.0  #: control time since the last progress [s]
         self.stalled = ""  #: why the run stalled ("" while it has not)
+        self._lost = ""  # why this step's state is lost
 
     def lost(self, phase: Phase, d_norm: float, angle: float) -> str:
         """Why the state is lost ("" if it is not), from ``||d_rcm||`` [m] and the RCM angle [rad]."""
         sc = self.scenario
         if phase != "inside" or (d_norm <= sc.lost_distance and angle <= sc.lost_angle):
-            return ""
-        return (
-            f"lost: ||d_rcm|| {1e3 * d_norm:.4g} mm, RCM angle {math.degrees(angle):.3g} deg, beyond "
-            f"{1e3 * sc.lost_distance:.4g} mm or {math.degrees(sc.lost_angle):.3g} deg (a state jump?): zero command"
-        )
+            self._lost = ""
+        else:
+            self._lost = (
+                f"lost: ||d_rcm|| {1e3 * d_norm:.4g} mm, RCM angle {math.degrees(angle):.3g} deg, beyond "
+                f"{1e3 * sc.lost_distance:.4g} mm or {math.degrees(sc.lost_angle):.3g} deg "
+                "(a state jump?): zero command"
+            )
+        return self._lost
 
     def update(self, phase: Phase, errors: StepErrors) -> str:
         """Record a step in ``phase`` with its ``errors``; returns why the run stalled ("" if it has not)."""
@@ -63,7 +67,8 @@ class RunWatch:
             return ""
         self.idle += self.scenario.dt
         if self.idle >= self.scenario.stall_time - 0.5 * self.scenario.dt:
-            self.stalled = f"stalled: no progress for {self.idle:.3g} s ({self._where(phase, errors)})"
+            lost = f"; {self._lost}" if self._lost else ""
+            self.stalled = f"stalled: no progress for {self.idle:.3g} s ({self._where(phase, errors)}){lost}"
         return self.stalled
 
     def _where(self, phase: Phase, errors: StepErrors) -> str:

@@ -143,17 +143,14 @@ def trajectory_row(
 def run_status(traj: Trajectory, completed: bool, notes: Sequence[str] = ()) -> dict[str, Any]:
     """How a run ended, as metrics: ``status`` "completed", "stalled" (the controller stopped it: no
     progress for the scenario's ``stall_time``), "fault" (stalled on a lost state) or "time limit";
-    ``stop_reason`` (a sentence, "" when completed) and ``fault_steps`` (steps with a lost state).
-    ``notes``: the last step's notes (they say why it stalled)."""
+    ``stop_reason``, why the controller stopped it ("" otherwise); ``fault_steps``, the steps with a
+    lost state. ``notes``: the last step's notes."""
     faults = int(np.count_nonzero(traj.status == "fault"))
-    last = str(traj.status[-1]) if len(traj) else "ok"
-    if completed:
-        return {"status": "completed", "stop_reason": "", "fault_steps": faults}
-    if last != "stalled":
-        return {"status": "time limit", "stop_reason": f"time limit: {traj.t[-1]:.4g} s", "fault_steps": faults}
-    reason = next((n for n in notes if n.startswith("stalled")), "stalled")
-    lost = len(traj) > 1 and str(traj.status[-2]) == "fault"
-    return {"status": "fault" if lost else "stalled", "stop_reason": reason, "fault_steps": faults}
+    stalled = next((n for n in notes if n.startswith("stalled: ")), "") if len(traj) else ""
+    if completed or not stalled:
+        return {"status": "completed" if completed else "time limit", "stop_reason": "", "fault_steps": faults}
+    reason = stalled.removeprefix("stalled: ")
+    return {"status": "fault" if "; lost: " in reason else "stalled", "stop_reason": reason, "fault_steps": faults}
 
 
 def simulate(
