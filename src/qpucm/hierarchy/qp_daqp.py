@@ -612,13 +612,12 @@ class DirectSolve:
             if kept.C.shape[0] == n:
                 break  # nothing left to choose
             min_norm = end == count and not (end and levels[end - 1].damping > 0.0)
-            if min_norm and end > start and dependent_rows(kept.C, a.Js[start:end]):
+            basis = row_basis(kept.C, a.Js[start:end]) if min_norm and end > start else None
+            if basis is not None and basis.shape[0] < kept.C.shape[0] + _row_count(a.Js[start:end]):
                 cuts.append(count)  # min ||x|| in a part of its own (see the module docstring)
                 min_norm = False
-            if end == start and kept.G.shape[0] == 0:  # that part: closed form if feasible
-                x_mn = minimum_norm_point(kept.C, x, hard)
-                if x_mn.shape[0]:
-                    return x_mn
+            else:
+                basis = None
             if part == 0:
                 A, bu, bl, breaks, S = _first_part(
                     G, g_upper, g_lower, a.Js, a.ts, a.G, a.lower, a.upper, a.ends, a.weights, a.dampings,
@@ -634,6 +633,10 @@ class DirectSolve:
             if x_part is None:
                 return None
             x = x_part
+            if basis is not None and kept.G.shape[0] == 0 and a.ends[end] == a.ends[start]:
+                x_mn = minimum_norm_point(basis, x, hard)  # what the next part gives, where it is feasible
+                if x_mn.shape[0]:
+                    return x_mn
             if part + 1 < len(cuts):
                 kept = kept.after(levels[start:end], x)
             start = end
