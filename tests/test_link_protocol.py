@@ -74,7 +74,7 @@ def test_nan_decodes_so_that_the_receiver_can_name_it() -> None:
 
 def test_a_hello_of_another_version_is_a_version_fault() -> None:
     with pytest.raises(P.ProtocolError) as err:
-        P.decode(msgpack.packb({"type": "hello", "version": 2, "role": "client", "robot": "none"}))
+        P.decode(msgpack.packb({"type": "hello", "version": 1, "role": "client", "robot": "none", "dt": 0.01}))
     assert err.value.code == "version"
 
 

@@ -42,7 +42,7 @@ _FATAL = ("version", "auth", "robot")
 
 
 class LinkError(RuntimeError):
-    """The link failed: refused (``code`` "version", "auth", "robot", "busy") or lost for good."""
+    """The link failed: refused (``code`` "version", "auth", "robot", "busy", ...) or lost for good."""
 
     def __init__(self, code: str, text: str) -> None:
         self.code = code
@@ -170,7 +170,7 @@ class LinkClient:
                 elif isinstance(m, P.Error):
                     if m.code in (*_FATAL, "busy"):
                         raise LinkError(m.code, m.text)
-                    log.warning("server reported %s: %s", m.code, m.text)
+                    log.warning("server reported %s: %s", P.printable(m.code), P.printable(m.text))
             if best is not None and not msgs:
                 return best
             if best is None and time.monotonic() >= end:
@@ -226,8 +226,10 @@ def drive(
                 time.sleep(max(0.0, next_tick - time.monotonic()))
                 next_tick += dt
             state = link.latest_state(max(1.0, 10 * dt), newer_than=used)
-        except (ConnectionError, TimeoutError, OSError, P.ProtocolError) as exc:
-            log.warning("link lost (%s); reconnecting", exc)
+        except (ConnectionError, TimeoutError, OSError, P.ProtocolError, LinkError) as exc:
+            if isinstance(exc, LinkError) and exc.code in _FATAL:
+                raise
+            log.warning("link lost (%s); reconnecting", P.printable(str(exc)))
             _connect(link, reconnect_timeout)
             used = -1  # a new connection: wait for its own fresh state, never resend the old command
             t_first = math.nan  # a restarted server has restarted its clock

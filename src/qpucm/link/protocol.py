@@ -29,7 +29,10 @@ __all__ = [
     "Command",
     "Error",
     "FrameReader",
+    "HELLO_FIELDS",
     "Hello",
+    "MAX_TEXT",
+    "SEQ_MAX",
     "Message",
     "ProtocolError",
     "State",
@@ -37,13 +40,19 @@ __all__ = [
     "auth_tag",
     "decode",
     "encode",
+    "finite",
     "pose_from_wire",
     "pose_to_wire",
+    "printable",
 ]
 
-VERSION = 1
+VERSION = 2
 #: Largest payload [bytes] a peer accepts; a longer header is a fault ("oversized").
 MAX_FRAME = 65536
+#: Largest command sequence number; a connection's first command may have any seq in 1 .. SEQ_MAX.
+SEQ_MAX = 2**63 - 1
+#: Characters of free text (``stop.reason``, ``error.text``) a receiver keeps; the rest is cut.
+MAX_TEXT = 256
 _HEADER = struct.Struct("!I")
 
 #: Why the robot stopped or a peer refused something (``State.reason``, ``Error.code``).
@@ -54,7 +63,7 @@ REASONS: dict[str, str] = {
     "stale": "a command arrived past its deadline",
     "nonfinite": "a command with NaN or inf",
     "over_limit": "a command beyond the velocity limits",
-    "bad_command": "a command of the wrong size or sequence (not newer than the last)",
+    "bad_command": "a command of the wrong size, or its seq out of 1 .. SEQ_MAX or not newer than the last",
     "malformed": "a frame that is not a valid message",
     "oversized": "a frame longer than MAX_FRAME",
     "truncated": "the connection ended inside a frame",
@@ -65,6 +74,8 @@ REASONS: dict[str, str] = {
     "disconnected": "the controller's connection closed",
     "client_stop": "the controller asked for a stop",
     "unexpected": "a message the receiver does not expect now",
+    "no_hello": "a connection sent no valid hello within the server's hello deadline",
+    "idle": "the controller sent no command within the server's idle limit",
     "internal": "a bug in the server (logged with its traceback)",
 }
 
@@ -80,10 +91,11 @@ class ProtocolError(QpucmError):
 
 @dataclass(frozen=True)
 class Hello:
-    """First message each way. The server sends ``nonce``, ``lockstep`` and ``rate`` [Hz]; the client
-    answers with ``dt`` (its control period [s]), for a simulated robot its ``start`` (a pose, 12
-    floats, or a configuration q) and ``base`` (12 floats, the robot's base), and ``auth``: the
-    HMAC-SHA256 of the hello (see :func:`auth_tag`) when the server asks for one."""
+    """First message each way. The server sends ``nonce``, ``lockstep``, ``rate`` [Hz] and
+    ``auth_required``; the client answers with ``dt`` (its control period [s]), for a simulated
+    robot its ``start`` (a pose, 12 floats, or a configuration q) and ``base`` (12 floats, the
+    robot's base), and ``auth``: the HMAC-SHA256 of the hello (see :func:`auth_tag`) when the
+    server asks for one. Each role's hello carries only its own fields (:data:`HELLO_FIELDS`)."""
 
     TYPE: ClassVar[str] = "hello"
     version: int
@@ -152,10 +164,21 @@ Message = Hello | State | Command | Stop | Error
 _TYPES: dict[str, type[Any]] = {cls.TYPE: cls for cls in (Hello, State, Command, Stop, Error)}
 _FLOAT_SEQ = ("start", "base", "pose", "q", "velocity")
 
+#: The fields of each role's hello: (required, optional). Another role's field is ``malformed``.
+HELLO_FIELDS: dict[str, tuple[tuple[str, ...], tuple[str, ...]]] = {
+    "server": (("version", "role", "robot", "nonce", "lockstep", "rate", "auth_required"), ()),
+    "client": (("version", "role", "robot", "dt"), ("start", "base", "auth")),
+}
+
 
 def encode(msg: Message) -> bytes:
-    """The frame of ``msg``: 4-byte length then the msgpack map."""
-    d = {"type": msg.TYPE, **{k: list(v) if isinstance(v, tuple) else v for k, v in asdict(msg).items()}}
+    """The frame of ``msg``: 4-byte length then the msgpack map (a hello: its role's fields only,
+    a client's optional ones only when not empty)."""
+    items = asdict(msg)
+    if isinstance(msg, Hello) and msg.role in HELLO_FIELDS:
+        required, optional = HELLO_FIELDS[msg.role]
+        items = {k: v for k, v in items.items() if k in required or (k in optional and v)}
+    d = {"type": msg.TYPE, **{k: list(v) if isinstance(v, tuple) else v for k, v in items.items()}}
     payload = msgpack.packb(d, use_bin_type=True)
     if len(payload) > MAX_FRAME:
         raise ProtocolError("oversized", f"a {msg.TYPE} of {len(payload)} bytes (max {MAX_FRAME})")
@@ -174,17 +197,28 @@ def decode(payload: bytes) -> Message:
     if not isinstance(d, dict) or d.get("type") not in _TYPES:
         raise ProtocolError("malformed", "not a map with a known 'type'")
     cls = _TYPES[d.pop("type")]
-    if cls is Hello and d.get("version") != VERSION:
-        raise ProtocolError("version", f"protocol version {d.get('version')!r}, this peer speaks {VERSION}")
+    required: tuple[str, ...] = tuple(f.name for f in fields(cls) if f.default is MISSING)
+    if cls is Hello:
+        if d.get("version") != VERSION:
+            raise ProtocolError(
+                "version", f"protocol version {printable(repr(d.get('version')))}, this peer speaks {VERSION}"
+            )
+        role = d.get("role")
+        if not isinstance(role, str) or role not in HELLO_FIELDS:
+            raise ProtocolError("malformed", f"hello.role: expected 'server' or 'client', got {printable(repr(role))}")
+        required, optional = HELLO_FIELDS[role]
+        foreign = sorted(k for k in d if k not in required and k not in optional and k in Hello.__dataclass_fields__)
+        if foreign:
+            raise ProtocolError("malformed", f"hello.{foreign[0]}: not a field of the {role}'s hello")
     kwargs: dict[str, Any] = {}
     for f in fields(cls):
         if f.name not in d:
-            if f.default is MISSING:
+            if f.name in required:
                 raise ProtocolError("malformed", f"{cls.TYPE} without '{f.name}'")
             continue
         kwargs[f.name] = _checked(cls.TYPE, f.name, d.pop(f.name))
     if d:
-        raise ProtocolError("malformed", f"{cls.TYPE} with unknown field(s) {sorted(d)}")
+        raise ProtocolError("malformed", f"{cls.TYPE} with unknown field(s) {printable(repr(sorted(map(str, d))))}")
     return cls(**kwargs)
 
 
@@ -212,6 +246,7 @@ _KIND: dict[str, type] = {
 
 
 def _checked(kind: str, name: str, value: Any) -> Any:
+    """``value`` as field ``name`` holds it; a msgpack int is accepted (and converted) where a real is."""
     if name in _FLOAT_SEQ:
         if not isinstance(value, list) or len(value) > 64 or not all(_is_number(x) for x in value):
             raise ProtocolError("malformed", f"{kind}.{name}: expected a list of numbers")
@@ -264,23 +299,37 @@ def pose_to_wire(M: pin.SE3) -> tuple[float, ...]:
     return (*M.translation.tolist(), *M.rotation.reshape(-1).tolist())
 
 
-def pose_from_wire(x: tuple[float, ...]) -> pin.SE3:
-    """The ``pinocchio.SE3`` of :func:`pose_to_wire`; raises :class:`ProtocolError` if it is not a pose."""
+def pose_from_wire(x: tuple[float, ...], name: str = "pose") -> pin.SE3:
+    """The ``pinocchio.SE3`` of :func:`pose_to_wire`; raises :class:`ProtocolError` naming field
+    ``name`` if it is not a pose."""
     a: NDArray[np.float64] = np.asarray(x, dtype=float)
     if a.shape != (12,) or not np.all(np.isfinite(a)):
-        raise ProtocolError("malformed", "a pose must be 12 finite floats")
+        raise ProtocolError(
+            "malformed", f"{name}: expected a pose, 12 finite floats (translation [m], rotation row by row)"
+        )
     R = a[3:].reshape(3, 3)
     if np.abs(R.T @ R - np.eye(3)).max() > 1e-6 or np.linalg.det(R) < 0.0:
-        raise ProtocolError("malformed", "a pose's rotation must be orthonormal with det +1")
+        raise ProtocolError("malformed", f"{name}: the rotation must be orthonormal (to 1e-6) with det +1")
     return pin.SE3(R.copy(), a[:3].copy())
 
 
 def auth_tag(secret: bytes, nonce: bytes, hello: Hello) -> bytes:
-    """HMAC-SHA256 over the server's ``nonce`` and the client's hello without its ``auth`` field."""
-    body = {k: list(v) if isinstance(v, tuple) else v for k, v in asdict(hello).items() if k != "auth"}
+    """HMAC-SHA256 of the client's hello: ``HMAC(secret, nonce || msgpack([version, role, robot,
+    dt, start, base]))``, every real as a float 64, absent ``start``/``base`` as empty arrays."""
+    body = [hello.version, hello.role, hello.robot, float(hello.dt), [float(x) for x in hello.start]]
+    body.append([float(x) for x in hello.base])
     return hmac.new(secret, nonce + msgpack.packb(body, use_bin_type=True), hashlib.sha256).digest()
 
 
 def finite(values: tuple[float, ...]) -> bool:
     """True if every value is a finite float."""
     return all(math.isfinite(v) for v in values)
+
+
+def printable(text: str, limit: int = MAX_TEXT) -> str:
+    """``text`` safe for one log line: control and non-ASCII characters escaped (``\\n``,
+    ``\\x1b``, ``\\u2028``), then cut to ``limit`` characters with a count of the rest."""
+    escaped = text.encode("unicode_escape").decode("ascii")
+    if len(escaped) <= limit:
+        return escaped
+    return f"{escaped[:limit]}... ({len(escaped) - limit} more characters)"

@@ -11,10 +11,18 @@ Fail safe: the robot stops (zero velocity; the state says why) when no valid com
 within the watchdog period, when the active command reaches its deadline, and on any fault
 (see :data:`~qpucm.link.protocol.REASONS`). It serves one controller at a time and keeps
 serving after any fault.
+
+Hostile clients: the controller slot goes only to a connection whose whole hello has been
+validated (and authenticated, with a secret); until then a connection is *pending*: it has
+``hello_timeout`` seconds to send its hello, at most ``max_pending`` wait at once (a new one
+evicts the oldest), and nothing it sends can move or stop the robot. A refused hello changes
+nothing. A controller that sends no command for ``idle_timeout`` is dropped. Client text is
+escaped and cut before it is logged, and repeated faults are logged once per second with a count.
 """
 
 from __future__ import annotations
 
+import hmac
 import logging
 import math
 import os
@@ -22,7 +30,8 @@ import secrets
 import selectors
 import socket
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 import pinocchio as pin
@@ -36,8 +45,8 @@ __all__ = ["SimServer", "SimRobot"]
 
 log = logging.getLogger("qpucm.serve-sim")
 
-_HELLO_TIMEOUT = 2.0  # [s] for the client's hello after connecting
-_MAX_OUTBUF = 256 * 1024  # [bytes] queued to a client that does not read; states are dropped beyond
+_MAX_OUTBUF = 256 * 1024  # [bytes] queued to a client that does not read; messages are dropped beyond
+_LOG_INTERVAL = 1.0  # [s] between two log lines of the same kind of fault (the rest are counted)
 
 
 class SimRobot:
@@ -64,18 +73,36 @@ class SimRobot:
         """The size of a command: 6 (a twist) or the robot's nv."""
         return 6 if self.robot is None else self.robot.nv
 
-    def reset(self, start: tuple[float, ...], base: tuple[float, ...]) -> None:
-        """Place the robot's base (12 floats) and put it at ``start`` (a pose, 12 floats, or q)."""
+    def check_start(self, start: tuple[float, ...], base: tuple[float, ...]) -> None:
+        """Raise :class:`~qpucm.link.protocol.ProtocolError` naming the field unless ``start`` (a
+        pose, or nq joint positions; may be empty) and ``base`` (a pose; empty without a robot or to
+        keep the base) are valid for this robot. Changes nothing."""
         if self.robot is None:
-            self.oMe = P.pose_from_wire(start)
+            if base:
+                raise P.ProtocolError("malformed", "hello.base: robot 'none' has no base; send none")
+            if start:
+                P.pose_from_wire(start, "hello.start")
             return
         if base:
-            self.robot = self.robot.placed(P.pose_from_wire(base))
+            P.pose_from_wire(base, "hello.base")
+        if start and (len(start) != self.robot.nq or not P.finite(start)):
+            raise P.ProtocolError(
+                "malformed",
+                f"hello.start: expected {self.robot.nq} finite joint positions [rad or m], got {len(start)}",
+            )
+
+    def reset(self, start: tuple[float, ...], base: tuple[float, ...]) -> None:
+        """Place the robot's base (12 floats) and put it at ``start`` (a pose, 12 floats, or q,
+        clipped to the joint limits). Checks both first (:meth:`check_start`): on an error nothing
+        has changed."""
+        self.check_start(start, base)
+        if self.robot is None:
+            self.oMe = P.pose_from_wire(start, "hello.start")
+            return
+        if base:
+            self.robot = self.robot.placed(P.pose_from_wire(base, "hello.base"))
             self._data = self.robot.data()
-        q = np.asarray(start, dtype=float)
-        if q.shape != (self.robot.nq,) or not np.all(np.isfinite(q)):
-            raise P.ProtocolError("malformed", f"hello.start: expected {self.robot.nq} finite joint positions")
-        self.q = np.clip(q, self.robot.q_min, self.robot.q_max)
+        self.q = np.clip(np.asarray(start, dtype=float), self.robot.q_min, self.robot.q_max)
 
     def check(self, v: tuple[float, ...]) -> tuple[str, str] | None:
         """None if ``v`` is a valid command, else ``(reason, text)``."""
@@ -118,14 +145,51 @@ class SimRobot:
 
 @dataclass
 class _Client:
+    """One connection: pending (``hello`` None) until its hello is validated, then the controller."""
+
     sock: socket.socket
     peer: str
+    connected_at: float  # [s, monotonic]
+    nonce: bytes
     reader: P.FrameReader
-    outbuf: bytearray
-    hello_by: float
+    outbuf: bytearray = field(default_factory=bytearray)
     hello: P.Hello | None = None
-    dropped_states: int = 0
+    last_command_at: float = 0.0  # [s, monotonic]: the last command (valid or not), or the hello
+    dropped: int = 0  # messages not queued because the client does not read
     broken: bool = False
+
+
+class _Throttle:
+    """Log lines by kind: the first of a kind at once, then at most one line per ``interval`` [s]
+    that counts the ones not logged, so that a flood of faults cannot grow the log without bound."""
+
+    def __init__(self, logger: logging.Logger, interval: float = _LOG_INTERVAL) -> None:
+        self.log = logger
+        self.interval = interval
+        self._open: dict[str, list[Any]] = {}  # kind -> [window end [s, monotonic], suppressed, last line, level]
+
+    def __call__(self, kind: str, level: int, line: str) -> None:
+        """Log ``line`` unless a line of ``kind`` was logged less than ``interval`` ago."""
+        window = self._open.get(kind)
+        if window is None:
+            self.log.log(level, "%s", line)
+            self._open[kind] = [time.monotonic() + self.interval, 0, "", level]
+        else:
+            window[1] += 1
+            window[2] = line
+
+    def flush(self, force: bool = False) -> None:
+        """Close the windows that have ended (all if ``force``): log what they suppressed."""
+        now = time.monotonic()
+        for kind, (until, suppressed, last, level) in list(self._open.items()):
+            if not force and now < until:
+                continue
+            if suppressed:
+                elapsed = now - (until - self.interval)
+                self.log.log(level, "%s repeated %d times in %.1f s; the last: %s", kind, suppressed, elapsed, last)
+                self._open[kind] = [now + self.interval, 0, "", level]
+            else:
+                del self._open[kind]
 
 
 class SimServer:
@@ -143,6 +207,10 @@ class SimServer:
         secret: if given, the client's hello must carry its HMAC (see :func:`protocol.auth_tag`).
         max_linear_speed, max_angular_speed: velocity limits without a robot [m/s, rad/s].
         max_frame: largest frame payload accepted [bytes].
+        hello_timeout: time [s] a new connection has to send a valid hello.
+        max_pending: connections awaiting their hello at once; one more evicts the oldest.
+        idle_timeout: time [s] after which a controller that sent no command is dropped; None:
+            five watchdog periods, at least 1 s.
     """
 
     def __init__(
@@ -158,33 +226,43 @@ class SimServer:
         max_linear_speed: float = 0.05,
         max_angular_speed: float = 1.0,
         max_frame: int = P.MAX_FRAME,
+        hello_timeout: float = 1.0,
+        max_pending: int = 8,
+        idle_timeout: float | None = None,
     ) -> None:
         self.sim = SimRobot(robot, max_linear_speed, max_angular_speed)
         self.rate = positive("rate", rate)
         self.state_rate = positive("state_rate", state_rate)
         self.watchdog_override = None if watchdog is None else positive("watchdog", watchdog)
+        self.hello_timeout = positive("hello_timeout", hello_timeout)
+        self.idle_override = None if idle_timeout is None else positive("idle_timeout", idle_timeout)
         if not isinstance(port, int) or not 0 <= port <= 65535:
             raise InvalidArgumentError("port", "an integer in 0 .. 65535", port)
         if not isinstance(max_frame, int) or not 16 <= max_frame <= P.MAX_FRAME:
             raise InvalidArgumentError("max_frame", f"an integer in 16 .. {P.MAX_FRAME}", max_frame)
+        if not isinstance(max_pending, int) or isinstance(max_pending, bool) or not 1 <= max_pending <= 1024:
+            raise InvalidArgumentError("max_pending", "an integer in 1 .. 1024 (connections)", max_pending)
         self.lockstep = bool(lockstep)
         self.secret = secret
         self.max_frame = max_frame
+        self.max_pending = max_pending
         self._listen = socket.create_server((host, port), reuse_port=False)
         self._listen.setblocking(False)
         self._sel = selectors.DefaultSelector()
         self._sel.register(self._listen, selectors.EVENT_READ)
         self._t0 = time.monotonic()
-        self._client: _Client | None = None
-        self._nonce = b""
+        self._client: _Client | None = None  # the controller: its hello was validated
+        self._pending: dict[socket.socket, _Client] = {}  # awaiting their hello, oldest first
+        self._serving: _Client | None = None  # the connection whose data is being handled
         self._rx_at = 0.0  # [s, monotonic] when the data being handled arrived
         self._first_state_seq = 0
         self._running = False
+        self._say = _Throttle(log)
         # the robot's command state
         self._velocity = np.zeros(self.sim.size)
         self._active: P.Command | None = None
         self._active_since = 0.0
-        self._last_seq = -1
+        self._last_seq = -1  # the last command accepted from the controller; -1: none yet
         self._stopped = True
         self._reason = ""
         self._stop_latency = 0.0
@@ -205,8 +283,13 @@ class SimServer:
 
     @property
     def controller(self) -> str | None:
-        """The connected controller's address ("host:port"), None if there is none."""
+        """The controller's address ("host:port"), None if there is none (pending connections are none)."""
         return None if self._client is None else self._client.peer
+
+    @property
+    def pending(self) -> int:
+        """The number of connections awaiting their hello."""
+        return len(self._pending)
 
     def now(self) -> float:
         """The server's clock [s]: monotonic time since start, or the simulated time in lock-step."""
@@ -220,6 +303,11 @@ class SimServer:
         dt = self._client.hello.dt if self._client is not None and self._client.hello is not None else 0.01
         return 3.0 * dt
 
+    @property
+    def idle_timeout(self) -> float:
+        """The time [s] without a command after which the controller is dropped."""
+        return self.idle_override if self.idle_override is not None else max(1.0, 5.0 * self.watchdog)
+
     def stop_serving(self) -> None:
         """Make :meth:`serve_forever` return after its current iteration."""
         self._running = False
@@ -228,6 +316,9 @@ class SimServer:
         """Close every socket."""
         if self._client is not None:
             self._drop_client()
+        for c in list(self._pending.values()):
+            self._close(c)
+        self._say.flush(force=True)
         self._sel.close()
         self._listen.close()
 
@@ -259,15 +350,24 @@ class SimServer:
                     if key.fileobj is self._listen:
                         self._accept()
                     elif self._client is not None and key.fileobj is self._client.sock:
-                        self._read()
-                self._flush()
-            except Exception:  # a bug must not take the robot's server down: stop, drop the client, go on
-                log.exception("internal error; stopping the robot and dropping the controller")
-                self._stop("internal", 0.0, "internal error")
-                self._drop_client()
+                        self._read(self._client)
+                    elif key.fileobj in self._pending:
+                        self._read(self._pending[key.fileobj])
+                self._serving = None
+                self._timeouts(wall)
+                self._flush_all()
+            except Exception:  # a bug must not take the robot's server down: stop, drop the culprit, go on
+                culprit, self._serving = self._serving, None
+                log.exception("internal error; stopping the robot and dropping the connection at fault")
+                if culprit is not None and culprit.hello is None:
+                    self._refuse(culprit, "internal", "internal error")  # a pending connection: the robot is not its
+                else:
+                    self._stop("internal", 0.0, "internal error")
+                    if self._client is not None:
+                        self._queue(self._client, P.Error("internal", "internal error in the server"))
+                        self._drop_client()
                 wall = time.monotonic()
-            if self._client is not None and self._client.hello is None and wall > self._client.hello_by:
-                self._fault("unexpected", "no hello within 2 s", close=True)
+            self._say.flush()
             if wall >= next_stats:
                 next_stats += stats_every
                 log.info(
@@ -278,6 +378,15 @@ class SimServer:
                     _rss_kb(),
                     self.faults,
                 )
+
+    def _timeouts(self, wall: float) -> None:
+        """Close pending connections past their hello deadline; drop an idle controller."""
+        for c in list(self._pending.values()):
+            if wall - c.connected_at > self.hello_timeout:
+                self._refuse(c, "no_hello", f"no valid hello within {self.hello_timeout:g} s of connecting")
+        ctrl = self._client
+        if ctrl is not None and wall - ctrl.last_command_at > self.idle_timeout:
+            self._fault("idle", f"no command for {self.idle_timeout:g} s; the controller is dropped", None, close=True)
 
     # -- the robot -------------------------------------------------------------
 
@@ -301,20 +410,20 @@ class SimServer:
         self._stopped = True
         self._reason = reason
         self._stop_latency = latency
-        log.warning(
-            "STOP reason=%s latency_ms=%.2f moving=%s mono=%.6f: %s",
-            reason,
-            1e3 * latency,
-            "yes" if was_moving else "no",
-            time.monotonic(),
-            text,
+        line = (
+            f"STOP reason={reason} latency_ms={1e3 * latency:.2f} moving={'yes' if was_moving else 'no'} "
+            f"mono={time.monotonic():.6f}: {P.printable(text)}"
         )
+        self._say(f"STOP reason={reason}", logging.WARNING, line)
         self._publish(self.now())
 
     def _publish(self, t: float) -> None:
         t = max(t, self._last_pub)  # states are stamped in order (a stop may be stamped between ticks)
         self._last_pub = t
         self._state_seq += 1
+        c = self._client
+        if c is None or c.broken:
+            return
         q = () if self.sim.q is None else tuple(self.sim.q.tolist())
         state = P.State(
             seq=self._state_seq,
@@ -327,17 +436,20 @@ class SimServer:
             stop_latency=self._stop_latency,
             command_seq=self._last_seq,
         )
-        c = self._client
-        if c is None or c.hello is None or c.broken:
+        self._queue(c, state)
+
+    # -- the connections -----------------------------------------------------------
+
+    def _queue(self, c: _Client, msg: P.Message) -> None:
+        """Queue ``msg`` to ``c``, or drop it (counted) if ``c`` does not read."""
+        if c.broken:
             return
         if len(c.outbuf) > _MAX_OUTBUF:
-            c.dropped_states += 1
-            if c.dropped_states == 1:
-                log.warning("client %s does not read; dropping states", c.peer)
+            c.dropped += 1
+            if c.dropped == 1:
+                log.warning("client %s does not read; dropping the messages to it", c.peer)
             return
-        c.outbuf += P.encode(state)
-
-    # -- the connection -----------------------------------------------------------
+        c.outbuf += P.encode(msg)
 
     def _accept(self) -> None:
         try:
@@ -345,39 +457,61 @@ class SimServer:
         except BlockingIOError:
             return
         peer = f"{addr[0]}:{addr[1]}"
-        if self._client is not None:
-            log.warning("FAULT busy: refused %s, controller %s is connected", peer, self._client.peer)
-            self.faults["busy"] = self.faults.get("busy", 0) + 1
+        if self._client is not None:  # a validated controller holds the slot
+            self._count("busy", peer, f"refused, controller {self._client.peer} is connected")
             try:
-                sock.settimeout(0.5)
-                sock.sendall(P.encode(P.Error("busy", f"another controller ({self._client.peer}) is connected")))
+                sock.setblocking(False)  # a new socket's send buffer is empty: this never waits
+                sock.send(P.encode(P.Error("busy", f"another controller ({self._client.peer}) is connected")))
             except OSError:
                 pass
             sock.close()
             return
+        if len(self._pending) >= self.max_pending:
+            oldest = next(iter(self._pending.values()))
+            self._refuse(oldest, "busy", f"{self.max_pending} connections await their hello; the oldest is dropped")
         sock.setblocking(False)
         sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
-        c = _Client(sock, peer, P.FrameReader(self.max_frame), bytearray(), time.monotonic() + _HELLO_TIMEOUT)
-        self._client = c
-        self._nonce = secrets.token_bytes(16)
+        c = _Client(sock, peer, time.monotonic(), secrets.token_bytes(16), P.FrameReader(self.max_frame))
+        self._pending[sock] = c
         self._sel.register(sock, selectors.EVENT_READ)
-        log.info("controller %s connected", peer)
+        self._say("connection", logging.INFO, f"connection from {peer}, awaiting its hello")
         hello = P.Hello(
             P.VERSION,
             "server",
             self.sim.name,
-            nonce=self._nonce,
+            nonce=c.nonce,
             lockstep=self.lockstep,
             rate=self.rate,
             auth_required=self.secret is not None,
         )
-        c.outbuf += P.encode(hello)
+        self._queue(c, hello)
+
+    def _count(self, code: str, peer: str, text: str) -> None:
+        """Count and log (throttled) one fault."""
+        self.faults[code] = self.faults.get(code, 0) + 1
+        self._say(f"FAULT {code}", logging.WARNING, f"FAULT {code} from {peer}: {P.printable(text)}")
+
+    def _refuse(self, c: _Client, code: str, text: str) -> None:
+        """Refuse a pending connection: log, tell it why, close it. The robot is not touched."""
+        self._count(code, c.peer, text)
+        self._queue(c, P.Error(code, P.printable(text)))
+        self._close(c)
+
+    def _close(self, c: _Client) -> None:
+        """Close a pending connection (after one attempt to send what is queued to it)."""
+        self._flush(c)
+        self._pending.pop(c.sock, None)
+        try:
+            self._sel.unregister(c.sock)
+        except (KeyError, ValueError):
+            pass
+        c.sock.close()
 
     def _drop_client(self) -> None:
         c = self._client
         if c is None:
             return
-        self._flush()
+        self._flush(c)
         if self._client is not c:  # the flush found the link broken and dropped it already
             return
         try:
@@ -388,9 +522,14 @@ class SimServer:
         self._client = None
         log.info("controller %s gone", c.peer)
 
-    def _flush(self) -> None:
-        c = self._client
-        if c is None or not c.outbuf or c.broken:
+    def _flush_all(self) -> None:
+        for c in list(self._pending.values()):
+            self._flush(c)
+        if self._client is not None:
+            self._flush(self._client)
+
+    def _flush(self, c: _Client) -> None:
+        if not c.outbuf or c.broken:
             return
         try:
             n = c.sock.send(c.outbuf)
@@ -400,11 +539,12 @@ class SimServer:
         except OSError as exc:
             c.broken = True
             c.outbuf.clear()
-            self._fault("disconnected", f"send failed ({exc})", close=True)
+            if c is self._client:
+                self._fault("disconnected", f"send failed ({exc})", None, close=True)
+            # a pending connection that broke is closed by its next read (EOF) or its hello deadline
 
-    def _read(self) -> None:
-        c = self._client
-        assert c is not None
+    def _read(self, c: _Client) -> None:
+        self._serving = c
         self._rx_at = time.monotonic()
         try:
             data = c.sock.recv(65536)
@@ -413,11 +553,15 @@ class SimServer:
         except OSError as exc:
             data = b""
             log.info("recv from %s failed: %s", c.peer, exc)
+        if c.hello is None:
+            self._read_pending(c, data)
+            return
         if not data:
             if c.reader.pending:
-                self._fault("truncated", f"connection closed {c.reader.pending} bytes into a frame", close=True)
+                text = f"connection closed {c.reader.pending} bytes into a frame"
+                self._fault("truncated", text, self._rx_at, close=True)
             else:
-                self._fault("disconnected", "connection closed by the controller", close=True)
+                self._fault("disconnected", "connection closed by the controller", self._rx_at, close=True)
             return
         try:
             for payload in c.reader.feed(data):
@@ -425,64 +569,113 @@ class SimServer:
                 if self._client is not c:
                     return
         except P.ProtocolError as exc:  # the stream cannot be trusted any more: stop, report, close
-            self._fault(exc.code, exc.text, close=True)
+            self._fault(exc.code, exc.text, self._rx_at, close=True)
 
-    def _fault(self, code: str, text: str, close: bool) -> None:
-        """Stop the robot, log the fault, tell the client (and close its connection if ``close``)."""
-        self.faults[code] = self.faults.get(code, 0) + 1
-        peer = self._client.peer if self._client is not None else "-"
-        if self._client is not None and code == "disconnected":
-            self._client.broken = True  # nothing more can reach the peer
-        log.warning("FAULT %s from %s: %s", code, peer, text)
-        self._stop(code, max(0.0, time.monotonic() - self._rx_at), text)  # from the faulty data's arrival
+    def _read_pending(self, c: _Client, data: bytes) -> None:
+        """Data from a connection awaiting its hello: nothing it sends touches the robot until its
+        hello is validated; then it becomes the controller and the rest of the data is its."""
+        if not data:
+            self._say("connection", logging.INFO, f"connection from {c.peer} closed before its hello")
+            self._close(c)
+            return
+        try:
+            payloads = c.reader.feed(data)
+            for i, payload in enumerate(payloads):
+                msg = P.decode(payload)
+                if not isinstance(msg, P.Hello) or msg.role != "client":
+                    role = f" ({P.printable(msg.role)})" if isinstance(msg, P.Hello) else ""
+                    raise P.ProtocolError("unexpected", f"expected the client's hello, got a {msg.TYPE}{role}")
+                self._greet(c, msg)
+                if self._client is not c:  # refused as busy
+                    return
+                for rest in payloads[i + 1 :]:
+                    self._handle(P.decode(rest))
+                    if self._client is not c:
+                        return
+                return
+        except P.ProtocolError as exc:
+            if c.hello is None:
+                self._refuse(c, exc.code, exc.text)
+            else:
+                self._fault(exc.code, exc.text, self._rx_at, close=True)
+
+    def _fault(self, code: str, text: str, arrived: float | None, close: bool) -> None:
+        """Stop the robot, log the fault, tell the controller (and drop it if ``close``).
+
+        ``arrived`` [s, monotonic]: when the faulty data arrived (the stop latency is counted from
+        it), None for a fault the server finds by itself (the stop is then immediate).
+        """
         c = self._client
-        if c is not None and not c.broken:
-            c.outbuf += P.encode(P.Error(code, text))
+        assert c is not None
+        if code == "disconnected":
+            c.broken = True  # nothing more can reach the peer
+        self._count(code, c.peer, text)
+        self._stop(code, 0.0 if arrived is None else max(0.0, time.monotonic() - arrived), text)
+        self._queue(c, P.Error(code, P.printable(text)))
         if close:
             self._drop_client()
 
     def _handle(self, msg: P.Message) -> None:
         c = self._client
         assert c is not None
-        if c.hello is None:
-            if not isinstance(msg, P.Hello) or msg.role != "client":
-                raise P.ProtocolError("unexpected", f"expected the client's hello, got a {msg.TYPE}")
-            self._greet(msg)
-            return
         if isinstance(msg, P.Command):
+            c.last_command_at = self._rx_at
             self._command(msg)
         elif isinstance(msg, P.Stop):
-            self._stop("client_stop", 0.0, f"the controller asked for a stop ({msg.reason})")
+            self._stop("client_stop", 0.0, f"the controller asked for a stop ({P.printable(msg.reason)})")
         else:
-            self.faults["unexpected"] = self.faults.get("unexpected", 0) + 1
-            log.warning("FAULT unexpected from %s: a %s after the hello (ignored)", c.peer, msg.TYPE)
-            c.outbuf += P.encode(P.Error("unexpected", f"a {msg.TYPE} after the hello"))
+            self._count("unexpected", c.peer, f"a {msg.TYPE} after the hello (ignored)")
+            self._queue(c, P.Error("unexpected", f"a {msg.TYPE} after the hello"))
 
-    def _greet(self, hello: P.Hello) -> None:
-        c = self._client
-        assert c is not None
+    def _check_hello(self, c: _Client, hello: P.Hello) -> None:
+        """Raise :class:`~qpucm.link.protocol.ProtocolError` unless the whole hello is valid."""
         if self.secret is not None:
-            expected = P.auth_tag(self.secret, self._nonce, hello)
-            if not hello.auth or not _compare(expected, hello.auth):
+            expected = P.auth_tag(self.secret, c.nonce, hello)
+            if not hello.auth or not hmac.compare_digest(expected, hello.auth):
                 raise P.ProtocolError("auth", "the hello's HMAC is missing or wrong")
         if hello.robot != self.sim.name:
-            raise P.ProtocolError("robot", f"the controller expects robot {hello.robot!r}, this is {self.sim.name!r}")
+            robot = P.printable(repr(hello.robot))
+            raise P.ProtocolError("robot", f"the controller expects robot {robot}, this is {self.sim.name!r}")
         if not (math.isfinite(hello.dt) and 0.0 < hello.dt <= 1.0):
             raise P.ProtocolError("malformed", f"hello.dt: expected a control period in (0, 1] s, got {hello.dt}")
+        self.sim.check_start(hello.start, hello.base)
+
+    def _greet(self, c: _Client, hello: P.Hello) -> None:
+        """Validate the whole hello (a refusal changes nothing), then make ``c`` the controller."""
+        self._check_hello(c, hello)
+        if self._client is not None:
+            self._refuse(c, "busy", f"another controller ({self._client.peer}) is connected")
+            return
         if hello.start and (self.lockstep or not self.sim.initialised):
             # real time: the robot stays where it is between controllers (a restarted server starts where
             # the first one says); lock-step: every controller starts a new, reproducible run
             self.sim.reset(hello.start, hello.base)
             self.sim.initialised = True
+        self._pending.pop(c.sock)
+        self._client = c
         c.hello = hello
+        c.last_command_at = time.monotonic()
         self._last_seq = -1
         self._first_state_seq = self._state_seq + 1
-        log.info("controller %s: hello ok, dt %g s, watchdog %.0f ms", c.peer, hello.dt, 1e3 * self.watchdog)
+        log.info(
+            "controller %s: hello ok, dt %g s, watchdog %.0f ms, idle limit %.2f s",
+            c.peer,
+            hello.dt,
+            1e3 * self.watchdog,
+            self.idle_timeout,
+        )
         self._publish(self.now())
 
     def _command(self, cmd: P.Command) -> None:
         t = self.now()
         bad = self.sim.check(cmd.velocity)
+        if bad is None and not math.isfinite(cmd.deadline):
+            bad = "nonfinite", f"command.deadline: expected a finite time [s, server clock], got {cmd.deadline}"
+        if bad is None and not (1 <= cmd.seq <= P.SEQ_MAX and 0 <= cmd.state_seq <= P.SEQ_MAX):
+            bad = (
+                "bad_command",
+                (f"command.seq {cmd.seq}, state_seq {cmd.state_seq}: expected integers in 1 .. 2^63-1 and 0 .. 2^63-1"),
+            )
         if bad is None and cmd.seq <= self._last_seq:
             bad = "bad_command", f"sequence {cmd.seq} not newer than {self._last_seq} (a replay?)"
         if bad is None and not t < cmd.deadline:
@@ -490,7 +683,7 @@ class SimServer:
         if bad is None and self.lockstep and cmd.state_seq != self._state_seq:
             bad = "stale", f"command {cmd.seq} answers state {cmd.state_seq}, the latest is {self._state_seq}"
         if bad is not None:
-            self._fault(bad[0], bad[1], close=False)
+            self._fault(bad[0], bad[1], self._rx_at, close=False)
             return
         if self._last_seq < 0:
             log.info(
@@ -510,12 +703,6 @@ class SimServer:
             self._sim_t += dt
             self._active = None  # one period per command
             self._publish(self._sim_t)
-
-
-def _compare(a: bytes, b: bytes) -> bool:
-    import hmac
-
-    return hmac.compare_digest(a, b)
 
 
 def _rss_kb() -> int:
