@@ -2,17 +2,25 @@
 
 from __future__ import annotations
 
+import io
+import logging
 import pathlib
 import re
+import socket
+import struct
 import subprocess
 import sys
+import threading
 import time
 from collections.abc import Callable
+from typing import Any
 
+import msgpack
 import pinocchio as pin
 
 from qpucm.link import protocol as P
 from qpucm.link.client import LinkClient, LinkError
+from qpucm.link.server import SimServer
 
 # the console script installed beside this interpreter (pip install -e .), else the module
 _SCRIPT = pathlib.Path(sys.executable).with_name("qpucm")
@@ -125,3 +133,82 @@ class Mover:
         self.state = wait_state(self.c, lambda s: s.stopped and s.reason == reason, timeout)
         self.stop_seen = time.monotonic()
         return self.state
+
+
+class ThreadServer:
+    """A :class:`~qpucm.link.server.SimServer` serving in a thread of this process, its log in :meth:`log`.
+
+    Over real sockets like :class:`ServerProcess`, but its options and state can be reached from the test.
+    """
+
+    def __init__(self, robot: str = "none", **options: Any) -> None:
+        self.server = SimServer(robot, **options)
+        self.port = self.server.address[1]
+        self._log = io.StringIO()
+        self._handler = logging.StreamHandler(self._log)
+        self._handler.setFormatter(logging.Formatter("%(asctime)s %(name)s %(levelname)s %(message)s"))
+        self._logger = logging.getLogger("qpucm.serve-sim")
+        self._level = self._logger.level
+        self._logger.addHandler(self._handler)
+        self._logger.setLevel(logging.INFO)
+        self._thread = threading.Thread(target=self.server.serve_forever, daemon=True)
+        self._thread.start()
+
+    def log(self) -> str:
+        return self._log.getvalue()
+
+    def until(self, pred: Callable[[], bool], timeout: float = 5.0) -> None:
+        """Wait until ``pred()`` (AssertionError after ``timeout`` [s])."""
+        end = time.monotonic() + timeout
+        while not pred():
+            if time.monotonic() > end:
+                raise AssertionError("the condition did not come true within the timeout")
+            time.sleep(0.005)
+
+    def stop(self) -> None:
+        self.server.stop_serving()
+        self._thread.join(10)
+        assert not self._thread.is_alive(), "the server's loop returned"
+        self.server.close()
+        self._logger.removeHandler(self._handler)
+        self._logger.setLevel(self._level)
+
+    def __enter__(self) -> ThreadServer:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.stop()
+
+
+class RawPeer:
+    """A bare socket speaking frames: for what :class:`~qpucm.link.client.LinkClient` would refuse to send."""
+
+    def __init__(self, port: int, timeout: float = 5.0) -> None:
+        self.sock = socket.create_connection(("127.0.0.1", port), timeout=timeout)
+        self.reader = P.FrameReader()
+        self.buffered: list[dict[str, Any]] = []
+
+    def send_map(self, d: dict[str, Any]) -> None:
+        body = msgpack.packb(d, use_bin_type=True)
+        self.sock.sendall(struct.pack("!I", len(body)) + body)
+
+    def next(self, timeout: float = 5.0) -> dict[str, Any] | None:
+        """The next message as a raw map; None once the server has closed the connection."""
+        self.sock.settimeout(timeout)
+        while not self.buffered:
+            data = self.sock.recv(65536)
+            if not data:
+                return None
+            self.buffered += [msgpack.unpackb(p, raw=False) for p in self.reader.feed(data)]
+        return self.buffered.pop(0)
+
+    def until_closed(self, timeout: float = 5.0) -> list[dict[str, Any]]:
+        """Every message until the server closes the connection."""
+        out = []
+        end = time.monotonic() + timeout
+        while (m := self.next(max(0.01, end - time.monotonic()))) is not None:
+            out.append(m)
+        return out
+
+    def close(self) -> None:
+        self.sock.close()

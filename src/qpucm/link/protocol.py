@@ -327,9 +327,15 @@ def finite(values: tuple[float, ...]) -> bool:
 
 
 def printable(text: str, limit: int = MAX_TEXT) -> str:
-    """``text`` safe for one log line: control and non-ASCII characters escaped (``\\n``,
-    ``\\x1b``, ``\\u2028``), then cut to ``limit`` characters with a count of the rest."""
-    escaped = text.encode("unicode_escape").decode("ascii")
-    if len(escaped) <= limit:
-        return escaped
-    return f"{escaped[:limit]}... ({len(escaped) - limit} more characters)"
+    """``text`` safe for one log line: every character outside printable ASCII escaped (a newline
+    as ``\\n``, ESC as ``\\x1b``, U+2028 as ``\\u2028``), cut to ``limit`` characters with a count
+    of the characters left out. Applying it twice changes nothing more (backslashes are kept)."""
+    out: list[str] = []
+    n = 0
+    for i, ch in enumerate(text):
+        e = ch if " " <= ch <= "~" else ch.encode("unicode_escape").decode("ascii")
+        if n + len(e) > limit:
+            return "".join(out) + f"... ({len(text) - i} more characters)"
+        out.append(e)
+        n += len(e)
+    return "".join(out)

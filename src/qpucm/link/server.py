@@ -47,6 +47,7 @@ log = logging.getLogger("qpucm.serve-sim")
 
 _MAX_OUTBUF = 256 * 1024  # [bytes] queued to a client that does not read; messages are dropped beyond
 _LOG_INTERVAL = 1.0  # [s] between two log lines of the same kind of fault (the rest are counted)
+_LINE_TEXT = 2 * P.MAX_TEXT  # [characters] of a fault's text in a log line or an error: a sentence and a client's text
 
 
 class SimRobot:
@@ -186,7 +187,8 @@ class _Throttle:
                 continue
             if suppressed:
                 elapsed = now - (until - self.interval)
-                self.log.log(level, "%s repeated %d times in %.1f s; the last: %s", kind, suppressed, elapsed, last)
+                times = "time" if suppressed == 1 else "times"
+                self.log.log(level, "%s repeated %d %s in %.1f s; the last: %s", kind, suppressed, times, elapsed, last)
                 self._open[kind] = [now + self.interval, 0, "", level]
             else:
                 del self._open[kind]
@@ -412,7 +414,7 @@ class SimServer:
         self._stop_latency = latency
         line = (
             f"STOP reason={reason} latency_ms={1e3 * latency:.2f} moving={'yes' if was_moving else 'no'} "
-            f"mono={time.monotonic():.6f}: {P.printable(text)}"
+            f"mono={time.monotonic():.6f}: {P.printable(text, _LINE_TEXT)}"
         )
         self._say(f"STOP reason={reason}", logging.WARNING, line)
         self._publish(self.now())
@@ -489,12 +491,12 @@ class SimServer:
     def _count(self, code: str, peer: str, text: str) -> None:
         """Count and log (throttled) one fault."""
         self.faults[code] = self.faults.get(code, 0) + 1
-        self._say(f"FAULT {code}", logging.WARNING, f"FAULT {code} from {peer}: {P.printable(text)}")
+        self._say(f"FAULT {code}", logging.WARNING, f"FAULT {code} from {peer}: {P.printable(text, _LINE_TEXT)}")
 
     def _refuse(self, c: _Client, code: str, text: str) -> None:
         """Refuse a pending connection: log, tell it why, close it. The robot is not touched."""
         self._count(code, c.peer, text)
-        self._queue(c, P.Error(code, P.printable(text)))
+        self._queue(c, P.Error(code, P.printable(text, _LINE_TEXT)))
         self._close(c)
 
     def _close(self, c: _Client) -> None:
@@ -611,7 +613,7 @@ class SimServer:
             c.broken = True  # nothing more can reach the peer
         self._count(code, c.peer, text)
         self._stop(code, 0.0 if arrived is None else max(0.0, time.monotonic() - arrived), text)
-        self._queue(c, P.Error(code, P.printable(text)))
+        self._queue(c, P.Error(code, P.printable(text, _LINE_TEXT)))
         if close:
             self._drop_client()
 
