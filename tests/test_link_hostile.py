@@ -429,7 +429,7 @@ def test_a_flood_of_replayed_commands_grows_the_log_by_a_bounded_amount() -> Non
     assert grown < 20_000, grown  # ... in a few lines (main: 5.7 MB)
     MEASURED.append(
         (
-            f"{n} replayed commands (the same seq)",
+            f"{n:,} replayed commands (the same seq)",
             "each one refused (`bad_command`); logged once per second with a count",
             f"log grew by {grown / 1e3:.1f} kB in {took:.2f} s",
         )
@@ -443,8 +443,6 @@ def test_a_client_that_floods_and_never_reads_cannot_grow_the_servers_memory() -
         sock = socket.socket()
         sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4096)  # a small window, and it never reads
         sock.connect(("127.0.0.1", srv.port))
-        c = LinkClient("127.0.0.1", srv.port, hello(DT))
-        c.sock = sock
         sock.sendall(P.encode(hello(DT)))
         replay = P.encode(P.Command(1, 1, Mover.V, 1e9))
         worst = 0
@@ -455,11 +453,11 @@ def test_a_client_that_floods_and_never_reads_cannot_grow_the_servers_memory() -
         srv.until(lambda: srv.server.faults.get("bad_command", 0) >= 40 * 500 - 1, timeout=30)
         assert srv.server._client is not None
         worst = max(worst, len(srv.server._client.outbuf))
-        assert worst <= _MAX_OUTBUF + P.MAX_FRAME, worst  # main: every error queued, tens of MB
+        assert worst <= _MAX_OUTBUF + P.MAX_FRAME, worst  # main: every error queued (1.1 MB here)
         sock.close()
     MEASURED.append(
         (
-            "50,000 replayed commands from a client that never reads",
+            "20,000 replayed commands from a client that never reads",
             "messages to it dropped beyond 256 kB",
             f"largest send queue {worst / 1e3:.0f} kB",
         )

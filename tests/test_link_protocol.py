@@ -117,3 +117,40 @@ def test_drive_without_a_server_fails_after_its_reconnect_timeout() -> None:
     out = subprocess.run([*COMMAND, *args], capture_output=True, text=True, timeout=60)
     assert out.returncode == 1
     assert out.stderr.strip().splitlines()[-1].startswith("qpucm: run failed: LinkError: disconnected: cannot reach")
+
+
+def test_the_hmac_covers_exactly_a_fixed_array_of_the_clients_fields() -> None:
+    import hashlib
+    import hmac
+
+    h = P.Hello(P.VERSION, "client", "panda", dt=0.01, start=(0.5,) * 7, base=P.pose_to_wire(pin.SE3.Identity()))
+    body = msgpack.packb([2, "client", "panda", 0.01, [0.5] * 7, list(P.pose_to_wire(pin.SE3.Identity()))])
+    assert body[:2] == b"\x96\x02"  # a fixarray of 6, then the positive fixint 2
+    assert P.auth_tag(b"k", b"n" * 16, h) == hmac.new(b"k", b"n" * 16 + body, hashlib.sha256).digest()
+    no_start = P.Hello(P.VERSION, "client", "none", dt=1)
+    body = msgpack.packb([2, "client", "none", 1.0, [], []])
+    assert P.auth_tag(b"k", b"n", no_start) == hmac.new(b"k", b"n" + body, hashlib.sha256).digest()
+
+
+def test_each_roles_hello_carries_only_its_own_fields() -> None:
+    server = msgpack.unpackb(P.encode(MESSAGES[0])[4:])
+    assert set(server) == {"type", "version", "role", "robot", "nonce", "lockstep", "rate", "auth_required"}
+    client = msgpack.unpackb(P.encode(P.Hello(P.VERSION, "client", "none", dt=0.01))[4:])
+    assert set(client) == {"type", "version", "role", "robot", "dt"}  # empty start, base, auth: absent
+    for field, value in (("nonce", b""), ("lockstep", False), ("rate", 0.0), ("auth_required", False)):
+        with pytest.raises(P.ProtocolError, match=f"hello.{field}: not a field of the client's hello"):
+            P.decode(msgpack.packb({**client, field: value}))
+    with pytest.raises(P.ProtocolError, match="hello.dt: not a field of the server's hello"):
+        P.decode(msgpack.packb({**server, "dt": 0.01}))
+    with pytest.raises(P.ProtocolError, match="without 'dt'"):
+        P.decode(msgpack.packb({k: v for k, v in client.items() if k != "dt"}))
+    with pytest.raises(P.ProtocolError, match="hello.role"):
+        P.decode(msgpack.packb({**client, "role": ["client"]}))
+
+
+def test_text_is_escaped_and_cut_for_the_log() -> None:
+    assert P.printable("a\nb\r\x1b[2J\u2028é\\n") == "a\\nb\\r\\x1b[2J\\u2028\\xe9\\n"
+    assert P.printable(P.printable("x\ny")) == P.printable("x\ny")  # escaping twice changes nothing
+    cut = P.printable("z" * 1000)
+    assert cut == "z" * P.MAX_TEXT + "... (744 more characters)"
+    assert P.printable("\n" * 200, 10) == "\\n" * 5 + "... (195 more characters)"
