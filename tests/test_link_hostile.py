@@ -514,6 +514,10 @@ def test_command_sequence_numbers_are_1_to_2_63_minus_1(plain: ThreadServer, seq
         m.stopped(reason)
         assert "1 .. 2^63-1" in c.errors[-1].text
     c.close()
+    outcome = (
+        "accepted; the next command is a replay (`bad_command`): reconnect" if reason is None else f"`{reason}` stop"
+    )
+    MEASURED.append((f"command seq {seq}", outcome, "asserted"))
 
 
 @pytest.mark.parametrize("deadline", [NAN, INF, -INF])
@@ -524,6 +528,7 @@ def test_a_non_finite_deadline_is_refused(plain: ThreadServer, deadline: float) 
     stop = m.stopped("nonfinite")
     assert "command.deadline" in c.errors[-1].text and not any(stop.velocity)
     c.close()
+    MEASURED.append((f"command deadline {deadline}", "`nonfinite` stop, the link stays", "asserted"))
 
 
 def test_ints_are_accepted_where_reals_are_specified(plain: ThreadServer) -> None:
@@ -535,6 +540,9 @@ def test_ints_are_accepted_where_reals_are_specified(plain: ThreadServer) -> Non
     applied = wait_state(c, lambda x: x.command_seq == 1)
     assert not applied.stopped
     c.close()
+    MEASURED.append(
+        ("ints for reals (velocity, deadline; dt and start in the conformance test)", "accepted as float64", "asserted")
+    )
 
 
 def test_a_stop_of_any_reason_length_is_honoured(plain: ThreadServer) -> None:
