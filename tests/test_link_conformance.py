@@ -69,6 +69,8 @@ class SpecClient:
     def handshake(self, robot: str = "none", dt: float = 0.02, secret: bytes | None = None, **extra: Any) -> None:
         """Read the server's hello, send ours (signed if the server asks)."""
         h = self.receive()
+        if h["type"] == "error" and h["code"] == "busy":  # the last controller is not gone yet
+            raise ConnectionRefusedError(h.get("text"))
         assert h["type"] == "hello" and h["version"] == VERSION and h["role"] == "server"
         assert set(h) == {"type", "version", "role", "robot", "nonce", "lockstep", "rate", "auth_required"}
         assert isinstance(h["nonce"], bytes) and len(h["nonce"]) == 16
@@ -82,6 +84,21 @@ class SpecClient:
 
     def close(self) -> None:
         self.sock.close()
+
+
+def connect(port: int, **hello: Any) -> SpecClient:
+    """A client that has sent its hello, retrying for 2 s while the server answers ``busy``."""
+    end = time.monotonic() + 2.0
+    while True:
+        c = SpecClient(port)
+        try:
+            c.handshake(**hello)
+            return c
+        except ConnectionRefusedError:
+            c.close()
+            if time.monotonic() > end:
+                raise
+            time.sleep(0.01)
 
 
 def auth(secret: bytes, nonce: bytes, hello: dict[str, Any]) -> bytes:
@@ -195,16 +212,12 @@ def test_sequence_and_deadline_rules(server: int) -> None:
     c.send({"type": "command", "seq": top, "state_seq": s["seq"], "velocity": V, "deadline": s["t"] + 5})
     assert c.state(lambda x: x["command_seq"] == top)["stopped"] is False
     c.send({"type": "command", "seq": top, "state_seq": s["seq"], "velocity": V, "deadline": s["t"] + 5})
-    assert c.state(lambda x: x["stopped"])["reason"] == "bad_command"  # a replay: nothing is newer than 2^63-1
+    replay = c.state(lambda x: x["stopped"] and x["reason"] == "bad_command")  # nothing is newer than 2^63-1
+    assert replay["command_seq"] == top
     c.close()
-    c = SpecClient(server)
-    c.handshake(secret=SECRET)
+    c = connect(server, secret=SECRET)
     s = c.state()
     c.send({"type": "command", "seq": 1, "state_seq": s["seq"], "velocity": V, "deadline": math.inf})
-    stop: dict[str, Any] = {}
-    while not stop:
-        msg = c.receive()
-        if msg["type"] == "state" and msg["stopped"] and msg["reason"]:
-            stop = msg
-    assert stop["reason"] == "nonfinite"
+    stop = c.state(lambda x: x["reason"] == "nonfinite")  # the first state may still say "disconnected"
+    assert stop["stopped"] and stop["command_seq"] == -1
     c.close()

@@ -89,7 +89,8 @@ class SimRobot:
         if start and (len(start) != self.robot.nq or not P.finite(start)):
             raise P.ProtocolError(
                 "malformed",
-                f"hello.start: expected {self.robot.nq} finite joint positions [rad or m], got {len(start)}",
+                f"hello.start: expected {self.robot.nq} finite joint positions [rad or m], got {len(start)} values"
+                + ("" if P.finite(start) else " with NaN or inf"),
             )
 
     def reset(self, start: tuple[float, ...], base: tuple[float, ...]) -> None:
