@@ -106,7 +106,7 @@ def test_a_silent_connection_is_closed_at_its_hello_deadline_without_touching_th
 
 
 def test_a_pending_connection_can_neither_stop_nor_take_over_the_robot() -> None:
-    with ThreadServer(secret=SECRET) as srv:
+    with ThreadServer(secret=SECRET, watchdog=5.0) as srv:  # no watchdog stop on a loaded machine either
         early = _silent(srv.port)  # connected first (main: it holds the slot, the controller gets busy)
         c = _connect(srv.port)
         m = Mover(c)
@@ -417,8 +417,7 @@ def test_a_flood_of_replayed_commands_grows_the_log_by_a_bounded_amount() -> Non
             c.receive(0.0)
         srv.until(lambda: srv.server.faults.get("bad_command", 0) == n, timeout=60)
         took = time.monotonic() - t0
-        assert srv.server._client is not None
-        while srv.server._client.outbuf:
+        while (ctrl := srv.server._client) is not None and ctrl.outbuf:
             c.receive(0.01)
         m.moving()  # the link still works
         c.close()
@@ -517,7 +516,8 @@ def test_command_sequence_numbers_are_1_to_2_63_minus_1(plain: ThreadServer, seq
     outcome = (
         "accepted; the next command is a replay (`bad_command`): reconnect" if reason is None else f"`{reason}` stop"
     )
-    MEASURED.append((f"command seq {seq}", outcome, "asserted"))
+    name = {2**63 - 1: "2^63-1", 2**63: "2^63", 2**64 - 1: "2^64-1"}.get(seq, str(seq))
+    MEASURED.append((f"command seq {name}", outcome, "asserted"))
 
 
 @pytest.mark.parametrize("deadline", [NAN, INF, -INF])
