@@ -60,8 +60,7 @@ def test_camera_feedback_over_the_link_is_the_in_process_sensor(
     lockstep: ServerProcess, tmp_path: pathlib.Path
 ) -> None:
     code, metrics, out = _drive(
-        lockstep.port, tmp_path, "paper-rcm-helix", *CAMERA, "--approach-tolerance", "3e-4", "--angle-tolerance",
-        str(math.radians(0.5)),
+        lockstep.port, tmp_path, "paper-rcm-helix", *CAMERA, "--approach-tolerance", "0.3", "--angle-tolerance", "0.5",
     )  # fmt: skip
     assert code == 0, out
     sensor = qpucm.PoseSensor(20.0, 0.05e-3, math.radians(0.05), 0.05, seed=0)

@@ -442,12 +442,7 @@ def _drive(args: argparse.Namespace) -> int:
     sc, defaults, overrides = _load(args.scenario, args)
     options = _simulate_options(args, defaults)
     sensor, secret = _sensor(args), _secret(args.secret_file)
-    with tqdm(desc=f"{sc.name} over {args.host}:{args.port}", unit="step", file=sys.stderr, mininterval=0.5) as bar:
-
-        def progress(k: int, total: int) -> None:
-            bar.total = total
-            bar.update(k - bar.n)
-
+    with _path_bar(sc, f"{sc.name} over {args.host}:{args.port}") as progress:
         r = drive(
             sc,
             args.host,
@@ -459,7 +454,6 @@ def _drive(args: argparse.Namespace) -> int:
             progress=progress,
             **options,
         )
-        bar.set_postfix_str("done" if r.completed else "not done")
     record = run_record(args.scenario, overrides, options["backend"], options["robot"])
     written = _write(r, args.out, record)
     paper = sc.paper

@@ -30,7 +30,7 @@ from ..metrics import compute_metrics
 from ..robots import Robot
 from ..scenario import Scenario
 from ..sensor import PoseSensor, errors_at
-from ..sim import Result, Trajectory, trajectory_row
+from ..sim import Result, Trajectory, run_status, trajectory_row
 from . import protocol as P
 
 __all__ = ["LinkClient", "LinkError", "drive"]
@@ -189,7 +189,7 @@ def drive(
     secret: bytes | None = None,
     deadline_periods: float = 5.0,
     reconnect_timeout: float = 10.0,
-    progress: Callable[[int, int], None] | None = None,
+    progress: Callable[[float, float], None] | None = None,
 ) -> Result:
     """Run ``scenario`` against the robot server at ``host:port`` (see the module's docstring).
 
@@ -245,11 +245,14 @@ def drive(
         cmd = ctrl.step(measured)
         rec.add(t_last, cmd, true, sensor is not None)
         if progress is not None:
-            progress(k + 1, n_max)
+            progress(cmd.errors.progress, scenario.path.length)
         k += 1
         if cmd.phase == "done":
             completed = True
             _send_quietly(link, P.Stop("end of path"))
+            break
+        if cmd.status == "stalled":  # the controller stopped the run (see qpucm.progress)
+            _send_quietly(link, P.Stop("stalled"))
             break
         seq += 1
         velocity = tuple(cmd.velocity.tolist())
@@ -302,6 +305,7 @@ class _Recorder:
         self.tip_e = sc.tool.tip
         self.rows: list[tuple[Any, ...]] = []
         self.notes: Counter[str] = Counter()
+        self.last_notes: tuple[str, ...] = ()
 
     def add(self, t: float, cmd: Any, true: pin.SE3 | np.ndarray, measured: bool) -> None:
         ctrl = self.ctrl
@@ -309,6 +313,7 @@ class _Recorder:
         e = errors_at(ctrl, oMe) if measured else cmd.errors
         self.rows.append(trajectory_row(ctrl, t, cmd, oMe, e, true, self.rMo, self.tip_e))
         self.notes.update(note.split(" (")[0] for note in cmd.notes)
+        self.last_notes = cmd.notes
 
     def result(self, backend: str, projector: str, completed: bool) -> Result:
         ctrl = self.ctrl
@@ -316,5 +321,6 @@ class _Recorder:
             raise LinkError("disconnected", "no state received")
         traj = Trajectory(*(np.array(c) for c in zip(*self.rows, strict=True)))
         metrics = compute_metrics(traj, completed, ctrl.robot)
+        metrics.update(run_status(traj, completed, self.last_notes))
         solver = ctrl.backend.solver
         return Result(ctrl.scenario, backend, projector, solver, ctrl.robot, traj, metrics, completed, dict(self.notes))
