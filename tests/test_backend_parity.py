@@ -1,4 +1,5 @@
-"""Parity: the HQP backend (every solver) gives the projection backend's exact twist when no limit binds."""
+"""Parity: the HQP backend (every solver, qpsolvers' included) gives the projection backend's exact twist
+when no limit binds."""
 
 from __future__ import annotations
 
@@ -7,7 +8,7 @@ import pinocchio as pin
 import pytest
 
 import qpucm
-from qpucm.hierarchy.hqp import SOLVERS
+from qpucm.hierarchy.hqp import solver_names
 
 SCENARIOS = ["paper-rcm-helix", "paper-ucm-murocs", "bench-ucm-spiral-straight"]
 
@@ -27,7 +28,7 @@ def _inside(ctrl: qpucm.Controller) -> qpucm.Controller:
     return ctrl
 
 
-@pytest.mark.parametrize("solver", SOLVERS)
+@pytest.mark.parametrize("solver", solver_names())  # the native ones, then every qpsolvers:NAME installed
 @pytest.mark.parametrize("name", SCENARIOS)
 def test_hqp_twist_equals_the_exact_projection_twist(name: str, solver: str) -> None:
     sc = qpucm.scenarios.load(name)

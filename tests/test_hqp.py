@@ -14,11 +14,12 @@ import qpucm.hierarchy.qp_daqp as qp_daqp
 from qpucm.errors import InvalidArgumentError, UnknownNameError
 from qpucm.hierarchy import Damping, ProjectionHierarchy
 from qpucm.hierarchy.hierarchical_qp import HierarchicalQP
-from qpucm.hierarchy.hqp import SOLVERS, HardConstraints, HQPResult, Level
+from qpucm.hierarchy.hqp import HardConstraints, HQPResult, Level, solver_names
 from qpucm.tasks import TaskRecord
 
 PLAIN = Damping(rcond=1e-12, threshold=0.0, max_damping=0.0)
-CASCADE = [s for s in SOLVERS if s != "daqp-hierarchical"]
+ALL = solver_names()  # the native solvers, then every qpsolvers:NAME installed
+CASCADE = [s for s in ALL if s != "daqp-hierarchical"]
 
 # (rows, weight, damping) per level; damping only on the last level, where both definitions agree
 SPECS = [
@@ -82,8 +83,8 @@ def _ok(res: HQPResult) -> np.ndarray:
 def test_unknown_solver_lists_the_valid_ones() -> None:
     with pytest.raises(UnknownNameError) as err:
         HierarchicalQP("cplex")
-    assert err.value.valid == list(SOLVERS)
-    for name in SOLVERS:
+    assert err.value.valid == list(ALL)
+    for name in ALL:
         assert repr(name) in str(err.value)
 
 
@@ -111,7 +112,7 @@ def test_a_missing_package_says_how_to_install_it(
         HierarchicalQP(solver)
 
 
-@pytest.mark.parametrize("solver", SOLVERS)
+@pytest.mark.parametrize("solver", ALL)
 def test_parity_with_the_exact_projection_form_when_no_limit_is_active(solver: str) -> None:
     qp = HierarchicalQP(solver)
     for n, levels in PARITY:
@@ -140,7 +141,7 @@ def _box_problem(rng: np.random.Generator, n: int = 6) -> tuple[list[Level], Har
     return levels, HardConstraints(np.full(n, -0.3), np.full(n, 0.3))
 
 
-@pytest.mark.parametrize("solver", SOLVERS)
+@pytest.mark.parametrize("solver", ALL)
 def test_an_active_box_keeps_the_top_level_and_gives_the_next_only_what_is_left(solver: str) -> None:
     rng = np.random.default_rng(5)
     qp = HierarchicalQP(solver)
@@ -161,7 +162,7 @@ def test_an_active_box_keeps_the_top_level_and_gives_the_next_only_what_is_left(
             assert np.linalg.norm(inside @ J2.T - t2, axis=1).min() >= best - 1e-9
 
 
-@pytest.mark.parametrize("solver", SOLVERS)
+@pytest.mark.parametrize("solver", ALL)
 def test_box_and_inequality_rows_are_respected_when_active(solver: str) -> None:
     rng = np.random.default_rng(8)
     qp = HierarchicalQP(solver)
@@ -185,7 +186,7 @@ def test_box_and_inequality_rows_are_respected_when_active(solver: str) -> None:
         assert np.linalg.norm(x - free) > 1e-2
 
 
-@pytest.mark.parametrize("solver", SOLVERS)
+@pytest.mark.parametrize("solver", ALL)
 def test_the_last_level_takes_the_minimum_norm_point_of_what_is_left(solver: str) -> None:
     n = 6
     levels = [Level("x0", np.eye(n)[:1], np.array([1.0])), Level("off", np.eye(n)[1:2], np.array([5.0]), 0.0)]
@@ -202,9 +203,7 @@ def test_a_damped_level_above_others_keeps_what_it_reached_for_every_solver() ->
     levels = [Level("damped", J1, t1, 0.5, 0.3), Level("next", rng.normal(size=(2, n)), rng.normal(size=2))]
     ratio2 = (0.3 / 0.5) ** 2
     x1 = np.linalg.solve(J1.T @ J1 + ratio2 * np.eye(n), J1.T @ t1)  # level 1 alone
-    xs = {
-        s: _ok(HierarchicalQP(s).solve(levels, HardConstraints(np.full(n, -50.0), np.full(n, 50.0)))) for s in SOLVERS
-    }
+    xs = {s: _ok(HierarchicalQP(s).solve(levels, HardConstraints(np.full(n, -50.0), np.full(n, 50.0)))) for s in ALL}
     for s, x in xs.items():
         np.testing.assert_allclose(J1 @ x, J1 @ x1, atol=1e-7, err_msg=s)
         np.testing.assert_allclose(x, xs["daqp-hierarchical"], atol=1e-6, err_msg=s)
@@ -276,11 +275,12 @@ EXIT_CODES = {
     "osqp": "infeasible",
     "daqp": "INFEASIBLE",
     "quadprog": "found=False",
+    **{s: "found=False" for s in ALL if s.startswith("qpsolvers:")},
 }
 
 
 @pytest.mark.parametrize("case", sorted(INFEASIBLE))
-@pytest.mark.parametrize("solver", SOLVERS)
+@pytest.mark.parametrize("solver", ALL)
 def test_infeasible_hard_constraints_give_a_finite_x_and_the_exit_code(solver: str, case: str) -> None:
     rng = np.random.default_rng(3)
     levels = [
@@ -318,8 +318,8 @@ def test_a_failing_lower_level_returns_the_level_above(monkeypatch: pytest.Monke
         Level("path_following", rng.normal(size=(3, 6)), rng.normal(size=3)),
     ]
     hard = HardConstraints(np.full(6, -100.0), np.full(6, 100.0))
-    make = level_solvers.LEVEL_SOLVERS[solver]
-    monkeypatch.setitem(level_solvers.LEVEL_SOLVERS, solver, lambda: _FailAt(make(), 1))
+    make = qp_cascade.level_solver
+    monkeypatch.setattr(qp_cascade, "level_solver", lambda name: _FailAt(make(name), 1))
     res = HierarchicalQP(solver).solve(levels, hard)
     assert res.status == "failed" and res.levels_solved == 1
     assert res.message == f"{solver} level 2 (path_following): exit MAX_ITER_REACHED"
@@ -346,7 +346,7 @@ def test_daqp_hierarchical_names_the_level_that_failed(monkeypatch: pytest.Monke
     np.testing.assert_allclose(levels[0].J @ res.x, levels[0].target, atol=1e-7)  # level 1's solution
 
 
-@pytest.mark.parametrize("solver", SOLVERS)
+@pytest.mark.parametrize("solver", ALL)
 def test_repeated_solves_give_what_a_fresh_solver_gives(solver: str) -> None:
     rng = np.random.default_rng(21)
     levels, hard = _box_problem(rng)

@@ -11,7 +11,7 @@ import pytest
 import qpucm.hierarchy.qp_daqp as qp_daqp
 from qpucm.errors import InvalidArgumentError
 from qpucm.hierarchy.hierarchical_qp import HierarchicalQP
-from qpucm.hierarchy.hqp import SOLVERS, HardConstraints, HQPResult, Level
+from qpucm.hierarchy.hqp import SOLVERS, HardConstraints, HQPResult, Level, solver_names
 
 INF = np.inf
 
@@ -21,6 +21,7 @@ TOLERANCE = {  # absolute, on x, for the closed-form problems (unit-sized answer
     "osqp": 1e-8,
     "daqp": 1e-8,
     "quadprog": 1e-8,
+    **{s: 1e-8 for s in solver_names() if s not in SOLVERS},  # qpsolvers:NAME
 }
 
 
@@ -127,7 +128,7 @@ GOLDEN = _golden()
 
 
 @pytest.mark.parametrize("case", sorted(GOLDEN))
-@pytest.mark.parametrize("solver", SOLVERS)
+@pytest.mark.parametrize("solver", solver_names())
 def test_closed_form_answers(solver: str, case: str) -> None:
     levels, hard, expected = GOLDEN[case]
     x = _ok(HierarchicalQP(solver).solve(levels, hard))
@@ -141,7 +142,7 @@ def _violation(level: Level, x: np.ndarray) -> np.ndarray:
     return np.clip(v, lower, upper) - v
 
 
-@pytest.mark.parametrize("solver", SOLVERS)
+@pytest.mark.parametrize("solver", solver_names())
 def test_a_lower_level_cannot_undo_a_met_row_nor_worsen_a_violated_one(solver: str) -> None:
     """Level 2 (undamped) violates x0 + x1 <= 0 and x1 >= 0 under x0 = 1 (least violation at
     x1 = -1/2) and meets x2 <= 1; level 3 asks for x1 = 5 and x2 = 3: neither may move."""
@@ -156,7 +157,7 @@ def test_a_lower_level_cannot_undo_a_met_row_nor_worsen_a_violated_one(solver: s
     np.testing.assert_allclose(_violation(levels[1], x), [-0.5, 0.5, 0.0], atol=TOLERANCE[solver])
 
 
-@pytest.mark.parametrize("solver", SOLVERS)
+@pytest.mark.parametrize("solver", solver_names())
 def test_below_a_damped_level_a_violation_may_shrink_but_not_grow(solver: str) -> None:
     """Level 2 (damped, cut in DAQP's path) leaves x0 + x1 <= 0 violated by mu^2 / (1 + mu^2)
     under x0 = 1; level 3 may reduce the violation (x1 = -5: the row is met), not increase it
@@ -248,7 +249,7 @@ def test_the_direct_daqp_path_gives_the_full_paths_answer_with_inequality_rows()
     assert handed_over <= 8, handed_over
 
 
-@pytest.mark.parametrize("solver", SOLVERS)
+@pytest.mark.parametrize("solver", solver_names())
 def test_a_level_whose_inequality_rows_change_in_number_gets_a_workspace_of_its_size(solver: str) -> None:
     """One solver, the same level indices with 1, 3, 0, 2 and 3 inequality rows (then 0, 2, 1, 1, 2)
     in turn: each answer is a fresh solver's."""

@@ -1,7 +1,8 @@
 """Backend strings such as ``"projection:paper"`` or ``"hqp:daqp"``: parsed into :func:`~qpucm.simulate` options.
 
 One entry is ``projection``, ``projection:PROJECTOR`` (``exact`` by default, or ``paper``), ``hqp`` or
-``hqp:SOLVER`` (the HQP's default solver, or one of :data:`~qpucm.hierarchy.SOLVERS`). Used by
+``hqp:SOLVER`` (the HQP's default solver, one of :data:`~qpucm.hierarchy.SOLVERS`, or ``qpsolvers:NAME`` for a
+solver qpsolvers finds installed, as in ``hqp:qpsolvers:clarabel``). Used by
 ``qpucm compare --backends`` and by sweep specs.
 """
 
@@ -9,8 +10,9 @@ from __future__ import annotations
 
 from typing import Any
 
-from .errors import InvalidArgumentError
-from .hierarchy import PROJECTORS, SOLVERS
+from .errors import InvalidArgumentError, UnknownNameError
+from .hierarchy import PROJECTORS
+from .hierarchy.hqp import check_solver
 
 __all__ = ["backend_label", "parse_backend", "parse_backends"]
 
@@ -28,8 +30,11 @@ def parse_backend(item: str, argument: str = "--backends") -> dict[str, Any]:
             raise InvalidArgumentError(argument, "projection:PROJECTOR with one of " + ", ".join(PROJECTORS), item)
         return {"backend": "projection", "projector": option or "exact"}
     if backend == "hqp":
-        if option and option not in SOLVERS:
-            raise InvalidArgumentError(argument, "hqp:SOLVER with one of " + ", ".join(SOLVERS), item)
+        if option:
+            try:
+                check_solver(option)
+            except UnknownNameError as e:
+                raise InvalidArgumentError(argument, "hqp:SOLVER with one of " + ", ".join(e.valid), item) from None
         return {"backend": "hqp", "solver": option or None}
     raise InvalidArgumentError(argument, _EXPECTED, item)
 

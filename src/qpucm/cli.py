@@ -1,4 +1,4 @@
-"""Command line: ``qpucm list | run | compare | view | tables | sweep | serve-sim | drive``.
+"""Command line: ``qpucm list | solvers | run | compare | view | tables | sweep | serve-sim | drive``.
 
 Exit codes: 0 success, 2 bad usage or bad input, 1 a run that failed (did not reach
 the end of its path, or raised; for a sweep: a case raised), 130 an interrupted sweep.
@@ -30,8 +30,10 @@ from tqdm import tqdm
 from . import __version__, scenarios
 from ._validate import non_negative
 from .backend_options import parse_backends
-from .errors import InvalidArgumentError, QpucmError
-from .hierarchy import BACKENDS, PROJECTORS, SOLVERS, Projector
+from .errors import InvalidArgumentError, QpucmError, UnknownNameError
+from .hierarchy import BACKENDS, PROJECTORS, Projector
+from .hierarchy.hqp import QPSOLVERS_PREFIX, SOLVER_TEXT, check_solver, solver_names
+from .hierarchy.qpsolvers_level import describe as describe_qpsolvers
 from .metrics import for_mode
 from .replay import run_record
 from .robots import ROBOTS
@@ -162,12 +164,29 @@ def _secret(path: pathlib.Path | None) -> bytes | None:
     return env.encode() if env else None
 
 
+def _solver(text: str) -> str:
+    """``--solver``: one of :func:`~qpucm.hierarchy.hqp.solver_names` (argparse's message for a bad one)."""
+    try:
+        return check_solver(text)
+    except UnknownNameError as e:
+        raise argparse.ArgumentTypeError(f"invalid choice: '{text}' (choose from {', '.join(e.valid)})") from None
+
+
+def _solvers(args: argparse.Namespace) -> int:
+    """``qpucm solvers``: every solver name of the hqp backend installed here, and what it is."""
+    for name in solver_names():
+        text = SOLVER_TEXT.get(name) or describe_qpsolvers(name.removeprefix(QPSOLVERS_PREFIX))
+        print(f"{name:24s} {text}")
+    return 0
+
+
 def _parser() -> _Parser:
     p = _Parser(prog="qpucm", description="Constrained motion (RCM/UCM) of surgical tools.")
     p.add_argument("--version", action="version", version=f"qpucm {__version__}")
     p.add_argument("--debug", action="store_true", help="show the traceback of an error")
     sub = p.add_subparsers(dest="command", required=True)
     sub.add_parser("list", help="list the built-in scenarios")
+    sub.add_parser("solvers", help="list the QP solvers of the hqp backend installed here")
 
     run = sub.add_parser("run", help="simulate a scenario, print its metrics beside the paper's, write files")
     run.add_argument(
@@ -177,7 +196,9 @@ def _parser() -> _Parser:
         help=f"a built-in scenario name or a scenario file (.toml); default {scenarios.DEFAULT}",
     )
     run.add_argument("--backend", choices=BACKENDS, help="hierarchy backend (default projection)")
-    run.add_argument("--solver", choices=SOLVERS, help="QP solver of the hqp backend (default daqp-hierarchical)")
+    run.add_argument(
+        "--solver", type=_solver, help="QP solver of the hqp backend (default daqp-hierarchical; see 'qpucm solvers')"
+    )
     run.add_argument("--robot", choices=("none", *ROBOTS), help="robot model (default none: the twist is the command)")
     run.add_argument("--projector", choices=PROJECTORS, help="projector of the projection backend (default exact)")
     run.add_argument("--out", default="out", type=pathlib.Path, help="output folder (default ./out)")
@@ -210,7 +231,7 @@ def _parser() -> _Parser:
     drive.add_argument("--host", default="127.0.0.1", help="the server (default 127.0.0.1)")
     drive.add_argument("--port", type=int, default=5555, help="its port (default 5555)")
     drive.add_argument("--backend", choices=BACKENDS, help="hierarchy backend (default projection)")
-    drive.add_argument("--solver", choices=SOLVERS, help="QP solver of the hqp backend")
+    drive.add_argument("--solver", type=_solver, help="QP solver of the hqp backend (see 'qpucm solvers')")
     drive.add_argument("--robot", choices=("none", *ROBOTS), help="robot model (must match the server's)")
     drive.add_argument("--projector", choices=PROJECTORS, help="projector of the projection backend")
     drive.add_argument("--out", default="out/drive", type=pathlib.Path, help="output folder (default out/drive)")
@@ -651,6 +672,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         "sweep": _sweep,
         "serve-sim": _serve_sim,
         "drive": _drive,
+        "solvers": _solvers,
     }
     try:
         if args.command == "list":

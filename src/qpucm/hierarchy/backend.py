@@ -225,7 +225,7 @@ def make_backend(backend: str, solver: str | None, projector: str) -> HierarchyB
     """The backend ``backend`` ("projection" or "hqp"), validated with its options.
 
     ``solver`` is None for "projection"; for "hqp" one of
-    :data:`~qpucm.hierarchy.hqp.SOLVERS` (default "daqp-hierarchical").
+    :func:`~qpucm.hierarchy.hqp.solver_names` (default "daqp-hierarchical").
     ``projector`` is "exact" or "paper" for "projection", "exact" for "hqp".
     """
     choice("backend", backend, BACKENDS)
@@ -235,4 +235,4 @@ def make_backend(backend: str, solver: str | None, projector: str) -> HierarchyB
         return ProjectionBackend(choice("projector", projector, ("exact", "paper")))  # type: ignore[arg-type]
     if projector != "exact":
         raise InvalidArgumentError("projector", "'exact' with the hqp backend (strict priorities)", projector)
-    return HQPBackend(choice("solver", solver or SOLVERS[0], SOLVERS))
+    return HQPBackend(solver or SOLVERS[0])  # HierarchicalQP checks the name

@@ -9,8 +9,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
-from .._validate import choice
-from .hqp import SOLVERS, HardConstraints, HQPProblem, HQPResult, Level, SolverPath, _checked
+from .hqp import HardConstraints, HQPProblem, HQPResult, Level, SolverPath, _checked, check_solver
 from .qp_cascade import Cascade
 from .qp_daqp import DaqpHierarchical
 
@@ -25,19 +24,20 @@ class HierarchicalQP:
     damped level above others is where the two part (see the module docstring).
 
     Args:
-        solver: one of :data:`SOLVERS`. ``"daqp-hierarchical"`` uses DAQP's native
-            hierarchical mode (one workspace reused across calls); the others solve a
-            cascade of one QP per level with that solver, warm-started from the
-            previous call's solution of the same level.
+        solver: one of :data:`SOLVERS`, or ``"qpsolvers:NAME"`` for a solver qpsolvers finds
+            installed (:func:`~qpucm.hierarchy.hqp.solver_names`). ``"daqp-hierarchical"``
+            uses DAQP's native hierarchical mode (one workspace reused across calls); the
+            others solve a cascade of one QP per level with that solver, the native ones
+            warm-started from the previous call's solution of the same level.
 
     Raises:
-        UnknownNameError: ``solver`` is not in :data:`SOLVERS`.
+        UnknownNameError: ``solver`` is not one of :func:`~qpucm.hierarchy.hqp.solver_names`.
         InvalidArgumentError: the solver's package is not installed (the message says
             what to ``pip install``).
     """
 
     def __init__(self, solver: str = "daqp-hierarchical") -> None:
-        self.solver = choice("solver", solver, SOLVERS)
+        self.solver = check_solver(solver)
         self._path = _make_solver_path(self.solver)
 
     def solve(self, levels: Sequence[Level], hard: HardConstraints | None = None) -> HQPResult:

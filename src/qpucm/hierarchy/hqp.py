@@ -42,8 +42,9 @@ command continuous in the weight but lets the levels below change ``J x`` slight
 
 Two solver paths implement this definition (see :data:`SOLVERS`): DAQP's native
 hierarchical mode (:mod:`.qp_daqp`) and a cascade of one QP per level
-(:mod:`.qp_cascade`). Neither raises for numerical trouble nor returns NaN: a
-failing level gives the last solved level's ``x`` and a status saying why.
+(:mod:`.qp_cascade`), by a native solver or by any solver qpsolvers knows
+(``qpsolvers:NAME``). Neither raises for numerical trouble nor returns NaN: a failing
+level gives the last solved level's ``x`` and a status saying why.
 """
 
 from __future__ import annotations
@@ -61,7 +62,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from .._jit import kernel
 from .._validate import finite_float
-from ..errors import InvalidArgumentError
+from ..errors import InvalidArgumentError, UnknownNameError
 from ..tasks.task import Array
 from .linalg import jacobi_svd, matmul
 
@@ -71,7 +72,20 @@ QPStatus = Literal["ok", "infeasible", "failed"]
 ExplicitBounds = tuple[Array, Array, Array, Array, Array]
 
 SOLVERS: tuple[str, ...] = ("daqp-hierarchical", "proxqp", "osqp", "daqp", "quadprog")
-"""The solver names :class:`HierarchicalQP` accepts (the first is the default)."""
+"""The native solver names :class:`HierarchicalQP` accepts (the first is the default); it also
+accepts ``qpsolvers:NAME`` for every solver qpsolvers finds installed (:func:`solver_names`)."""
+
+SOLVER_TEXT: dict[str, str] = {
+    "daqp-hierarchical": "DAQP's native hierarchical mode, every level in one solve (the default)",
+    "proxqp": "cascade of one QP per level, ProxQP (proxsuite) through its own API",
+    "osqp": "cascade of one QP per level, OSQP through its own API",
+    "daqp": "cascade of one QP per level, DAQP through its own API",
+    "quadprog": "cascade of one QP per level, quadprog through its own API",
+}
+"""What each of :data:`SOLVERS` is, in one line (``qpucm solvers``)."""
+
+QPSOLVERS_PREFIX = "qpsolvers:"
+"""``qpsolvers:NAME``: the cascade with each level solved by qpsolvers' solver ``NAME``."""
 
 FEASIBILITY_TOL = 1e-6
 """A solver's point violating a hard constraint by more than this (scaled) is a failure."""
@@ -341,6 +355,33 @@ class SolverPath(Protocol):
     name: str
 
     def solve(self, problem: HQPProblem) -> HQPResult: ...
+
+
+@cache
+def qpsolvers_names() -> tuple[str, ...]:
+    """``qpsolvers:NAME`` for every NAME in ``qpsolvers.available_solvers``, sorted (importing
+    qpsolvers imports every solver it finds: about 0.5 s, so only when asked); none without qpsolvers."""
+    try:
+        import qpsolvers
+    except ImportError:
+        return ()
+    return tuple(QPSOLVERS_PREFIX + name for name in sorted(qpsolvers.available_solvers))
+
+
+def solver_names() -> tuple[str, ...]:
+    """Every solver name :class:`HierarchicalQP` accepts here: :data:`SOLVERS`, then :func:`qpsolvers_names`."""
+    return SOLVERS + qpsolvers_names()
+
+
+def check_solver(name: object, argument: str = "solver") -> str:
+    """``name`` if it is a solver name :class:`HierarchicalQP` accepts.
+
+    Raises:
+        UnknownNameError: it is not, listing :func:`solver_names` (the installed ``qpsolvers:NAME``).
+    """
+    if isinstance(name, str) and (name in SOLVERS or name.startswith(QPSOLVERS_PREFIX) and name in qpsolvers_names()):
+        return name
+    raise UnknownNameError(argument, name, list(solver_names()))
 
 
 def require(module: str, package: str, solver: str) -> ModuleType:

@@ -1,4 +1,5 @@
-"""The cascade of QPs: one QP per level, solved by ProxQP, OSQP, DAQP or quadprog (:mod:`.level_solvers`).
+"""The cascade of QPs: one QP per level, solved by ProxQP, OSQP, DAQP or quadprog (:mod:`.level_solvers`),
+or by any solver qpsolvers knows (``qpsolvers:NAME``, :mod:`.qpsolvers_level`).
 
 Level ``k`` (see :mod:`.hqp`) in the direct form, divided by ``w^2``, over ``[x; s]``
 (``s``: one slack per inequality row of the level, unbounded; none without such rows)::
@@ -49,6 +50,7 @@ from numpy.typing import NDArray
 
 from .._jit import kernel
 from .hqp import (
+    QPSOLVERS_PREFIX,
     RANK_TOL,
     Array,
     HQPProblem,
@@ -64,6 +66,7 @@ from .hqp import (
 )
 from .level_solvers import LEVEL_SOLVERS, LevelSolver, Outcome
 from .linalg import matmul
+from .qpsolvers_level import QpsolversLevel
 
 __all__ = ["ACTIVE_TOL", "Cascade", "LevelQP", "LevelSolver", "Outcome", "Scaled"]
 
@@ -269,7 +272,7 @@ class Cascade:
 
     def __init__(self, solver: str) -> None:
         self.name = solver
-        self._solve_qp = LEVEL_SOLVERS[solver]()
+        self._solve_qp = level_solver(solver)
 
     def solve(self, problem: HQPProblem) -> HQPResult:
         """Levels in order, in ``y = x / S``; on failure, the last solved level's ``x`` and why."""
@@ -335,6 +338,14 @@ class Cascade:
             return f"exit {out.code}{first}"
         why = infeasibility(problem, S * out.x[: S.shape[0]])
         return f"exit {out.code} but {why}" if why else ""
+
+
+def level_solver(solver: str) -> LevelSolver:
+    """The level solver named ``solver``: one of :data:`~.level_solvers.LEVEL_SOLVERS`, or
+    ``qpsolvers:NAME`` (:class:`~.qpsolvers_level.QpsolversLevel`)."""
+    if solver.startswith(QPSOLVERS_PREFIX):
+        return QpsolversLevel(solver.removeprefix(QPSOLVERS_PREFIX))
+    return LEVEL_SOLVERS[solver]()
 
 
 def _status(out: Outcome) -> QPStatus:
