@@ -212,7 +212,7 @@ def test_why_a_run_did_not_reach_the_end_of_its_path(short_runs: dict[str, qpucm
     assert not rcm.completed and rcm.robot is not None
     why = why_not_done(rcm)
     assert why.startswith("time limit 8 s reached at ") and "mm of the path (" in why and "\n" not in why
-    stopped = _with(rcm, {"status": "stalled", "stop_reason": "no path progress for 5 s"})
+    stopped = _with(rcm, {"outcome": "stalled", "stop_reason": "no path progress for 5 s"})
     assert why_not_done(stopped) == "stalled: no path progress for 5 s"  # the run's own reason first
     tr = rcm.trajectory
     still = np.where(tr.t > 6.0, tr.progress[np.searchsorted(tr.t, 6.0)], tr.progress)
@@ -243,4 +243,4 @@ def test_a_stalled_run_exits_3_and_says_why(tmp_path: pathlib.Path, capsys: pyte
     assert main(args) == 3
     err = capsys.readouterr().err
     assert "did not reach the end of its path: stalled: no progress for 0.5 s (outside, the tip " in err, err
-    assert json.loads((tmp_path / "metrics.json").read_text())["status"] == "stalled"
+    assert json.loads((tmp_path / "metrics.json").read_text())["outcome"] == "stalled"

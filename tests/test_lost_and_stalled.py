@@ -82,7 +82,7 @@ class GlitchingCamera(qpucm.PoseSensor):
 def test_a_camera_glitch_is_ridden_out_and_counted() -> None:
     sc = qpucm.scenarios.load("paper-rcm-helix")
     r = qpucm.simulate(sc, backend="hqp", sensor=GlitchingCamera(rate=1e3))
-    assert r.completed and r.metrics["status"] == "completed"
+    assert r.completed and r.metrics["outcome"] == "completed"
     assert r.metrics["fault_steps"] == 20  # 0.2 s at 100 Hz
     faults = r.trajectory.status == "fault"
     np.testing.assert_array_equal(r.trajectory.twist[faults], 0.0)
@@ -92,7 +92,7 @@ def test_a_lost_state_that_persists_ends_the_run_as_a_fault() -> None:
     sc = qpucm.scenarios.load("paper-rcm-helix", stall_time=1.0)
     r = qpucm.simulate(sc, backend="hqp", sensor=GlitchingCamera(rate=1e3, start=6.0, end=1e9))
     assert not r.completed
-    assert r.metrics["status"] == "fault"
+    assert r.metrics["outcome"] == "fault"
     assert r.metrics["stop_reason"].startswith("no progress for 1 s"), r.metrics["stop_reason"]
     assert r.trajectory.t[-1] == pytest.approx(7.0, abs=0.1)  # the last progress before 6 s, then 1 s
 
@@ -110,7 +110,7 @@ def test_a_tool_entering_across_the_incision_stalls(backend: str) -> None:
     sc = qpucm.scenarios.load("paper-rcm-helix")
     r = qpucm.simulate(sc.replace(start=_across(sc)), backend=backend)  # type: ignore[arg-type]
     assert not r.completed
-    assert r.metrics["status"] == "stalled"
+    assert r.metrics["outcome"] == "stalled"
     assert r.metrics["stop_reason"].startswith("no progress for 5 s (inside, at 0 of"), r.metrics
     assert r.trajectory.status[-1] == "stalled" and not np.any(r.trajectory.twist[-1])
     assert r.trajectory.t[-1] == pytest.approx(sc.stall_time, abs=2 * sc.dt)
@@ -133,7 +133,7 @@ def test_slow_progress_is_not_a_stall() -> None:
     sc = qpucm.scenarios.load("paper-rcm-helix", gamma=0.3, v_tis=2 * PROGRESS_STEP, stall_time=1.0)
     r = qpucm.simulate(sc.replace(duration=30.0), backend="hqp")
     assert np.count_nonzero(r.trajectory.phase == "inside") > 500
-    assert r.metrics["status"] == "time limit" and r.metrics["stop_reason"] == ""
+    assert r.metrics["outcome"] == "time limit" and r.metrics["stop_reason"] == ""
 
 
 @pytest.mark.parametrize(

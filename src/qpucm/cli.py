@@ -325,7 +325,7 @@ def why_not_done(r: Result) -> str:
     (a stall of the path progress, a joint at its limit, the UCM wall, failed steps)."""
     m, sc, tr = r.metrics, r.scenario, r.trajectory
     if m.get("stop_reason"):
-        return f"{m.get('status', 'stopped')}: {m['stop_reason']}"
+        return f"{m.get('outcome', 'stopped')}: {m['stop_reason']}"
     if len(tr) == 0:
         return "no step was run"
     t, s, length = float(tr.t[-1]), float(tr.progress[-1]), sc.path.length
@@ -369,10 +369,10 @@ def _causes(r: Result) -> list[str]:
 
 def _exit_code(results: Sequence[Result]) -> int:
     """0 if every run reached the end of its path; 3 if the controller stopped one (stalled, or its
-    state lost: ``metrics["status"]`` "stalled" or "fault"); else 1."""
+    state lost: ``metrics["outcome"]`` "stalled" or "fault"); else 1."""
     if all(r.completed for r in results):
         return 0
-    return 3 if any(r.metrics.get("status") in ("stalled", "fault") for r in results) else 1
+    return 3 if any(r.metrics.get("outcome") in ("stalled", "fault") for r in results) else 1
 
 
 def _explain(results: dict[str, Result]) -> None:

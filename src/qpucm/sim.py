@@ -140,17 +140,17 @@ def trajectory_row(
     )
 
 
-def run_status(traj: Trajectory, completed: bool, notes: Sequence[str] = ()) -> dict[str, Any]:
-    """How a run ended, as metrics: ``status`` "completed", "stalled" (the controller stopped it: no
+def run_outcome(traj: Trajectory, completed: bool, notes: Sequence[str] = ()) -> dict[str, Any]:
+    """How a run ended, as metrics: ``outcome`` "completed", "stalled" (the controller stopped it: no
     progress for the scenario's ``stall_time``), "fault" (stalled on a lost state) or "time limit";
     ``stop_reason``, why the controller stopped it ("" otherwise); ``fault_steps``, the steps with a
     lost state. ``notes``: the last step's notes."""
     faults = int(np.count_nonzero(traj.status == "fault"))
     stalled = next((n for n in notes if n.startswith("stalled: ")), "") if len(traj) else ""
     if completed or not stalled:
-        return {"status": "completed" if completed else "time limit", "stop_reason": "", "fault_steps": faults}
+        return {"outcome": "completed" if completed else "time limit", "stop_reason": "", "fault_steps": faults}
     reason = stalled.removeprefix("stalled: ")
-    return {"status": "fault" if "; lost: " in reason else "stalled", "stop_reason": reason, "fault_steps": faults}
+    return {"outcome": "fault" if "; lost: " in reason else "stalled", "stop_reason": reason, "fault_steps": faults}
 
 
 def simulate(
@@ -208,6 +208,6 @@ def simulate(
     cols = list(zip(*rows, strict=True))
     traj = Trajectory(*(np.array(c) for c in cols))
     metrics = compute_metrics(traj, completed, ctrl.robot)
-    metrics.update(run_status(traj, completed, cmd.notes))
+    metrics.update(run_outcome(traj, completed, cmd.notes))
     solver = ctrl.backend.solver
     return Result(scenario, backend, projector, solver, ctrl.robot, traj, metrics, completed, dict(notes))

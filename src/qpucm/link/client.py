@@ -30,7 +30,7 @@ from ..metrics import compute_metrics
 from ..robots import Robot
 from ..scenario import Scenario
 from ..sensor import PoseSensor, errors_at
-from ..sim import Result, Trajectory, run_status, trajectory_row
+from ..sim import Result, Trajectory, run_outcome, trajectory_row
 from . import protocol as P
 
 __all__ = ["LinkClient", "LinkError", "drive"]
@@ -321,6 +321,6 @@ class _Recorder:
             raise LinkError("disconnected", "no state received")
         traj = Trajectory(*(np.array(c) for c in zip(*self.rows, strict=True)))
         metrics = compute_metrics(traj, completed, ctrl.robot)
-        metrics.update(run_status(traj, completed, self.last_notes))
+        metrics.update(run_outcome(traj, completed, self.last_notes))
         solver = ctrl.backend.solver
         return Result(ctrl.scenario, backend, projector, solver, ctrl.robot, traj, metrics, completed, dict(self.notes))
