@@ -16,12 +16,19 @@ from numpy.typing import ArrayLike, NDArray
 from ._jit import kernel
 from .errors import InvalidArgumentError
 
+#: Most vertices a path may have (a budget on memory and on the tracker's work).
+MAX_POINTS = 10**6
+#: Largest coordinate of a path vertex [m]: a surgical path stays within 1 km of its frame's origin.
+MAX_COORDINATE = 1e3
+# the metric prefix "milli" of a unit, for the hint of a value that reads as one (1.5 m/s: meant mm/s?)
+_MILLI = {"m/s": "mm/s", "m": "mm", "s": "ms"}
+
 
 def finite_float(name: str, value: object) -> float:
     """Return ``value`` as a finite float."""
     try:
         x = float(value)  # type: ignore[arg-type]
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):  # OverflowError: an int of hundreds of digits
         raise InvalidArgumentError(name, "a finite real number", value) from None
     if not math.isfinite(x):
         raise InvalidArgumentError(name, "a finite real number", value)
@@ -52,6 +59,35 @@ def negative(name: str, value: object) -> float:
     return x
 
 
+def within(name: str, value: float, low: float | None, high: float | None, unit: str, what: str) -> float:
+    """Return ``value`` (a float, already checked finite and signed) if ``low <= value <= high``.
+
+    Otherwise the error states the range in ``unit`` and, when the value reads as one in the
+    milli-unit (1.5 m/s meant as mm/s) or in degrees (a value in rad), says so.
+    """
+    if (low is None or value >= low) and (high is None or value <= high):
+        return value
+    if low is not None and high is not None:
+        bounds = f"in [{low:g}, {high:g}] {unit}"
+    else:
+        bounds = f">= {low:g} {unit}" if low is not None else f"<= {high:g} {unit}"
+    hint = ""
+    milli = _MILLI.get(unit)
+    fits = [(low is None or x >= low) and (high is None or x <= high) for x in (value * 1e-3, math.radians(value))]
+    if milli is not None and fits[0]:
+        hint = f" (is {value:g} in {milli}? that is {value * 1e-3:g} {unit})"
+    elif unit.startswith("rad") and fits[1]:
+        deg = unit.replace("rad", "deg")
+        hint = f" (is {value:g} in {deg}? that is {math.radians(value):.4g} {unit})"
+    raise InvalidArgumentError(name, f"{what} {bounds}{hint}", value)
+
+
+def power_text(n: int) -> str:
+    """``10^6`` for a power of ten, else the number."""
+    k = round(math.log10(n)) if n > 0 else 0
+    return f"10^{k}" if 10**k == n else str(n)
+
+
 def vector(name: str, value: ArrayLike, size: int) -> NDArray[np.float64]:
     """Return ``value`` as a finite float array of shape ``(size,)`` (a copy)."""
     if type(value) is np.ndarray and value.dtype == np.float64 and value.shape == (size,) and all_finite(value):
@@ -74,12 +110,18 @@ def all_finite(a: NDArray[np.float64]) -> bool:
 
 def points(name: str, value: ArrayLike, min_distinct: int = 2) -> NDArray[np.float64]:
     """Return ``value`` as a finite ``(N, 3)`` array with >= ``min_distinct`` distinct points."""
+    if isinstance(value, np.ndarray | list | tuple) and len(value) > MAX_POINTS:
+        raise InvalidArgumentError(name, f"at most {power_text(MAX_POINTS)} points", f"{len(value)} points")
     try:
         a = np.array(value, dtype=float)
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):
         raise InvalidArgumentError(name, "a finite (N, 3) array of points", value) from None
     if a.ndim != 2 or a.shape[1] != 3 or not np.all(np.isfinite(a)):
         raise InvalidArgumentError(name, "a finite (N, 3) array of points", value)
+    if len(a) > MAX_POINTS:
+        raise InvalidArgumentError(name, f"at most {power_text(MAX_POINTS)} points", f"{len(a)} points")
+    if a.size and np.abs(a).max() > MAX_COORDINATE:
+        raise InvalidArgumentError(name, f"points within {MAX_COORDINATE:g} m of the origin", value)
     if len(np.unique(a.round(12), axis=0)) < min_distinct:
         raise InvalidArgumentError(name, f"at least {min_distinct} distinct points", value)
     return a

@@ -3,19 +3,77 @@
 from __future__ import annotations
 
 import dataclasses
+import math
+from collections.abc import Collection, Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 import pinocchio as pin
 
-from ._validate import choice, finite_float, negative, pose, positive
+from ._validate import choice, finite_float, negative, pose, positive, power_text, within
 from .errors import InvalidArgumentError
 from .geometry.tool import Tool
 from .paths import Path
 from .phases import Mode
 from .stack import PAPER_STACK, Stack
 from .tasks.ucm_weight import UCMWeight, WeightKind
+
+#: Most control steps (``duration / dt``) a run may take.
+MAX_STEPS = 10**7
+
+#: Plausible ranges of the numeric Scenario fields, SI: ``field -> (low, high, unit, what)``
+#: (None: no bound beyond the sign). They are finite ceilings well above what a surgical tool
+#: does, so that a value in the wrong unit (``v_tis = 1.5`` meant as mm/s) or a runaway number
+#: (1e308) is refused before any work. ``duration`` is bounded by :data:`MAX_STEPS` periods.
+LIMITS: dict[str, tuple[float | None, float | None, str, str]] = {
+    "lam": (None, 1e3, "1/s", "an alignment gain"),
+    "gamma": (None, 1e3, "1/s", "an approach gain"),
+    "beta": (-1e3, None, "1/s", "a return gain"),
+    "v_tis": (None, 0.1, "m/s", "a tissue speed"),
+    "d_min": (None, 0.05, "m", "a UCM radius"),
+    "d_max": (None, 0.05, "m", "a UCM radius"),
+    "d_cri": (None, 0.05, "m", "a UCM radius"),
+    "ucm_damping": (None, 1e3, "(dimensionless)", "a damping"),
+    "dt": (1e-5, 1.0, "s", "a control period"),
+    "duration": (None, None, "s", "a time limit"),
+    "approach_tolerance": (None, 0.01, "m", "a distance"),
+    "angle_tolerance": (None, math.pi, "rad", "an angle"),
+    "max_linear_speed": (None, 1.0, "m/s", "a speed bound"),
+    "max_angular_speed": (None, 10.0, "rad/s", "an angular speed bound"),
+    "path_window": (None, 0.1, "m", "a distance"),
+}
+
+
+def check_field(name: str, value: object) -> float:
+    """``value`` as a float in the range of the numeric Scenario field ``name`` (sign, then :data:`LIMITS`)."""
+    x = negative(name, value) if name == "beta" else positive(name, value)
+    low, high, unit, what = LIMITS[name]
+    return within(name, x, low, high, unit, what)
+
+
+def check_relations(values: Mapping[str, float], changed: Collection[str] = ()) -> None:
+    """``d_min < d_max <= d_cri`` and ``duration / dt <= MAX_STEPS`` (SI values by field).
+
+    Of a pair that fails, the error names the field in ``changed`` if only one of them is (the
+    value just set, not the one kept), else the second of the pair.
+    """
+    for lo, hi, strict in (("d_min", "d_max", True), ("d_max", "d_cri", False)):
+        if values[hi] > values[lo] or (not strict and values[hi] == values[lo]):
+            continue
+        if lo in changed and hi not in changed:
+            op = "<" if strict else "<="
+            raise InvalidArgumentError(lo, f"a distance {op} {hi} = {values[hi]:g} m", values[lo])
+        op = ">" if strict else ">="
+        raise InvalidArgumentError(hi, f"a distance {op} {lo} = {values[lo]:g} m", values[hi])
+    dt, duration = values["dt"], values["duration"]
+    if duration / dt > MAX_STEPS:
+        steps = power_text(MAX_STEPS)
+        if "dt" in changed and "duration" not in changed:
+            expected = f"a control period >= duration / {steps} = {duration / MAX_STEPS:g} s ({steps} steps at most)"
+            raise InvalidArgumentError("dt", expected, dt)
+        expected = f"a time limit <= {steps} * dt = {MAX_STEPS * dt:g} s ({steps} steps at most)"
+        raise InvalidArgumentError("duration", expected, duration)
 
 
 @dataclass(frozen=True)
@@ -36,6 +94,9 @@ class PaperFigures:
 @dataclass(frozen=True, kw_only=True)
 class Scenario:
     """Everything a run needs. SI units; poses are ``pinocchio.SE3`` in the world.
+
+    Numbers are checked against their sign and :data:`LIMITS` (e.g. ``dt`` in [1e-5, 1] s,
+    ``v_tis <= 0.1`` m/s), then ``d_min < d_max <= d_cri`` and at most :data:`MAX_STEPS` steps.
 
     Attributes:
         tool: the tool (in R_e).
@@ -102,21 +163,23 @@ class Scenario:
         choice("mode", self.mode, ("rcm", "ucm"))
         if not isinstance(self.stack, Stack):
             raise InvalidArgumentError("stack", "a qpucm.Stack", self.stack)
-        for name in ("lam", "gamma", "v_tis", "ucm_damping", "dt", "duration", "approach_tolerance"):
-            object.__setattr__(self, name, positive(name, getattr(self, name)))
-        for name in ("angle_tolerance", "max_linear_speed", "max_angular_speed", "path_window"):
-            object.__setattr__(self, name, positive(name, getattr(self, name)))
-        object.__setattr__(self, "beta", negative("beta", self.beta))
-        UCMWeight(self.d_min, self.d_max, self.ucm_weight)  # validates d_min < d_max and the kind
-        if positive("d_cri", self.d_cri) < self.d_max:
-            raise InvalidArgumentError("d_cri", f"a distance >= d_max = {self.d_max}", self.d_cri)
+        for name in LIMITS:
+            object.__setattr__(self, name, check_field(name, getattr(self, name)))
+        check_relations({name: getattr(self, name) for name in LIMITS})
+        UCMWeight(self.d_min, self.d_max, self.ucm_weight)  # validates the kind
 
     def replace(self, **overrides: Any) -> Scenario:
-        """A copy with some fields changed; an unknown field name is an error naming it."""
+        """A copy with some fields changed; an unknown field name is an error naming it.
+
+        A changed value that conflicts with a kept one (``d_min`` >= the kept ``d_max``) is the
+        one the error names.
+        """
         names = {f.name for f in dataclasses.fields(self)}
         for key in overrides:
             if key not in names:
                 raise InvalidArgumentError(key, "a Scenario field: " + ", ".join(sorted(names)), overrides[key])
+        numbers = {name: check_field(name, v) for name, v in overrides.items() if name in LIMITS}
+        check_relations({name: numbers.get(name, getattr(self, name)) for name in LIMITS}, numbers)
         return dataclasses.replace(self, **overrides)
 
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .._validate import MAX_POINTS, power_text
 from ..errors import InvalidArgumentError
 from .path import Path
 
@@ -15,10 +16,13 @@ def concat(*paths: Path, join: bool = True) -> Path:
 
     Where a path does not start at the previous one's end, a straight travel segment joins
     them if ``join``; otherwise InvalidArgumentError is raised. Vertex tangents are kept only
-    if every path has them.
+    if every path has them. At most 10^6 vertices in all.
     """
     if not paths or not all(isinstance(p, Path) for p in paths):
         raise InvalidArgumentError("paths", "one or more qpucm.paths.Path", paths)
+    total = sum(len(p.points) for p in paths)
+    if total > MAX_POINTS:
+        raise InvalidArgumentError("paths", f"paths of at most {power_text(MAX_POINTS)} vertices in all", total)
     keep_tangents = all(p.vertex_tangents is not None for p in paths)
     pts, tans = [], []
     for i, p in enumerate(paths):

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from typing import NamedTuple
 
 import numpy as np
@@ -9,12 +10,23 @@ import pinocchio as pin
 from numpy.typing import ArrayLike, NDArray
 
 from .._jit import kernel
-from .._validate import finite_float, pose, positive, vector
+from .._validate import MAX_POINTS, finite_float, pose, positive, power_text, vector
 from .._validate import points as _points
 from ..errors import InvalidArgumentError
 
 _DUPLICATE_TOL = 1e-12  # [m] consecutive vertices closer than this are merged
 _END_TOL = 1e-9  # [m] progress this close to the length counts as the end
+
+
+def check_vertices(name: str, value: object, length: float, ds: float, what: str) -> float:
+    """``length / ds`` (chords of a path ``length`` [m] long, at most ``ds`` [m] each) if that makes at
+    most :data:`~qpucm._validate.MAX_POINTS` vertices; else an error naming the argument ``name``."""
+    chords = length / ds if math.isfinite(length) else math.inf
+    if not chords <= MAX_POINTS - 1:
+        most = power_text(MAX_POINTS)
+        expected = f"{what} of at most {most} vertices: a length <= {(MAX_POINTS - 1) * ds:g} m at ds = {ds:g} m"
+        raise InvalidArgumentError(name, f"{expected} (this one: {length:.3g} m)", value)
+    return chords
 
 
 def _readonly(a: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -28,7 +40,8 @@ class Path:
     Consecutive duplicate vertices are removed. Between vertices the path is the straight
     chord, so ``tangent(s)`` is the direction of the chord that holds ``s``. ``tangents``
     (optional, one per vertex) are analytic unit tangents kept as ``vertex_tangents`` for
-    callers that want them; the chords define the geometry.
+    callers that want them; the chords define the geometry. At most 10^6 vertices, each
+    within 1 km of the origin.
     """
 
     def __init__(self, points: ArrayLike, tangents: ArrayLike | None = None) -> None:
@@ -109,6 +122,7 @@ class Path:
     def resampled(self, ds: float) -> Path:
         """The same polyline with extra vertices on each chord, at most ``ds`` [m] apart."""
         ds = positive("ds", ds)
+        check_vertices("ds", ds, self.length + len(self._lens) * ds, ds, "a resampled path")
         n = np.maximum(np.ceil(self._lens / ds).astype(int), 1)
         seg = np.repeat(np.arange(len(n)), n)
         frac = (np.arange(n.sum()) - np.repeat(np.cumsum(n) - n, n)) / np.repeat(n, n)

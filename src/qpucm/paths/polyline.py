@@ -8,7 +8,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from .._validate import non_negative, positive
-from .path import Path
+from .path import Path, check_vertices
 
 
 def _fillet(
@@ -36,6 +36,7 @@ class Polyline(Path):
     With ``corner_radius`` [m] > 0 each interior corner is replaced by a circular fillet tangent
     to both adjacent segments, sampled every ``ds`` [m] or less; the radius is reduced where
     needed so that a fillet uses at most half of each adjacent segment. U-turns stay sharp.
+    At most 10^6 vertices.
     """
 
     def __init__(self, points: ArrayLike, corner_radius: float = 0.0, ds: float = 5e-5) -> None:
@@ -43,6 +44,9 @@ class Polyline(Path):
         self.corner_radius = non_negative("corner_radius", corner_radius)
         ds = positive("ds", ds)
         if self.corner_radius > 0.0 and len(pts) > 2:
+            # a fillet's arc is shorter than the two cuts it replaces: the path's length bounds them all
+            length = Path(pts).length + 2 * len(pts) * ds
+            check_vertices("corner_radius", self.corner_radius, length, ds, "a polyline with rounded corners")
             parts = [pts[:1]]
             parts += [_fillet(pts[i - 1], pts[i], pts[i + 1], self.corner_radius, ds) for i in range(1, len(pts) - 1)]
             parts.append(pts[-1:])

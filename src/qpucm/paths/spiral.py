@@ -4,8 +4,8 @@ from __future__ import annotations
 
 from numpy.typing import ArrayLike
 
-from .._validate import choice, finite_float, non_negative, positive, vector
-from .helix import AXIS_FRAMES, helix_points
+from .._validate import choice, finite_float, positive, vector
+from .helix import AXIS_FRAMES, check_radius, check_turns, helix_points
 from .path import Path
 
 
@@ -15,7 +15,8 @@ class Spiral(Path):
     Its centre is ``start``; the radius grows linearly with the angle from ``radius_start`` to
     ``radius`` [m] over ``turns`` turns, so with ``radius_start=0`` it starts exactly at
     ``start``. The angle starts at ``phase`` [rad] and grows about +axis, with the same radial
-    frame as :class:`Helix`. Consecutive vertices are at most ``ds`` [m] apart.
+    frame as :class:`Helix`. Consecutive vertices are at most ``ds`` [m] apart; the bounds are
+    those of :class:`Helix`.
     """
 
     def __init__(
@@ -28,9 +29,9 @@ class Spiral(Path):
         phase: float = 0.0,
         ds: float = 5e-5,
     ) -> None:
-        self.radius = positive("radius", radius)
-        self.radius_start = non_negative("radius_start", radius_start)
-        self.turns = positive("turns", turns)
+        self.radius = check_radius("radius", radius, zero=False)
+        self.radius_start = check_radius("radius_start", radius_start)
+        self.turns = check_turns(turns)
         self.axis = choice("axis", axis, tuple(AXIS_FRAMES))
         self.phase = finite_float("phase", phase)
         pts, tan = helix_points(

@@ -8,9 +8,9 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .._validate import choice, positive, vector
+from .._validate import MAX_COORDINATE, choice, positive, vector, within
 from ..errors import InvalidArgumentError
-from .path import Path
+from .path import Path, check_vertices
 
 if TYPE_CHECKING:
     from matplotlib.font_manager import FontProperties
@@ -18,6 +18,8 @@ if TYPE_CHECKING:
 _AXES = {"x": (1.0, 0.0, 0.0), "y": (0.0, 1.0, 0.0), "z": (0.0, 0.0, 1.0)}
 _NAMES = ("x", "y", "z", "-x", "-y", "-z")
 _SIZE = 1e4  # TextPath size [font units]: large, so that curves are flattened finely
+#: Most characters of a word.
+MAX_CHARACTERS = 100
 
 
 def _direction(name: str, value: str | ArrayLike) -> NDArray[np.float64]:
@@ -40,7 +42,16 @@ def _font(font: FontProperties | str | None) -> FontProperties:
     if isinstance(font, FontProperties):
         return font
     if isinstance(font, str):
-        return FontProperties(fname=font) if os.path.isfile(font) else FontProperties(family=font)
+        if not os.path.isfile(font):
+            return FontProperties(family=font)
+        from matplotlib.ft2font import FT2Font
+
+        try:
+            FT2Font(font)  # FreeType's RuntimeError for a file that is not a font, here rather than mid-layout
+        except (RuntimeError, OSError) as e:
+            expected = f"a font file FreeType can read (TrueType, OpenType): {e}"
+            raise InvalidArgumentError("font", expected, font) from None
+        return FontProperties(fname=font)
     raise InvalidArgumentError("font", "None, a font family or file name, or a FontProperties", font)
 
 
@@ -53,7 +64,9 @@ def outlines(word: str, height: float, font: FontProperties | str | None = None)
 
     if not isinstance(word, str) or not word.strip():
         raise InvalidArgumentError("word", "a non-empty string", word)
-    height = positive("height", height)
+    if len(word) > MAX_CHARACTERS:
+        raise InvalidArgumentError("word", f"a string of at most {MAX_CHARACTERS} characters", word)
+    height = within("height", positive("height", height), None, MAX_COORDINATE, "m", "a height")
     prop = _font(font)
     polys = [np.asarray(p, dtype=float) for p in TextPath((0, 0), word, size=_SIZE, prop=prop).to_polygons()]
     polys = [p for p in polys if len(p) >= 3]
@@ -82,7 +95,7 @@ def text(
     stroke; consecutive strokes are joined by straight travel segments, in reading order.
     Vertices are at most ``ds`` [m] apart. ``font``: None (matplotlib's default, DejaVu Sans),
     a family name, a font file, or a ``FontProperties``. ``normal`` and ``up`` are axis names
-    ("x", "-y", ...) or vectors, and must be perpendicular.
+    ("x", "-y", ...) or vectors, and must be perpendicular. At most 100 characters, 10^6 vertices.
     """
     o = vector("start", start, 3)
     n = _direction("normal", normal)
@@ -92,4 +105,6 @@ def text(
     ds = positive("ds", ds)
     xy = np.vstack(outlines(word, height, font))
     right = np.cross(u, n)
-    return Path(o + np.outer(xy[:, 0], right) + np.outer(xy[:, 1], u)).resampled(ds)
+    path = Path(o + np.outer(xy[:, 0], right) + np.outer(xy[:, 1], u))
+    check_vertices("height", height, path.length + len(path.points) * ds, ds, "a text")
+    return path.resampled(ds)
