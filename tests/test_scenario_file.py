@@ -101,6 +101,56 @@ BAD = [
     ("stack-not-levels", MINIMAL + '[stack]\ninside = "rcm"\n', "stack.inside", ["an array of levels"]),
     ("stack-bad-level", MINIMAL + "[stack]\ninside = [[1]]\n", "stack.inside[0]", ["a task name or an array"]),
     ("stack-twice", MINIMAL + '[stack]\ninside = ["rcm", "rcm"]\n', "stack.inside", ["each task in one level only"]),
+    # what escaped as another exception (OverflowError, RecursionError, MemoryError, UnicodeDecodeError, FreeType's)
+    ("int-400-digits", edit("length_mm = 100", "length_mm = " + "9" * 400), "tool.length_mm", ["range of a float"]),
+    ("int-5000-digits", edit("pitch_mm = 3.0", "pitch_mm = " + "9" * 5000), "file", ["at most 4300 digits"]),
+    ("helix-radius-1e308", edit("radius_end_mm = 2.0", "radius_end_mm = 1e308"), "path[1].radius_end_mm", ["1000 m"]),
+    ("helix-1e9-turns", edit("turns = 4", "turns = 1e9"), "path[1].turns", ["a number of turns <= 10000"]),
+    ("helix-vertices", edit("turns = 4", "turns = 1e4"), "path[1].turns", ["at most 10^6 vertices", "50 m"]),
+    (
+        "spiral-turns",
+        MINIMAL + '[[path]]\nkind = "spiral"\nradius_mm = 2\nturns = 1e5\n',
+        "path[2].turns",
+        ["<= 10000"],
+    ),
+    ("nested-arrays", MINIMAL + "x = " + "[" * 2000 + "]" * 2000 + "\n", "line 22", ["nested at most 32 deep"]),
+    ("nested-tables", MINIMAL + "x = " + "{a=" * 2000 + "1" + "}" * 2000 + "\n", "line 22", ["nested at most 32"]),
+    ("csv-latin-1", MINIMAL + CSV_SEGMENT.format(csv="latin1.csv"), "path[2].file", ["a UTF-8 CSV file", "latin1.csv"]),
+    (
+        "font-not-a-font",
+        MINIMAL + '[[path]]\nkind = "text"\nword = "ab"\nheight_mm = 2\nfont = "{font}"\n',
+        "path[2].font",
+        ["a font file FreeType can read"],
+    ),
+    (
+        "text-too-long",
+        MINIMAL + '[[path]]\nkind = "text"\nword = "' + "a" * 101 + '"\nheight_mm = 2\n',
+        "path[2].word",
+        [],
+    ),
+    # plausibility and budgets, with the unit and the likely mistake
+    ("dt-tiny", edit("beta = -3.0", "beta = -3.0\ndt = 1e-12"), "gains.dt", ["a control period in [1e-05, 1] s"]),
+    ("dt-in-ms", edit("beta = -3.0", "beta = -3.0\ndt = 10"), "gains.dt", ["is 10 in ms? that is 0.01 s"]),
+    ("steps", edit("beta = -3.0", "beta = -3.0\ndt = 1e-5"), "gains.dt", ["duration / 10^7 = 1.2e-05 s"]),
+    ("v_tis-in-mm/s", edit("v_tis_mm_s = 2.0", "v_tis = 1.5"), "gains.v_tis", ["<= 0.1 m/s", "write v_tis_mm_s = 1.5"]),
+    ("v_tis_mm_s", edit("v_tis_mm_s = 2.0", "v_tis_mm_s = 1500"), "gains.v_tis_mm_s", ["a tissue speed <= 100 mm/s"]),
+    ("lam-1e308", edit("beta = -3.0", "beta = -3.0\nlam = 1e308"), "gains.lam", ["an alignment gain <= 1000 1/s"]),
+    ("speed-1e308", MINIMAL + "max_linear_speed = 1e308\n", "ucm.max_linear_speed", ["a key of [ucm]"]),
+    (
+        "speed-bound-1e308",
+        edit("beta = -3.0", "beta = -3.0\nmax_angular_speed_deg_s = 1e308"),
+        "gains.max_angular_speed_deg_s",
+        ["<= 572.958 deg/s"],
+    ),
+    ("angle-in-deg", edit("beta = -3.0", "beta = -3.0\nangle_tolerance = 5"), "gains.angle_tolerance", ["_deg = 5"]),
+    ("d_min-in-m", edit("d_min_mm = 1.0", "d_min = 1.0"), "ucm.d_min", ["<= 0.05 m", "write d_min_mm = 1"]),
+    (
+        "radius-in-m",
+        edit('kind = "straight"\nlength_mm = 100', 'kind = "curved"\nradius_mm = 0.025\narc_length_mm = 40'),
+        "tool.radius_mm",
+        [">= 1 mm", "is 0.025 in m? that is 25 mm"],
+    ),
+    ("length-in-m", edit("length_mm = 100", "length_mm = 0.1"), "tool.length_mm", ["that is 100 mm"]),
 ]
 
 CSV_FILES = {
@@ -184,8 +234,10 @@ def test_csv_relative_to_the_file(tmp_path: pathlib.Path) -> None:
 def test_bad_files(tmp_path: pathlib.Path, case: str, text: str, field: str, fragments: list[str]) -> None:
     for csv_name, content in CSV_FILES.items():
         (tmp_path / csv_name).write_text(content)
+    (tmp_path / "latin1.csv").write_bytes("x_mm,y_mm,z_mm\n0,13,0\n1,13,0,café\n".encode("latin-1"))
+    (tmp_path / "font.ttf").write_text("not a font")
     file = tmp_path / "bad.toml"
-    file.write_text(text)
+    file.write_text(text.replace("{font}", str(tmp_path / "font.ttf")))
     with pytest.raises(ScenarioFileError) as info:
         load_file(file)
     err = info.value

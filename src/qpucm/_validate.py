@@ -68,9 +68,10 @@ def within(name: str, value: float, low: float | None, high: float | None, unit:
     if (low is None or value >= low) and (high is None or value <= high):
         return value
     if low is not None and high is not None:
-        bounds = f"in [{low:g}, {high:g}] {unit}"
+        bounds = f"in [{low:g}, {high:g}]"
     else:
-        bounds = f">= {low:g} {unit}" if low is not None else f"<= {high:g} {unit}"
+        bounds = f">= {low:g}" if low is not None else f"<= {high:g}"
+    bounds += f" {unit}" if unit else ""
     hint = ""
     milli = _MILLI.get(unit)
     fits = [(low is None or x >= low) and (high is None or x <= high) for x in (value * 1e-3, math.radians(value))]

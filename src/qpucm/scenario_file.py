@@ -69,12 +69,13 @@ import numpy as np
 import pinocchio as pin
 
 from . import scenarios
+from ._validate import MAX_POINTS, power_text
 from .errors import InvalidArgumentError
 from .geometry import CurvedTool, SplineTool, StraightTool, Tool
 from .hierarchy import BACKENDS, PROJECTORS, SOLVERS
 from .paths import Helix, Line, Path, Polyline, Spiral, concat, text
 from .robots import ROBOTS
-from .scenario import Scenario, aligned_start
+from .scenario import LIMITS, Scenario, aligned_start, check_field, check_relations
 from .stack import PHASE_KEYS, Stack
 from .tasks.registry import BUILTIN_TASKS
 
@@ -117,6 +118,16 @@ _PATH_KEYS = {
     "csv": ("file", "corner_radius_mm"),
 }
 _CSV_COLUMNS = ("x_mm", "y_mm", "z_mm")
+_UNIT = {"_mm": "mm", "_mm_s": "mm/s", "_deg": "deg", "_deg_s": "deg/s"}
+#: Deepest nesting of arrays and inline tables in a TOML file (the parser recurses on each level).
+MAX_NESTING = 32
+#: Smallest tool dimension [mm]: a smaller one is most likely a value in metres.
+MIN_TOOL_MM = 1.0
+# strings and comments, whose brackets do not nest (a multi-line one keeps its newlines)
+_NOT_NESTING = re.compile(r'"""(?:\\.|[^\\])*?"""|\'\'\'.*?\'\'\'|"(?:\\.|[^"\\\n])*"|\'[^\'\n]*\'|#[^\n]*', re.S)
+# what a computation on a file's values may raise beyond InvalidArgumentError (a number too large,
+# a structure too deep or too big): reported as the table it came from
+_RUNAWAY = (ArithmeticError, MemoryError, RecursionError)
 
 
 def _show(value: object) -> str:
@@ -188,6 +199,8 @@ class _Table:
     def number(self, key: str, default: Any = _MISSING, sign: str = "") -> float:
         """A finite number; ``sign`` ">0", ">=0" or "<0" checks it (in the file's unit)."""
         v = self.get(key, default)
+        if isinstance(v, int) and not isinstance(v, bool) and not _is_number(v):
+            raise self.fail(key, "a number within the range of a float (|x| < 1.8e308)")
         if not _is_number(v):
             raise self.fail(key, "a number")
         if (sign == ">0" and v <= 0) or (sign == ">=0" and v < 0) or (sign == "<0" and v >= 0):
@@ -217,6 +230,9 @@ class _Table:
             yield
         except ScenarioFileError:
             raise
+        except _RUNAWAY as e:
+            expected = f"values small enough to compute with ({type(e).__name__}: {e})"
+            raise ScenarioFileError(self.file, self.field, expected, self.data) from None
         except InvalidArgumentError as e:
             for key in (e.argument, *(e.argument + suffix for suffix in _SCALE)):
                 if key in self.data:
@@ -227,18 +243,28 @@ class _Table:
 
 
 def _is_number(x: object) -> bool:
-    """A finite int or float, not a bool (TOML's ``true`` is no number)."""
-    return isinstance(x, int | float) and not isinstance(x, bool) and math.isfinite(x)
+    """A finite int or float, not a bool (TOML's ``true`` is no number), nor an int beyond float."""
+    if not isinstance(x, int | float) or isinstance(x, bool):
+        return False
+    try:
+        return math.isfinite(x)
+    except OverflowError:  # an int of hundreds of digits
+        return False
 
 
 def _tool(t: _Table) -> Tool:
     kind = t.choice("kind", tuple(_TOOL_KEYS))
     t.check(("kind", *_TOOL_KEYS[kind]), f"a key of a {kind} [tool]")
+    for key in _TOOL_KEYS[kind][:2] if kind != "spline" else ():
+        mm = t.number(key, sign=">0")
+        if mm < MIN_TOOL_MM:
+            hint = f" (is {mm:g} in m? that is {mm * 1e3:g} mm)" if mm * 1e3 >= MIN_TOOL_MM else ""
+            raise t.fail(key, f"a tool dimension >= {MIN_TOOL_MM:g} mm{hint}")
     with t.blame():
         if kind == "straight":
-            return StraightTool(t.number("length_mm", sign=">0") * MM)
+            return StraightTool(t.number("length_mm") * MM)
         if kind == "curved":
-            return CurvedTool(t.number("radius_mm", sign=">0") * MM, t.number("arc_length_mm", sign=">0") * MM)
+            return CurvedTool(t.number("radius_mm") * MM, t.number("arc_length_mm") * MM)
         return SplineTool(t.points("points_mm"))
 
 
@@ -252,8 +278,17 @@ def _csv_points(t: _Table, folder: FilePath) -> np.ndarray:
     file = folder / name
     if not file.is_file():
         raise t.fail("file", f"an existing CSV file (looked for {file})")
-    with file.open(newline="", encoding="utf-8-sig") as f:
-        rows = list(csv.reader(f))
+    rows: list[list[str]] = []
+    try:
+        with file.open(newline="", encoding="utf-8-sig") as f:
+            for row in csv.reader(f):
+                rows.append(row)
+                if len(rows) > MAX_POINTS + 1:
+                    raise t.fail("file", f"at most {power_text(MAX_POINTS)} points in {name}")
+    except UnicodeDecodeError as e:
+        raise t.fail("file", f"a UTF-8 CSV file ({name}: {e.reason} at byte {e.start}; save it as UTF-8)") from None
+    except (OSError, csv.Error) as e:
+        raise t.fail("file", f"a readable CSV file ({name}: {e})") from None
     header = [c.strip() for c in rows[0]] if rows else []
     if not set(_CSV_COLUMNS) <= set(header):
         expected = f"a header row naming {', '.join(_CSV_COLUMNS)} in {name}"
@@ -315,7 +350,10 @@ def _path(file: str, data: object, folder: FilePath) -> Path:
     for i, d in enumerate(data):
         parts.append(_segment(_Table(file, f"path[{i}]", d), end, folder))
         end = parts[-1].end
-    return concat(*parts)
+    try:
+        return concat(*parts)
+    except InvalidArgumentError as e:
+        raise ScenarioFileError(file, "path", e.expected, f"{len(data)} segments") from None
 
 
 def _gains(file: str, doc: dict[str, Any]) -> tuple[dict[str, tuple[float, str]], str | None]:
@@ -335,8 +373,34 @@ def _gains(file: str, doc: dict[str, Any]) -> tuple[dict[str, tuple[float, str]]
             if name in given:
                 raise t.fail(key, f"{name} given once (also as {given[name][1]})")
             value = t.number(key, sign="<0" if name == "beta" else ">0")
-            given[name] = (value * _SCALE[unit], t.at(key))
+            given[name] = (_plausible(t, key, name, unit, value), t.at(key))
     return given, weight
+
+
+def _plausible(t: _Table, key: str, name: str, unit: str, value: float) -> float:
+    """``value`` (as written, with the key's ``unit`` suffix) in SI, if it is in the field's
+    :data:`~qpucm.scenario.LIMITS`; else an error in the key's unit, with a hint at the suffix
+    whose unit the value reads as (``v_tis = 1.5``: ``v_tis_mm_s = 1.5``)."""
+    try:
+        return check_field(name, value * _SCALE[unit])
+    except InvalidArgumentError as e:
+        if not unit:
+            alternative = _NUMERIC[name]
+            if alternative:
+                try:
+                    check_field(name, value * _SCALE[alternative])
+                except InvalidArgumentError:
+                    raise t.fail(key, e.expected) from None
+                si = e.expected.split(" (is ")[0]
+                raise t.fail(key, f"{si} (in {_UNIT[alternative]}? write {name}{alternative} = {value:g})") from None
+            raise t.fail(key, e.expected) from None
+        low, high, si_unit, what = LIMITS[name]
+        scale = _SCALE[unit]
+        if low is not None and high is not None:
+            bounds = f"in [{low / scale:g}, {high / scale:g}]"
+        else:
+            bounds = f">= {low / scale:g}" if low is not None else f"<= {high / scale:g}"  # type: ignore[operator]
+        raise t.fail(key, f"{what} {bounds} {_UNIT[unit]}") from None
 
 
 def _check_radii(file: str, values: dict[str, float], given: dict[str, tuple[float, str]]) -> None:
@@ -422,6 +486,11 @@ def _scenario(file: str, doc: dict[str, Any], folder: FilePath) -> tuple[Scenari
     defaults = base or Scenario(tool=tool, incision=incision, path=path, start=start)
     values = {f: given[f][0] if f in given else getattr(defaults, f) for f in _NUMERIC}
     _check_radii(file, values, given)
+    try:
+        check_relations(values, given)
+    except InvalidArgumentError as e:
+        field = given[e.argument][1] if e.argument in given else e.argument
+        raise ScenarioFileError(file, field, e.expected, e.value) from None
     stem = defaults.name if file.startswith("<") else FilePath(file).stem
     fields: dict[str, Any] = {
         "tool": tool,
@@ -458,15 +527,29 @@ def _run(t: _Table) -> RunOptions:
 
 
 def parse_toml(source_text: str, source: str = "<string>") -> dict[str, Any]:
-    """TOML text as a dict; a syntax error is a :class:`ScenarioFileError` naming the line."""
+    """TOML text as a dict; a syntax error is a :class:`ScenarioFileError` naming the line, and so
+    are arrays or inline tables nested more than :data:`MAX_NESTING` deep."""
+    depth, lines = 0, 1
+    for m in re.finditer(r"[\[\]{}\n]", _NOT_NESTING.sub(lambda s: "\n" * s[0].count("\n"), source_text)):
+        c = m[0]
+        lines += c == "\n"
+        depth += 1 if c in "[{" else -1 if c in "]}" else 0
+        if depth > MAX_NESTING:
+            line = source_text.splitlines()[lines - 1]
+            expected = f"valid TOML with arrays and inline tables nested at most {MAX_NESTING} deep"
+            raise ScenarioFileError(source, f"line {lines}", expected, line)
     try:
         return tomllib.loads(source_text)
+    except RecursionError:  # nested deeper than the scan above saw
+        raise ScenarioFileError(source, "file", "valid TOML nested less deep", "a RecursionError") from None
     except tomllib.TOMLDecodeError as e:
         m = re.search(r"^(.*) \(at line (\d+), column (\d+)\)$", str(e))
         if m is None:
             raise ScenarioFileError(source, "end of file", "valid TOML", str(e)) from None
         line = source_text.splitlines()[int(m[2]) - 1] if source_text.splitlines() else ""
         raise ScenarioFileError(source, f"line {m[2]}", f"valid TOML ({m[1]} at column {m[3]})", line) from None
+    except ValueError as e:  # an integer of more than 4300 digits
+        raise ScenarioFileError(source, "file", "valid TOML with numbers of at most 4300 digits", str(e)) from None
 
 
 def read_text(path: str | os.PathLike[str]) -> str:
@@ -482,7 +565,10 @@ def loads_with_run(source_text: str, source: str = "<string>") -> tuple[Scenario
     """Parse a TOML scenario; relative CSV files are found next to ``source`` (else the cwd)."""
     doc = parse_toml(source_text, source)
     folder = FilePath(source).parent if not source.startswith("<") else FilePath.cwd()
-    return _scenario(source, doc, folder)
+    try:
+        return _scenario(source, doc, folder)
+    except _RUNAWAY as e:  # a table's blame() names the table; this is the last net
+        raise ScenarioFileError(source, "file", "values small enough to compute with", type(e).__name__) from None
 
 
 def loads(source_text: str, source: str = "<string>") -> Scenario:

@@ -19,7 +19,7 @@ MAX_TURNS = 1e4
 
 def check_turns(turns: object) -> float:
     """``turns`` as a float in (0, :data:`MAX_TURNS`]."""
-    return within("turns", positive("turns", turns), None, MAX_TURNS, "turns", "a number of turns")
+    return within("turns", positive("turns", turns), None, MAX_TURNS, "", "a number of turns")
 
 
 def check_radius(name: str, value: object, zero: bool = True) -> float:
