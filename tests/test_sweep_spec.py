@@ -110,7 +110,29 @@ BAD = [
     ("grid-dup", BASE + "[grid]\nlam = [1.0, 1]\n", "grid.lam: expected distinct values", []),
     ("grid-range", BASE + "[grid]\nlam = [1.0, -1.0]\n", "grid.lam: expected a finite number > 0", ["case lam=-1"]),
     ("grid-mode", BASE + '[grid]\nmode = ["rcm", "bilateral"]\n', "grid.mode: expected one of", ["bilateral"]),
-    ("grid-radii", BASE + "[grid]\nd_max = [0.002]\n", "d_cri: expected a distance >= d_max", ["case d_max=0.002"]),
+    (
+        "grid-radii",
+        BASE + "[grid]\nd_max = [0.002]\n",
+        "grid.d_max: expected a distance <= d_cri",
+        ["case d_max=0.002"],
+    ),
+    (
+        "grid-radii-both",
+        BASE + "[grid]\nd_max = [0.002]\nd_cri = [0.003, 0.0015]\n",
+        "grid.d_cri: expected a distance >= d_max = 0.002 m",
+        ["case d_max=0.002, d_cri=0.0015"],
+    ),
+    # plausibility (item 6) at spec load, before any case runs: dt = [1e-12] hung the sweep
+    (
+        "grid-dt",
+        BASE + "[grid]\nlam = [1.0, 2.0]\ndt = [0.01, 1e-12]\n",
+        "grid.dt: expected a control period",
+        ["in [1e-05, 1] s (in the case lam=1, dt=1e-12)"],
+    ),
+    ("grid-v_tis", BASE + "[grid]\nv_tis = [1.5]\n", "grid.v_tis: expected a tissue speed <= 0.1 m/s", ["mm/s"]),
+    ("grid-steps", BASE + "[grid]\ndt = [1e-5]\nduration = [1000.0]\n", "grid.duration: expected a time limit", []),
+    ("random-dt", BASE + "[random]\nn = 2\ndt = { low = 1e-12, high = 0.01 }\n", "random.dt.low: expected a range", []),
+    ("random-lam", BASE + "[random]\nn = 2\nlam = { low = 1, high = 1e308 }\n", "random.lam.high", ["<= 1000 1/s"]),
     (
         "random-n",
         BASE + "[random]\nn = 0\nbeta = { low = -8.0, high = -2.0 }\n",
@@ -187,3 +209,64 @@ def test_the_readme_spec_is_valid() -> None:
     block = readme.split("## Sweeps", 1)[1].split("```toml\n", 1)[1].split("```", 1)[0]
     spec = loads_spec(block)
     assert len(expand(spec)) == 2 * 5 * 3 * 200
+
+
+def _values(n: int, start: float, step: float) -> str:
+    return "[" + ", ".join(f"{start + i * step:.9g}" for i in range(n)) + "]"
+
+
+def test_a_grid_of_10_7_cases_is_refused_within_a_second_before_anything_is_expanded() -> None:
+    """It used 3.5 GB and died with an empty MemoryError."""
+    import time
+    import tracemalloc
+
+    text = BASE + f"[grid]\nlam = {_values(10_000, 0.1, 1e-4)}\nv_tis = {_values(1_000, 1e-3, 1e-6)}\n"
+    tracemalloc.start()
+    t0 = time.perf_counter()
+    with pytest.raises(ScenarioFileError) as info:
+        loads_spec(text)
+    seconds = time.perf_counter() - t0
+    peak = tracemalloc.get_traced_memory()[1]
+    tracemalloc.stop()
+    assert str(info.value) == (
+        "<string>: grid: expected at most 10^6 cases (qpucm sweep --max-cases N raises the limit), not "
+        "1 (backends) x 1 (robots) x 10000000 (grid) x 1 (random.n) x 1 (replicates) cases, got 10000000"
+    )
+    assert seconds < 1.0 and peak < 50e6, (seconds, peak)
+
+
+@pytest.mark.parametrize(
+    ("text", "field"),
+    [
+        (BASE + "[random]\nn = 1000000000000\nbeta = { low = -8.0, high = -2.0 }\n", "random.n"),
+        (BASE + "replicates = " + "9" * 400 + "\n", "replicates"),
+    ],
+)
+def test_huge_draws_or_replicates_are_refused_naming_the_key(text: str, field: str) -> None:
+    with pytest.raises(ScenarioFileError, match=rf"^<string>: {field}: expected at most 10\^6 cases"):
+        loads_spec(text)
+
+
+def test_max_cases_raises_or_lowers_the_limit() -> None:
+    text = BASE + "[grid]\nlam = [0.1, 1.0, 10.0]\n"
+    with pytest.raises(ScenarioFileError, match=r"grid: expected at most 2 cases"):
+        loads_spec(text, max_cases=2)
+    spec = loads_spec(text, max_cases=3)
+    assert spec.cases == 3 and len(expand(spec)) == 3
+    import dataclasses
+
+    from qpucm.errors import InvalidArgumentError
+
+    with pytest.raises(InvalidArgumentError, match=r"^--max-cases: expected at most 2 cases to expand"):
+        expand(dataclasses.replace(spec, max_cases=2))  # a spec built in code is counted too
+    with pytest.raises(InvalidArgumentError, match=r"^--max-cases: expected an integer >= 1"):
+        loads_spec(text, max_cases=0)
+
+
+def test_a_sweep_of_10_5_points_is_checked_in_seconds() -> None:
+    import time
+
+    text = BASE + f"[grid]\nlam = {_values(1_000, 0.1, 1e-3)}\nv_tis = {_values(100, 1e-3, 1e-5)}\nd_max = [0.0012]\n"
+    t0 = time.perf_counter()
+    spec = loads_spec(text)
+    assert spec.cases == 100_000 and time.perf_counter() - t0 < 3.0

@@ -18,15 +18,18 @@ import pathlib
 from dataclasses import dataclass
 from typing import Any
 
+from .._validate import choice, power_text
 from ..backend_options import parse_backend
 from ..errors import InvalidArgumentError
-from ..scenario import Scenario
+from ..scenario import LIMITS, Scenario, check_field, check_relations
 from ..scenario_file import ScenarioFileError, load_any
-from .spec import RandomBlock, SweepSpec
+from .spec import _STRINGS, RandomBlock, SweepSpec
 
 __all__ = ["Case", "case_key", "check_cases", "expand", "load_base", "parameter_points", "scenario_identity"]
 
 KEY_LENGTH = 16  # hex digits of the SHA-256 kept as a case's key (64 bits)
+# the fields that Scenario checks together (check_relations), the others are checked one by one
+_RELATED = ("d_min", "d_max", "d_cri", "dt", "duration")
 
 
 @dataclass(frozen=True)
@@ -105,7 +108,11 @@ def parameter_points(spec: SweepSpec) -> list[dict[str, Any]]:
 
 
 def expand(spec: SweepSpec) -> list[Case]:
-    """The cases of ``spec``, in the order backends, robots, parameter points, replicates."""
+    """The cases of ``spec``, in the order backends, robots, parameter points, replicates; at most
+    ``spec.max_cases`` (counted first)."""
+    if spec.cases > spec.max_cases:
+        expected = f"at most {power_text(spec.max_cases)} cases to expand (raise the spec's max_cases)"
+        raise InvalidArgumentError("--max-cases", expected, spec.cases)
     scenario = scenario_identity(spec.scenario)
     cases = []
     for backend, robot, params, r in itertools.product(
@@ -126,9 +133,22 @@ def _show_case(params: dict[str, Any]) -> str:
     return ", ".join(f"{k}={v:g}" if isinstance(v, float) else f"{k}={v}" for k, v in params.items())
 
 
+def _check_value(name: str, value: Any) -> None:
+    """A grid value as the Scenario checks its field on its own."""
+    if name in _STRINGS:
+        choice(name, value, ("rcm", "ucm") if name == "mode" else ("smooth", "paper"))
+    else:
+        check_field(name, value)
+
+
 def check_cases(spec: SweepSpec) -> None:
-    """Build the Scenario of every parameter point; the first invalid one is a ScenarioFileError
-    naming the field (``grid.lam``, ``random.beta``, or the Scenario field that it conflicts with) and the case."""
+    """Check every parameter point as its Scenario would; the first invalid one is a ScenarioFileError
+    naming the field (``grid.lam``, ``random.beta``, or the Scenario field that it conflicts with) and the case.
+
+    Each grid value is checked alone (its sign, range or choice) and the related fields
+    (``d_min < d_max <= d_cri``, ``duration / dt``) over their own product, so that a large sweep
+    is checked in a time of the order of its number of distinct values.
+    """
     base = load_base(spec)
     for name, r in (spec.random.ranges if spec.random else {}).items():
         for end in ("low", "high"):
@@ -137,10 +157,33 @@ def check_cases(spec: SweepSpec) -> None:
             except InvalidArgumentError as e:
                 expected = f"a range whose ends are valid values of {name}: {e.expected}"
                 raise ScenarioFileError(spec.source, f"random.{name}.{end}", expected, e.value) from None
-    for params in parameter_points(spec):
-        try:
-            base.replace(**params)
-        except InvalidArgumentError as e:
-            where = "grid." if e.argument in spec.grid else "random." if e.argument in params else ""
-            expected = f"{e.expected} (in the case {_show_case(params)})"
-            raise ScenarioFileError(spec.source, where + e.argument, expected, e.value) from None
+    draws = _draws(spec.random)
+    first = {name: values[0] for name, values in spec.grid.items()} | draws[0]
+
+    def fail(e: InvalidArgumentError, params: dict[str, Any]) -> ScenarioFileError:
+        where = "grid." if e.argument in spec.grid else "random." if e.argument in params else ""
+        case = {name: params.get(name, first[name]) for name in spec.parameters}
+        expected = f"{e.expected} (in the case {_show_case(case)})"
+        return ScenarioFileError(spec.source, where + e.argument, expected, e.value)
+
+    for name, values in spec.grid.items():
+        for v in values:
+            try:
+                _check_value(name, v)
+            except InvalidArgumentError as e:
+                raise fail(e, {name: v}) from None
+    # a draw lies between the ends of its range, checked above; the relations are checked per draw
+    grid = {name: spec.grid[name] for name in _RELATED if name in spec.grid}
+    drawn = list({tuple((k, d[k]) for k in _RELATED if k in d): None for d in draws})
+    if grid or drawn != [()]:
+        for values in itertools.product(*grid.values()):
+            for draw in drawn:
+                params = dict(zip(grid, values, strict=True)) | dict(draw)
+                try:
+                    check_relations({f: params.get(f, getattr(base, f)) for f in LIMITS}, params)
+                except InvalidArgumentError as e:
+                    raise fail(e, params) from None
+    try:  # the rest (a string choice Scenario checks itself), on the first case
+        base.replace(**first)
+    except InvalidArgumentError as e:
+        raise fail(e, first) from None

@@ -15,10 +15,13 @@
     beta = { low = -8.0, high = -2.0 }
     lam = { low = 0.1, high = 10.0, log = true }   # log-uniform
 
-The cases are the product backends x robots x grid points x random draws x replicates. Grid fields
+The cases are the product backends x robots x grid points x random draws x replicates, counted
+before anything is expanded: more than :data:`MAX_CASES` (10^6) is refused (``max_cases`` raises
+the limit; ``qpucm sweep --max-cases``). Grid fields
 are the numeric Scenario fields (SI, as in :class:`~qpucm.Scenario`) and ``mode``, ``ucm_weight``;
 random fields are the numeric ones. Every case's Scenario is built while loading, so a value
-out of its range fails here, naming the field and the case. Every error is a
+out of its range (:data:`qpucm.scenario.LIMITS`, e.g. ``dt`` in [1e-5, 1] s) fails here, naming
+the field and the case. Every error is a
 :class:`~qpucm.scenario_file.ScenarioFileError` (one line: ``<file>: <field>: expected ..., got ...``).
 """
 
@@ -27,16 +30,21 @@ from __future__ import annotations
 import math
 import os
 import pathlib
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 from typing import Any
 
 from .. import scenarios
+from .._validate import power_text
 from ..backend_options import backend_label, parse_backend
 from ..errors import InvalidArgumentError
 from ..robots import ROBOTS
 from ..scenario_file import _NUMERIC, ScenarioFileError, _is_number, _Table, parse_toml, read_text
 
-__all__ = ["GRID_FIELDS", "RANDOM_FIELDS", "RandomBlock", "Range", "SweepSpec", "load_spec", "loads_spec"]
+__all__ = ["GRID_FIELDS", "MAX_CASES", "RANDOM_FIELDS", "RandomBlock", "Range", "SweepSpec", "load_spec", "loads_spec"]
+
+#: Most cases a sweep may have unless told otherwise (``max_cases``, ``qpucm sweep --max-cases``).
+MAX_CASES = 10**6
 
 #: Scenario fields a sweep may vary at random (numbers, SI units).
 RANDOM_FIELDS: tuple[str, ...] = tuple(sorted(_NUMERIC))
@@ -82,6 +90,7 @@ class SweepSpec:
         random: the Monte Carlo block, or None.
         replicates: runs of each parameter point (they differ only by their seed).
         source: where the spec came from (for messages).
+        max_cases: the most cases :func:`~qpucm.sweep.expand` expands.
     """
 
     scenario: str
@@ -91,11 +100,36 @@ class SweepSpec:
     random: RandomBlock | None = None
     replicates: int = 1
     source: str = "<string>"
+    max_cases: int = MAX_CASES
 
     @property
     def parameters(self) -> tuple[str, ...]:
         """The swept Scenario fields: the grid's, then the random block's."""
         return (*self.grid, *(self.random.ranges if self.random else ()))
+
+    def factors(self) -> Iterator[tuple[str, int]]:
+        """``(spec key, count)`` of each factor of the number of cases."""
+        yield "backends", len(self.backends)
+        yield "robots", len(self.robots)
+        yield "grid", math.prod(len(v) for v in self.grid.values())
+        yield "random.n", self.random.n if self.random else 1
+        yield "replicates", self.replicates
+
+    @property
+    def cases(self) -> int:
+        """How many cases the spec has (counted, not expanded)."""
+        return math.prod(n for _, n in self.factors())
+
+    def check_size(self) -> None:
+        """A :class:`~qpucm.scenario_file.ScenarioFileError` if the spec has more than ``max_cases``
+        cases, naming its largest factor."""
+        if self.cases <= self.max_cases:
+            return
+        factors = list(self.factors())
+        largest = max(factors, key=lambda f: f[1])[0]
+        product = " x ".join(f"{n} ({key})" for key, n in factors)
+        limit = f"at most {power_text(self.max_cases)} cases (qpucm sweep --max-cases N raises the limit)"
+        raise ScenarioFileError(self.source, largest, f"{limit}, not {product} cases", self.cases)
 
 
 def _strings(t: _Table, key: str, default: tuple[str, ...]) -> list[str]:
@@ -173,11 +207,14 @@ def _random(file: str, data: object, grid: dict[str, tuple[Any, ...]]) -> Random
     return RandomBlock(n, seed, ranges)
 
 
-def loads_spec(text: str, source: str = "<string>") -> SweepSpec:
+def loads_spec(text: str, source: str = "<string>", max_cases: int = MAX_CASES) -> SweepSpec:
     """A :class:`SweepSpec` from TOML text; a relative scenario file is found next to ``source``.
 
-    Every case is expanded and its Scenario built, so an invalid value fails here.
+    The cases are counted (at most ``max_cases``), then every value is checked as its case's
+    Scenario would check it, so an invalid value fails here, before any case runs.
     """
+    if isinstance(max_cases, bool) or not isinstance(max_cases, int) or max_cases < 1:
+        raise InvalidArgumentError("--max-cases", "an integer >= 1", max_cases)
     doc = parse_toml(text, source)
     t = _Table(source, "", doc)
     t.check(_TOP, "a known key")
@@ -200,13 +237,14 @@ def loads_spec(text: str, source: str = "<string>") -> SweepSpec:
         raise t.fail("replicates", "an integer >= 1")
     grid = _grid(source, doc.get("grid", {}))
     random = _random(source, doc["random"], grid) if "random" in doc else None
-    spec = SweepSpec(scenario, tuple(backends), tuple(robots), grid, random, replicates, source)
+    spec = SweepSpec(scenario, tuple(backends), tuple(robots), grid, random, replicates, source, max_cases)
+    spec.check_size()
     from .cases import check_cases  # cases imports this module
 
     check_cases(spec)
     return spec
 
 
-def load_spec(path: str | os.PathLike[str]) -> SweepSpec:
+def load_spec(path: str | os.PathLike[str], max_cases: int = MAX_CASES) -> SweepSpec:
     """The :class:`SweepSpec` of a TOML file (see the module docstring)."""
-    return loads_spec(read_text(path), os.fspath(path))
+    return loads_spec(read_text(path), os.fspath(path), max_cases)
