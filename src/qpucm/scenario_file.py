@@ -530,8 +530,8 @@ def parse_toml(source_text: str, source: str = "<string>") -> dict[str, Any]:
     """TOML text as a dict; a syntax error is a :class:`ScenarioFileError` naming the line, and so
     are arrays or inline tables nested more than :data:`MAX_NESTING` deep."""
     depth, lines = 0, 1
-    for m in re.finditer(r"[\[\]{}\n]", _NOT_NESTING.sub(lambda s: "\n" * s[0].count("\n"), source_text)):
-        c = m[0]
+    for token in re.finditer(r"[\[\]{}\n]", _NOT_NESTING.sub(lambda s: "\n" * s[0].count("\n"), source_text)):
+        c = token[0]
         lines += c == "\n"
         depth += 1 if c in "[{" else -1 if c in "]}" else 0
         if depth > MAX_NESTING:
