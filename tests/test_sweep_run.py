@@ -18,7 +18,7 @@ import qpucm as q
 from qpucm.errors import InvalidArgumentError
 from qpucm.sweep import expand, loads_spec, run_sweep
 from qpucm.sweep.runner import dask_client
-from qpucm.sweep.store import write_atomic
+from qpucm.sweep.store import locked, write_atomic
 from qpucm.sweep.worker import run_case
 
 
@@ -71,10 +71,11 @@ def test_an_interrupted_sweep_resumes_and_ends_with_every_case_exactly_once(tmp_
     before = {p.name: p.stat().st_mtime_ns for p in (out / "cases").glob("*.json")}
     assert 3 <= len(before) < 8, "killed mid-sweep"
     assert not (out / "results.csv").exists()
-    # a half-written temp file, as a crash during a write leaves it, is ignored
+    # a half-written temp file, as a crash during a write leaves it, is ignored, then removed
     (out / "cases" / ".deadbeefdeadbeef.x1.tmp").write_text('{"key": "deadbe')
     rerun = qpucm("sweep", str(spec), "--out", str(out), "--workers", "2")
     assert rerun.returncode == 0, rerun.stderr
+    assert not list(out.rglob("*.tmp"))
     assert f"8 cases: {8 - len(before)} run now, {len(before)} already recorded (skipped), 0 failed" in rerun.stdout
     after = records(out)
     assert sorted(after) == sorted(c.key for c in expand(loads_spec(spec.read_text(), str(spec))))
@@ -169,3 +170,92 @@ def test_ctrl_c_stops_with_exit_code_130_and_every_finished_case_recorded(tmp_pa
     assert 2 <= done < 6 and "Traceback" not in stderr
     rerun = qpucm("sweep", str(spec), "--out", str(out), "--workers", "1")
     assert rerun.returncode == 0 and f"{6 - done} run now, {done} already recorded" in rerun.stdout
+
+
+def test_stale_temp_files_are_removed_on_resume_and_a_second_sweep_in_the_folder_is_refused(
+    tmp_path: pathlib.Path,
+) -> None:
+    spec = loads_spec(spec_text("[1.0]", duration=2.0))
+    (tmp_path / "cases").mkdir()
+    stale = [tmp_path / "cases" / ".0123456789abcdef.k2j4.tmp", tmp_path / ".results.x9.tmp", tmp_path / ".sweep.a.tmp"]
+    for path in stale:
+        path.write_text("half a record")
+    outcome = run_sweep(spec, tmp_path, workers=1, progress=False)
+    assert outcome.ran == 1 and not list(tmp_path.rglob("*.tmp"))
+    with locked(tmp_path), pytest.raises(InvalidArgumentError, match="^--out: expected a folder no other sweep"):
+        run_sweep(spec, tmp_path, workers=1, progress=False)
+    assert run_sweep(spec, tmp_path, workers=1, progress=False).skipped == 1  # the lock is released
+
+
+def test_cli_out_naming_a_file_and_max_cases_are_exit_code_2(tmp_path: pathlib.Path) -> None:
+    spec, file = tmp_path / "s.toml", tmp_path / "taken.txt"
+    spec.write_text(spec_text("[1.0, 2.0, 3.0]"))
+    file.write_text("not a folder")
+    out = qpucm("sweep", str(spec), "--out", str(file))
+    assert out.returncode == 2 and "Traceback" not in out.stderr
+    assert out.stderr.strip() == (
+        "qpucm: error: --out: expected a folder for the sweep's records (new or an earlier one), not a file, "
+        f"got '{file}'"
+    )
+    out = qpucm("sweep", str(spec), "--out", str(file / "sub"))
+    assert out.returncode == 2 and "--out: expected a folder that can be created" in out.stderr
+    out = qpucm("sweep", str(spec), "--out", str(tmp_path / "out"), "--max-cases", "2")
+    assert out.returncode == 2 and f"{spec}: grid: expected at most 2 cases" in out.stderr
+    assert not (tmp_path / "out").exists()  # refused before anything is written
+
+
+def _children(pid: int) -> list[int]:
+    """The processes whose parent is ``pid`` (Linux /proc)."""
+    found = []
+    for stat in pathlib.Path("/proc").glob("[0-9]*/stat"):
+        try:
+            fields = stat.read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        if int(fields[1]) == pid:
+            found.append(int(stat.parent.name))
+    return found
+
+
+def _alive(pid: int) -> bool:
+    try:
+        state = pathlib.Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except OSError:
+        return False
+    return state != "Z"
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="finds the workers in /proc")
+def test_the_pool_workers_exit_within_seconds_when_the_sweep_is_killed_with_sigkill(tmp_path: pathlib.Path) -> None:
+    """Orphaned workers stayed, 385 MB each, until their case ended; a case here lasts about a minute."""
+    spec, out = tmp_path / "spec.toml", tmp_path / "out"
+    spec.write_text(spec_text("[0.5, 1.0, 2.0, 4.0]", duration=60.0) + "dt = [1e-4]\n")
+    proc = subprocess.Popen(
+        [*COMMAND, "sweep", str(spec), "--out", str(out), "--workers", "2"],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        start_new_session=True,
+    )
+    workers: list[int] = []
+    try:
+        deadline = time.monotonic() + 60
+        while len(workers) < 2 and time.monotonic() < deadline:
+            workers = [
+                p for p in _children(proc.pid) if b"spawn_main" in pathlib.Path(f"/proc/{p}/cmdline").read_bytes()
+            ]
+            time.sleep(0.1)
+        assert len(workers) == 2, "the pool started"
+        time.sleep(4.0)  # the workers import qpucm and start their cases
+        assert not list((out / "cases").glob("*.json")), "the cases are still running"
+        os.kill(proc.pid, signal.SIGKILL)  # the sweep only, not its process group
+        proc.wait()
+        t0 = time.monotonic()
+        while any(map(_alive, workers)) and time.monotonic() - t0 < 10:
+            time.sleep(0.05)
+        seconds = time.monotonic() - t0
+        assert not any(map(_alive, workers)), f"workers still alive {seconds:.1f} s after the sweep was killed"
+        assert seconds < 3.0, seconds
+    finally:
+        for pid in workers:
+            if _alive(pid):
+                os.kill(pid, signal.SIGKILL)

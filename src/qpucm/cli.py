@@ -29,7 +29,7 @@ from .hierarchy import BACKENDS, PROJECTORS, SOLVERS, Projector
 from .replay import run_record
 from .robots import ROBOTS
 from .scenario import Scenario
-from .scenario_file import RunOptions, load_any
+from .scenario_file import RunOptions, ScenarioFileError, load_any
 from .sensor import PoseSensor
 from .sim import Result, simulate
 from .tables import (
@@ -187,6 +187,7 @@ def _parser() -> argparse.ArgumentParser:
     sweep.add_argument("--dask", metavar="ADDRESS", help="run on the Dask scheduler at ADDRESS (tcp://host:8786)")
     sweep.add_argument("--retry-failed", action="store_true", help="also rerun the cases recorded as failed")
     sweep.add_argument("--report", type=pathlib.Path, metavar="DIR", help="summarise the sweep folder DIR instead")
+    sweep.add_argument("--max-cases", type=int, metavar="N", help="refuse a spec of more than N cases (default 10^6)")
 
     tables = sub.add_parser(
         "tables",
@@ -239,9 +240,19 @@ def _simulate_options(args: argparse.Namespace, defaults: RunOptions) -> dict[st
     }
 
 
+def _load(scenario: str, overrides: dict[str, float]) -> tuple[Scenario, RunOptions]:
+    """``load_any``; an invalid override is named as its option (``--v-tis``)."""
+    try:
+        return load_any(scenario, overrides)
+    except InvalidArgumentError as e:
+        if e.argument in overrides and not isinstance(e, ScenarioFileError):
+            raise InvalidArgumentError(f"--{e.argument.replace('_', '-')}", e.expected, e.value) from None
+        raise
+
+
 def _run(args: argparse.Namespace) -> int:
     overrides = {k: getattr(args, k) for k in OVERRIDES if getattr(args, k) is not None}
-    base, defaults = load_any(args.scenario, overrides)
+    base, defaults = _load(args.scenario, overrides)
     options = {**_simulate_options(args, defaults), "sensor": _sensor(args)}
     swept = base.paper.parameter if base.paper is not None else ""
     values = base.variants.get(swept, ()) if swept and swept not in overrides and not args.single else ()
@@ -350,9 +361,12 @@ def _sweep(args: argparse.Namespace) -> int:
     from .sweep import SweepInterrupted, load_spec, run_sweep
 
     if args.report is not None:
-        given = [name for name in ("SPEC", "--out", "--workers", "--dask") if getattr(args, name.strip("-").lower())]
+        names = ("SPEC", "--out", "--workers", "--dask", "--max-cases")
+        given = [name for name in names if getattr(args, name.strip("-").lower().replace("-", "_")) is not None]
         if given:
-            raise InvalidArgumentError("--report", "no SPEC, --out, --workers or --dask beside it", " ".join(given))
+            raise InvalidArgumentError(
+                "--report", "no SPEC, --out, --workers, --dask or --max-cases beside it", " ".join(given)
+            )
         from .sweep.report import write_report
 
         text, written = write_report(args.report)
@@ -361,7 +375,7 @@ def _sweep(args: argparse.Namespace) -> int:
         return 0
     if args.spec is None or args.out is None:
         raise InvalidArgumentError("sweep", "SPEC --out DIR (run a sweep) or --report DIR", None)
-    spec = load_spec(args.spec)
+    spec = load_spec(args.spec) if args.max_cases is None else load_spec(args.spec, args.max_cases)
     try:
         outcome = run_sweep(spec, args.out, workers=args.workers, dask=args.dask, retry_failed=args.retry_failed)
     except SweepInterrupted as e:

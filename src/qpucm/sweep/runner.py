@@ -3,15 +3,19 @@
 The client (this process) writes every record the moment its case returns, atomically, so an
 interrupted or crashed sweep keeps what it finished, and running it again skips those cases. The
 workers only compute: they need qpucm installed, not access to the output folder. On Dask, a
-worker lost mid-case has its cases rescheduled by the scheduler on another worker.
+worker lost mid-case has its cases rescheduled by the scheduler on another worker. A local
+worker ends with the sweep's process, even when that is killed with SIGKILL (no cleanup runs).
 """
 
 from __future__ import annotations
 
+import ctypes
 import multiprocessing
 import os
 import pathlib
+import signal
 import sys
+import threading
 import time
 from collections.abc import Callable, Generator
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
@@ -31,6 +35,10 @@ from .worker import failed_record, run_case
 __all__ = ["SweepInterrupted", "SweepOutcome", "dask_client", "run_sweep"]
 
 DASK_HINT = "pip install 'qpucm[dask]'"
+#: How often a local worker checks that the sweep's process still lives, where Linux's
+#: PR_SET_PDEATHSIG does not end it at once [s].
+WATCHDOG_PERIOD = 0.5
+_PR_SET_PDEATHSIG = 1  # <linux/prctl.h>
 
 
 class SweepInterrupted(QpucmError):
@@ -77,9 +85,34 @@ def _manifest(spec: SweepSpec, cases: list[Case]) -> dict[str, Any]:
 _BASE: Scenario | None = None
 
 
-def _init_worker(base: Scenario) -> None:
+def _init_worker(base: Scenario, parent: int) -> None:
     global _BASE
     _BASE = base
+    _die_with(parent)
+
+
+def _die_with(parent: int) -> None:
+    """End this worker process when the sweep's process ``parent`` ends, however it ends.
+
+    On Linux the kernel sends SIGKILL at once (``prctl(PR_SET_PDEATHSIG)``; it fires when the
+    thread that started the worker ends: the pool's processes are started by the thread that
+    submits, the sweep's, which outlives the pool). Everywhere, a daemon thread also polls
+    ``os.getppid()`` every :data:`WATCHDOG_PERIOD` seconds: an orphan is adopted by another process.
+    """
+    if sys.platform.startswith("linux"):
+        try:
+            ctypes.CDLL(None, use_errno=True).prctl(_PR_SET_PDEATHSIG, signal.SIGKILL, 0, 0, 0)
+        except (OSError, AttributeError):
+            pass
+    if os.getppid() != parent:  # it ended before the prctl
+        os._exit(1)
+
+    def watch() -> None:
+        while os.getppid() == parent:
+            time.sleep(WATCHDOG_PERIOD)
+        os._exit(1)
+
+    threading.Thread(target=watch, name="qpucm-parent-watchdog", daemon=True).start()
 
 
 def _run_local(case: Case) -> dict[str, Any]:
@@ -90,7 +123,7 @@ def _run_local(case: Case) -> dict[str, Any]:
 def _local(base: Scenario, todo: list[Case], workers: int) -> Generator[tuple[Case, dict[str, Any]], None, None]:
     """Records as the pool finishes them; at most ``2 * workers`` cases queued at a time."""
     context = multiprocessing.get_context("spawn")  # no fork of a process with threads (tqdm's monitor)
-    pool = ProcessPoolExecutor(workers, mp_context=context, initializer=_init_worker, initargs=(base,))
+    pool = ProcessPoolExecutor(workers, mp_context=context, initializer=_init_worker, initargs=(base, os.getpid()))
     pending: dict[Future[dict[str, Any]], Case] = {}
     queue = iter(todo)
     try:
@@ -170,13 +203,44 @@ def run_sweep(
     with every finished case recorded.
 
     The local pool starts its processes with ``spawn`` (no fork of a process that has threads), so a
-    script that calls this must guard its entry point with ``if __name__ == "__main__":``.
+    script that calls this must guard its entry point with ``if __name__ == "__main__":``. Its
+    workers end with this process. ``out`` must be a folder (or not exist yet) that no other sweep
+    is running in; temp files a crash left there are removed.
     """
     if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int) or workers < 1):
         raise InvalidArgumentError("--workers", "an integer >= 1", workers)
     if workers is not None and dask is not None:
         raise InvalidArgumentError("--workers", "no --workers with --dask (the cluster has its own)", workers)
+    folder = _out_folder(out)
+    with store.locked(folder):
+        store.remove_temp_files(folder)  # what a crash left: no other sweep writes here
+        return _run(spec, folder, workers, dask, retry_failed, progress, on_record)
+
+
+def _out_folder(out: str | os.PathLike[str]) -> pathlib.Path:
+    """``out`` as a folder with its ``cases`` subfolder, created if need be; a file is bad input."""
     folder = pathlib.Path(out)
+    if folder.exists() and not folder.is_dir():
+        raise InvalidArgumentError(
+            "--out", "a folder for the sweep's records (new or an earlier one), not a file", os.fspath(out)
+        )
+    try:
+        (folder / store.CASES).mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        raise InvalidArgumentError("--out", f"a folder that can be created ({e.strerror})", os.fspath(out)) from None
+    return folder
+
+
+def _run(
+    spec: SweepSpec,
+    folder: pathlib.Path,
+    workers: int | None,
+    dask: str | None,
+    retry_failed: bool,
+    progress: bool,
+    on_record: Callable[[dict[str, Any]], None] | None,
+) -> SweepOutcome:
+    """:func:`run_sweep` in its prepared, locked folder."""
     cases = expand(spec)
     store.write_manifest(folder, _manifest(spec, cases))
     done = store.read_records(folder, [c.key for c in cases])

@@ -5,10 +5,12 @@
     DIR/sweep.json            the manifest: the spec, the swept parameters, the keys of its cases
     DIR/cases/<key>.json      one record per finished case (written to a temp file, then os.replace)
     DIR/results.csv           every record of the manifest's cases, one row each (rewritten at the end)
+    DIR/.lock                 held (flock, POSIX) by the sweep running in DIR: one at a time
 
 A record that exists is a finished case; a temp file (``.<key>.*.tmp``) left by a crash is
-ignored, and so is a record that does not parse. CSV (stdlib) rather than Parquet: a sweep's
-table has thousands of rows, not millions, and it keeps pandas and pyarrow out of the install.
+ignored, and removed when the sweep runs again; a record that does not parse is ignored. CSV
+(stdlib) rather than Parquet: a sweep's table has thousands of rows, not millions, and it keeps
+pandas and pyarrow out of the install.
 """
 
 from __future__ import annotations
@@ -20,10 +22,23 @@ import math
 import os
 import pathlib
 import tempfile
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable, Iterator, Sequence
+from contextlib import contextmanager
 from typing import Any
 
-__all__ = ["flatten", "read_manifest", "read_records", "record_path", "write_atomic", "write_manifest", "write_table"]
+from ..errors import InvalidArgumentError
+
+__all__ = [
+    "flatten",
+    "locked",
+    "read_manifest",
+    "read_records",
+    "record_path",
+    "remove_temp_files",
+    "write_atomic",
+    "write_manifest",
+    "write_table",
+]
 
 CASES = "cases"
 MANIFEST = "sweep.json"
@@ -45,6 +60,35 @@ def write_atomic(path: pathlib.Path, text: str) -> None:
     except BaseException:
         pathlib.Path(tmp).unlink(missing_ok=True)
         raise
+
+
+@contextmanager
+def locked(out: pathlib.Path) -> Iterator[None]:
+    """Hold ``DIR/.lock`` for the block: a second sweep in the same folder is refused (naming
+    ``--out``) rather than racing the first. Advisory (``flock``); no lock where there is no fcntl."""
+    try:
+        import fcntl
+    except ImportError:  # pragma: no cover (Windows)
+        yield
+        return
+    with open(out / ".lock", "a") as f:
+        try:
+            fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            raise InvalidArgumentError("--out", "a folder no other sweep is running in", str(out)) from None
+        try:
+            yield
+        finally:
+            fcntl.flock(f, fcntl.LOCK_UN)
+
+
+def remove_temp_files(out: pathlib.Path) -> int:
+    """Remove the temp files a crashed write left in ``out`` and ``out/cases`` (call it holding
+    :func:`locked`: no other sweep writes there); how many."""
+    stale = [*out.glob(".*.tmp"), *(out / CASES).glob(".*.tmp")]
+    for path in stale:
+        path.unlink(missing_ok=True)
+    return len(stale)
 
 
 def record_path(out: pathlib.Path, key: str) -> pathlib.Path:
