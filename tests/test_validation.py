@@ -125,3 +125,22 @@ def test_every_builtin_scenario_is_within_the_limits() -> None:
     for name in qpucm.scenarios.names():
         sc = qpucm.scenarios.load(name)
         assert sc.duration / sc.dt <= qpucm.scenario.MAX_STEPS and len(sc.path.points) <= 10**6
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["--v-tis", "2"], "--v-tis: expected a tissue speed <= 0.1 m/s (is 2 in mm/s? that is 0.002 m/s), got 2.0"),
+        (["--d-min", "1"], "--d-min: expected a UCM radius <= 0.05 m (is 1 in mm? that is 0.001 m), got 1.0"),
+        (["--d-min", "0.002"], "--d-min: expected a distance < d_max = 0.00125 m, got 0.002"),
+        (["--dt", "1e-12"], "--dt: expected a control period in [1e-05, 1] s, got 1e-12"),
+    ],
+)
+def test_cli_run_refuses_an_implausible_option_naming_it(
+    capsys: pytest.CaptureFixture[str], args: list[str], message: str
+) -> None:
+    """``--v-tis 2`` (meant as mm/s) ran "successfully"; ``--d-min 1`` (meant as mm) blamed d_max."""
+    from qpucm.cli import main
+
+    assert main(["run", "paper-ucm-murocs", *args]) == 2
+    assert capsys.readouterr().err.strip() == f"qpucm: error: {message}"
