@@ -103,7 +103,7 @@ BAD = [
     ("stack-twice", MINIMAL + '[stack]\ninside = ["rcm", "rcm"]\n', "stack.inside", ["each task in one level only"]),
     # what escaped as another exception (OverflowError, RecursionError, MemoryError, UnicodeDecodeError, FreeType's)
     ("int-400-digits", edit("length_mm = 100", "length_mm = " + "9" * 400), "tool.length_mm", ["range of a float"]),
-    ("int-5000-digits", edit("pitch_mm = 3.0", "pitch_mm = " + "9" * 5000), "file", ["at most 4300 digits"]),
+    ("int-5000-digits", edit("pitch_mm = 3.0", "pitch_mm = " + "9" * 5000), "file", ["the limit (4300 digits)"]),
     ("helix-radius-1e308", edit("radius_end_mm = 2.0", "radius_end_mm = 1e308"), "path[1].radius_end_mm", ["1000 m"]),
     ("helix-1e9-turns", edit("turns = 4", "turns = 1e9"), "path[1].turns", ["a number of turns <= 10000"]),
     ("helix-vertices", edit("turns = 4", "turns = 1e4"), "path[1].turns", ["at most 10^6 vertices", "50 m"]),

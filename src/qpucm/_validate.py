@@ -67,11 +67,7 @@ def within(name: str, value: float, low: float | None, high: float | None, unit:
     """
     if (low is None or value >= low) and (high is None or value <= high):
         return value
-    if low is not None and high is not None:
-        bounds = f"in [{low:g}, {high:g}]"
-    else:
-        bounds = f">= {low:g}" if low is not None else f"<= {high:g}"
-    bounds += f" {unit}" if unit else ""
+    bounds = range_text(low, high, unit)
     hint = ""
     milli = _MILLI.get(unit)
     fits = [(low is None or x >= low) and (high is None or x <= high) for x in (value * 1e-3, math.radians(value))]
@@ -81,6 +77,17 @@ def within(name: str, value: float, low: float | None, high: float | None, unit:
         deg = unit.replace("rad", "deg")
         hint = f" (is {value:g} in {deg}? that is {math.radians(value):.4g} {unit})"
     raise InvalidArgumentError(name, f"{what} {bounds}{hint}", value)
+
+
+def range_text(low: float | None, high: float | None, unit: str, scale: float = 1.0) -> str:
+    """``in [low, high] unit``, ``>= low unit`` or ``<= high unit``, the bounds divided by ``scale``."""
+    if low is not None and high is not None:
+        text = f"in [{low / scale:g}, {high / scale:g}]"
+    elif low is not None:
+        text = f">= {low / scale:g}"
+    else:
+        text = f"<= {high / scale:g}" if high is not None else "any value"
+    return f"{text} {unit}" if unit else text
 
 
 def power_text(n: int) -> str:

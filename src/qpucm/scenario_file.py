@@ -69,7 +69,7 @@ import numpy as np
 import pinocchio as pin
 
 from . import scenarios
-from ._validate import MAX_POINTS, power_text
+from ._validate import MAX_POINTS, power_text, range_text
 from .errors import InvalidArgumentError
 from .geometry import CurvedTool, SplineTool, StraightTool, Tool
 from .hierarchy import BACKENDS, PROJECTORS, SOLVERS
@@ -394,13 +394,8 @@ def _plausible(t: _Table, key: str, name: str, unit: str, value: float) -> float
                 si = e.expected.split(" (is ")[0]
                 raise t.fail(key, f"{si} (in {_UNIT[alternative]}? write {name}{alternative} = {value:g})") from None
             raise t.fail(key, e.expected) from None
-        low, high, si_unit, what = LIMITS[name]
-        scale = _SCALE[unit]
-        if low is not None and high is not None:
-            bounds = f"in [{low / scale:g}, {high / scale:g}]"
-        else:
-            bounds = f">= {low / scale:g}" if low is not None else f"<= {high / scale:g}"  # type: ignore[operator]
-        raise t.fail(key, f"{what} {bounds} {_UNIT[unit]}") from None
+        low, high, _, what = LIMITS[name]
+        raise t.fail(key, f"{what} {range_text(low, high, _UNIT[unit], _SCALE[unit])}") from None
 
 
 def _check_radii(file: str, values: dict[str, float], given: dict[str, tuple[float, str]]) -> None:
@@ -548,8 +543,8 @@ def parse_toml(source_text: str, source: str = "<string>") -> dict[str, Any]:
             raise ScenarioFileError(source, "end of file", "valid TOML", str(e)) from None
         line = source_text.splitlines()[int(m[2]) - 1] if source_text.splitlines() else ""
         raise ScenarioFileError(source, f"line {m[2]}", f"valid TOML ({m[1]} at column {m[3]})", line) from None
-    except ValueError as e:  # an integer of more than 4300 digits
-        raise ScenarioFileError(source, "file", "valid TOML with numbers of at most 4300 digits", str(e)) from None
+    except ValueError as e:  # e.g. an integer of more than 4300 digits (Python's limit on int(str))
+        raise ScenarioFileError(source, "file", f"valid TOML ({str(e).split(';')[0]})", "ValueError") from None
 
 
 def read_text(path: str | os.PathLike[str]) -> str:
