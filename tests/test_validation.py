@@ -135,6 +135,7 @@ def test_every_builtin_scenario_is_within_the_limits() -> None:
         (["--d-min", "0.002"], "--d-min: expected a distance < d_max = 0.00125 m, got 0.002"),
         (["--dt", "1e-12"], "--dt: expected a control period in [1e-05, 1] s, got 1e-12"),
     ],
+    ids=["v_tis-in-mm/s", "d_min-in-mm", "d_min>d_max", "dt-tiny"],
 )
 def test_cli_run_refuses_an_implausible_option_naming_it(
     capsys: pytest.CaptureFixture[str], args: list[str], message: str
