@@ -241,6 +241,7 @@ def test_a_grid_of_10_7_cases_is_refused_within_a_second_before_anything_is_expa
         (BASE + "[random]\nn = 1000000000000\nbeta = { low = -8.0, high = -2.0 }\n", "random.n"),
         (BASE + "replicates = " + "9" * 400 + "\n", "replicates"),
     ],
+    ids=["draws", "replicates"],
 )
 def test_huge_draws_or_replicates_are_refused_naming_the_key(text: str, field: str) -> None:
     with pytest.raises(ScenarioFileError, match=rf"^<string>: {field}: expected at most 10\^6 cases"):
