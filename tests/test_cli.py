@@ -146,7 +146,7 @@ def test_overrides_are_in_the_scenario_files_units_and_help_says_so(
     assert "0.0/42.0 mm of the path" in err  # the progress bar counts the path, not the steps
     assert "ucm_lateral_mm" not in json.loads((run_dir / "metrics.json").read_text())  # an RCM run
     assert main(["run", "paper-rcm-helix", "--single", "--beta", "2", "--out", str(run_dir)]) == 2
-    assert "(from --beta 2 [1/s])" in capsys.readouterr().err
+    assert "--beta: expected a finite number < 0, got 2 1/s" in capsys.readouterr().err
 
 
 def test_the_progress_callback_gets_the_arc_length_and_the_path_length() -> None:
@@ -230,7 +230,9 @@ def test_an_rcm_run_reports_no_lateral_error(short_runs: dict[str, qpucm.Result]
 
     r = short_runs["rcm"]
     rcm = compute_metrics(r.trajectory, r.completed, r.robot, mode="rcm")
-    assert set(rcm) == set(r.metrics) - {"ucm_lateral_mm"} and rcm == for_mode(r.metrics, "rcm")
+    ended = {"outcome", "stop_reason", "fault_steps"}  # how the run ended: simulate's (sim.run_outcome)
+    assert set(rcm) == set(r.metrics) - {"ucm_lateral_mm"} - ended
+    assert rcm == {k: v for k, v in for_mode(r.metrics, "rcm").items() if k not in ended}
     every = compute_metrics(r.trajectory, r.completed, r.robot, mode="ucm")
     assert every == {k: r.metrics[k] for k in every}
     with pytest.raises(ValueError, match="mode"):

@@ -58,10 +58,10 @@ def test_a_joint_jump_on_the_panda_is_a_fault() -> None:
 
 
 def test_the_lost_limits_are_the_scenarios() -> None:
-    sc = qpucm.scenarios.load("paper-rcm-helix", lost_distance=2.0, lost_angle=np.pi)
+    sc = qpucm.scenarios.load("paper-rcm-helix", lost_distance=1.0, lost_angle=np.pi)
     ctrl = _inside(sc)
     near = qpucm.aligned_start(sc.tool, sc.incision, -5 * MM)
-    assert ctrl.step(pin.SE3(np.eye(3), np.array([1.0, 0.0, 0.0])) * near).status != "fault"
+    assert ctrl.step(pin.SE3(np.eye(3), np.array([0.5, 0.0, 0.0])) * near).status != "fault"
 
 
 @dataclasses.dataclass

@@ -38,7 +38,7 @@ from .metrics import for_mode
 from .replay import run_record
 from .robots import ROBOTS
 from .scenario import Scenario
-from .scenario_file import RunOptions, load_any
+from .scenario_file import RunOptions, ScenarioFileError, load_any
 from .sensor import PoseSensor
 from .sim import Result, simulate
 from .tables import (
@@ -116,11 +116,17 @@ def _load(scenario: str, args: argparse.Namespace) -> tuple[Scenario, RunOptions
     try:
         sc, defaults = load_any(scenario, overrides)
     except InvalidArgumentError as exc:
-        if exc.argument in overrides:
-            unit = OVERRIDES[exc.argument][0]
-            typed = getattr(args, exc.argument)
-            exc.args = (f"{exc} (from --{exc.argument.replace('_', '-')} {typed:g} [{unit}])",)
-        raise
+        if exc.argument not in overrides or isinstance(exc, ScenarioFileError):
+            raise
+        option, unit, typed = (
+            f"--{exc.argument.replace('_', '-')}",
+            OVERRIDES[exc.argument][0],
+            getattr(args, exc.argument),
+        )
+        expected = re.sub(r" \(is [^()]*\)$", "", exc.expected)  # a unit hint for SI: the option has its own unit
+        blamed = InvalidArgumentError(option, expected, typed)
+        blamed.args = (f"{option}: expected {expected}, got {typed:g} {unit}",)
+        raise blamed from None
     return sc, defaults, overrides
 
 
@@ -279,6 +285,7 @@ def _parser() -> _Parser:
     sweep.add_argument("--dask", metavar="ADDRESS", help="run on the Dask scheduler at ADDRESS (tcp://host:8786)")
     sweep.add_argument("--retry-failed", action="store_true", help="also rerun the cases recorded as failed")
     sweep.add_argument("--report", type=pathlib.Path, metavar="DIR", help="summarise the sweep folder DIR instead")
+    sweep.add_argument("--max-cases", type=int, metavar="N", help="refuse a spec of more than N cases (default 10^6)")
 
     tables = sub.add_parser(
         "tables",
@@ -510,9 +517,12 @@ def _sweep(args: argparse.Namespace) -> int:
     from .sweep import SweepInterrupted, load_spec, run_sweep
 
     if args.report is not None:
-        given = [name for name in ("SPEC", "--out", "--workers", "--dask") if getattr(args, name.strip("-").lower())]
+        names = ("SPEC", "--out", "--workers", "--dask", "--max-cases")
+        given = [name for name in names if getattr(args, name.strip("-").lower().replace("-", "_")) is not None]
         if given:
-            raise InvalidArgumentError("--report", "no SPEC, --out, --workers or --dask beside it", " ".join(given))
+            raise InvalidArgumentError(
+                "--report", "no SPEC, --out, --workers, --dask or --max-cases beside it", " ".join(given)
+            )
         from .sweep.report import write_report
 
         text, written = write_report(args.report)
@@ -521,7 +531,7 @@ def _sweep(args: argparse.Namespace) -> int:
         return 0
     if args.spec is None or args.out is None:
         raise InvalidArgumentError("sweep", "SPEC --out DIR (run a sweep) or --report DIR", None)
-    spec = load_spec(args.spec)
+    spec = load_spec(args.spec) if args.max_cases is None else load_spec(args.spec, args.max_cases)
     try:
         outcome = run_sweep(spec, args.out, workers=args.workers, dask=args.dask, retry_failed=args.retry_failed)
     except SweepInterrupted as e:
