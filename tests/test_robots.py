@@ -202,7 +202,7 @@ def test_ik_reaches_random_reachable_targets(name: str) -> None:
 @pytest.mark.parametrize("name", ROBOTS)
 def test_ik_unreachable_raises_with_residual(name: str) -> None:
     r = load(name)
-    target = pin.SE3(np.eye(3), np.array([1.0, 0.0, 0.0])) * r.pose(r.q_nominal)
+    target = pin.SE3(np.eye(3), np.array([3.0, 0.0, 0.0])) * r.pose(r.q_nominal)  # beyond every arm's reach
     with pytest.raises(UnreachablePoseError, match="residual") as info:
         inverse_kinematics(r, target)
     err = info.value

@@ -1,4 +1,5 @@
-"""Robot models (hexapod, Panda), inverse kinematics and per-scenario base placement.
+"""Robot models (hexapod, the example-robot-data arms, any URDF), inverse kinematics and
+per-scenario base placement.
 
 SI units; poses are ``pinocchio.SE3`` in the world; R_e (frame "tool_mount") carries the tool;
 Jacobians are LOCAL to R_e, as the library's twists.
@@ -7,13 +8,16 @@ Jacobians are LOCAL to R_e, as the library's twists.
 from .ik import UnreachablePoseError, inverse_kinematics
 from .placement import base_for, place_for
 from .robot import ROBOTS, Robot, load
+from .urdf import from_urdf, mount_pose
 
 __all__ = [
     "ROBOTS",
     "Robot",
     "UnreachablePoseError",
     "base_for",
+    "from_urdf",
     "inverse_kinematics",
     "load",
+    "mount_pose",
     "place_for",
 ]

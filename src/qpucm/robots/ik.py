@@ -76,7 +76,7 @@ def inverse_kinematics(
     q0: ArrayLike | None = None,
     tol: float = 1e-10,
     max_iter: int = 500,
-    restarts: int = 20,
+    restarts: int = 50,
     damping: float = 1e-12,
     seed: int = 0,
 ) -> Array:

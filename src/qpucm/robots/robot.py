@@ -1,6 +1,6 @@
 """Robot models: a Pinocchio arm, its tool-mount frame R_e, and its joint limits.
 
-Two robots are built in (:data:`ROBOTS`):
+The robots :func:`load` knows (:data:`ROBOTS`):
 
 - ``hexapod``: a serial-equivalent 6-DoF model of the PI SpaceFAB SF-3000 BS (the paper's
   robot), read from ``hexapod.urdf`` shipped with the package: prismatic x, y, z then revolute
@@ -9,6 +9,9 @@ Two robots are built in (:data:`ROBOTS`):
   gives none). Its base frame is the platform centre at home (q = 0), where R_e sits.
 - ``panda``: the Franka Panda of ``example-robot-data``, fingers locked at 0 (nq = nv = 7),
   R_e on the flange (``panda_link8``) turned so that the tool's +y (R_e) is the flange's +z.
+- every other fixed-base arm of ``example-robot-data`` (UR3/5/10, Kinova Gen2, xArm7, Z1, Bravo 7,
+  SO-100/101): :mod:`qpucm.robots.catalog` names each one's flange and the axis of it that
+  becomes R_e's +y; :func:`qpucm.robots.from_urdf` loads any other arm.
 
 Conventions: SI units; poses are ``pinocchio.SE3`` in the world; the Jacobian is the LOCAL
 frame Jacobian of R_e, so ``J @ q_dot`` is the twist ``[v, w]`` of R_e expressed in R_e.
@@ -17,9 +20,7 @@ frame Jacobian of R_e, so ``J @ q_dot`` is the twist ``[v, w]`` of R_e expressed
 from __future__ import annotations
 
 import dataclasses
-import os
 from dataclasses import dataclass, field
-from functools import lru_cache
 from importlib import resources
 
 import numpy as np
@@ -31,10 +32,14 @@ from .._validate import non_negative, pose, vector
 from ..errors import InvalidArgumentError, UnknownNameError
 from ..geometry.tool import Tool
 
-ROBOTS: tuple[str, ...] = ("hexapod", "panda")
+#: Every robot :func:`load` knows: the hexapod, then the fixed-base arms of example-robot-data
+#: (:data:`qpucm.robots.catalog.ARMS`).
+ROBOTS: tuple[str, ...] = (
+    "hexapod", "panda", "ur3", "ur3_limited", "ur5", "ur5_limited", "ur10", "ur10_limited",
+    "kinova", "xarm7", "z1", "bravo7", "so100", "so101",
+)  # fmt: skip
 TOOL_MOUNT = "tool_mount"
 TOOL_TIP = "tool_tip"
-PANDA_READY = np.array([0.0, -np.pi / 4, 0.0, -3 * np.pi / 4, 0.0, np.pi / 2, np.pi / 4])
 
 
 def _frozen(a: ArrayLike) -> Array:
@@ -144,56 +149,46 @@ def _hexapod() -> tuple[pin.Model, Array]:
     return pin.buildModelFromXML(xml), np.zeros(6)
 
 
-@lru_cache(maxsize=1)
-def _panda_arm() -> pin.Model:
-    import example_robot_data as erd
-    from example_robot_data.panda import PandaLoader as L
-
-    urdf = os.path.join(erd.getModelPath(L.path), L.path, L.urdf_subpath, L.urdf_filename)
-    full = pin.buildModelFromUrdf(urdf)
-    fingers = [full.getJointId(n) for n in ("panda_finger_joint1", "panda_finger_joint2")]
-    arm = pin.buildReducedModel(full, fingers, pin.neutral(full))  # fingers locked at 0
-    flange_id = arm.getFrameId("panda_link8")
-    flange = arm.frames[flange_id]
-    turn = pin.SE3(pin.exp3(np.array([np.pi / 2, 0.0, 0.0])), np.zeros(3))  # R_e's +y = flange +z
-    mount = pin.Frame(TOOL_MOUNT, flange.parentJoint, flange_id, flange.placement * turn, pin.FrameType.OP_FRAME)
-    arm.addFrame(mount)
-    return arm
-
-
-def _panda() -> tuple[pin.Model, Array]:
-    return pin.Model(_panda_arm()), PANDA_READY.copy()
-
-
-_BUILDERS = {"hexapod": _hexapod, "panda": _panda}
+def with_tool(robot: Robot, tool: Tool | None) -> Robot:
+    """``robot`` with a frame "tool_tip" at ``tool.tip`` in R_e (``robot`` itself if ``tool`` is None)."""
+    if tool is None:
+        return robot
+    if not isinstance(tool, Tool):
+        raise InvalidArgumentError("tool", "a qpucm Tool or None", tool)
+    model = pin.Model(robot.model)
+    mount = model.frames[robot.frame_id]
+    tip = mount.placement * pin.SE3(np.eye(3), np.asarray(tool.tip, dtype=float))
+    tip_id = model.addFrame(pin.Frame(TOOL_TIP, mount.parentJoint, robot.frame_id, tip, pin.FrameType.OP_FRAME))
+    return dataclasses.replace(robot, model=model, tool=tool, tip_frame_id=tip_id)
 
 
 def load(name: str, tool: Tool | None = None, base: pin.SE3 | None = None) -> Robot:
-    """The robot ``name`` ("hexapod" or "panda"), optionally with a tool and a base placement.
+    """The robot ``name`` (one of :data:`ROBOTS`), optionally with a tool and a base placement.
 
     With ``tool``, a frame "tool_tip" is added at ``tool.tip`` in R_e. With ``base``, the robot's
     base is placed there in the world (see :meth:`Robot.placed`).
+
+    Raises:
+        UnknownNameError: ``name`` is not in :data:`ROBOTS` (the message lists them).
     """
-    if name not in _BUILDERS:
+    if not isinstance(name, str) or name not in ROBOTS:
         raise UnknownNameError("name", name, list(ROBOTS))
     if tool is not None and not isinstance(tool, Tool):
         raise InvalidArgumentError("tool", "a qpucm Tool or None", tool)
-    model, q_nominal = _BUILDERS[name]()
-    frame_id = model.getFrameId(TOOL_MOUNT)
-    tip_id = None
-    if tool is not None:
-        mount = model.frames[frame_id]
-        tip = mount.placement * pin.SE3(np.eye(3), np.asarray(tool.tip, dtype=float))
-        tip_id = model.addFrame(pin.Frame(TOOL_TIP, mount.parentJoint, frame_id, tip, pin.FrameType.OP_FRAME))
+    if name == "hexapod":
+        model, q_nominal = _hexapod()
+    else:
+        from .catalog import arm_model
+
+        model, q_nominal = arm_model(name)
     robot = Robot(
         name=name,
         model=model,
-        frame_id=frame_id,
+        frame_id=model.getFrameId(TOOL_MOUNT),
         q_min=model.lowerPositionLimit,
         q_max=model.upperPositionLimit,
         v_max=model.velocityLimit,
         q_nominal=q_nominal,
-        tool=tool,
-        tip_frame_id=tip_id,
     )
+    robot = with_tool(robot, tool)
     return robot if base is None else robot.placed(base)
