@@ -36,7 +36,7 @@ from .hierarchy.hqp import QPSOLVERS_PREFIX, SOLVER_TEXT, check_solver, solver_n
 from .hierarchy.qpsolvers_level import describe as describe_qpsolvers
 from .metrics import for_mode
 from .replay import run_record
-from .robots import ROBOTS
+from .robots import ROBOTS, Robot, UrdfArm, place_for
 from .scenario import Scenario
 from .scenario_file import RunOptions, load_any
 from .sensor import PoseSensor
@@ -44,6 +44,7 @@ from .sim import Result, simulate
 from .tables import (
     MATRIX_BLOCK,
     MATRIX_PAGE,
+    MATRIX_ROBOTS,
     REPRODUCTION_PAGE,
     check_pages,
     format_number,
@@ -138,6 +139,51 @@ def _add_camera(p: argparse.ArgumentParser) -> None:
     g.add_argument("--camera-seed", type=int, default=0, metavar="N", help="seed of the noise")
 
 
+def _robot_name(value: str) -> str:
+    """``--robot``: "none", a robot name, or a URDF file (``.urdf``)."""
+    if value == "none" or value in ROBOTS or value.endswith(".urdf"):
+        return value
+    raise argparse.ArgumentTypeError(f"expected none, one of {', '.join(ROBOTS)}, or a FILE.urdf; got {value!r}")
+
+
+def _add_robot(p: argparse.ArgumentParser, what: str) -> None:
+    """``--robot NAME`` or ``--robot FILE.urdf --mount-frame F [...]``, shared by run, compare and drive."""
+    g = p.add_argument_group("robot")
+    g.add_argument(
+        "--robot", type=_robot_name, metavar="NAME|FILE.urdf", help=f"{what}: none, {', '.join(ROBOTS)}, or a URDF"
+    )
+    g.add_argument("--mount-frame", metavar="F", help="with --robot FILE.urdf: the frame (link) the tool is mounted on")
+    g.add_argument("--mount-offset-mm", type=float, nargs=3, metavar=("X", "Y", "Z"), help="R_e's origin in F [mm]")
+    g.add_argument(
+        "--mount-rpy-deg", type=float, nargs=3, metavar=("R", "P", "Y"), help="R_e's roll, pitch, yaw in F [deg]"
+    )
+    g.add_argument("--lock-joint", action="append", default=[], metavar="J", help="a joint held fixed (repeatable)")
+
+
+def _robot_option(args: argparse.Namespace, defaults: RunOptions, sc: Scenario) -> str | Robot | None:
+    """The robot of a run: the command line's, else the scenario file's; a URDF arm placed for ``sc``."""
+    urdf_only = {"--mount-frame": args.mount_frame, "--mount-offset-mm": args.mount_offset_mm,
+                 "--mount-rpy-deg": args.mount_rpy_deg, "--lock-joint": args.lock_joint or None}  # fmt: skip
+    robot: str | UrdfArm | None = args.robot or defaults.robot
+    if isinstance(robot, str) and robot.endswith(".urdf"):
+        if args.mount_frame is None:
+            raise InvalidArgumentError("--mount-frame", "a frame of the URDF with --robot FILE.urdf", None)
+        robot = UrdfArm(
+            robot,
+            args.mount_frame,
+            tuple(args.mount_offset_mm or (0.0, 0.0, 0.0)),
+            tuple(args.mount_rpy_deg or (0.0, 0.0, 0.0)),
+            tuple(args.lock_joint),
+        )
+    else:
+        for option, value in urdf_only.items():
+            if value is not None:
+                raise InvalidArgumentError(option, "only with --robot FILE.urdf", value)
+    if robot is None or robot == "none":
+        return None
+    return place_for(robot, sc)[0] if isinstance(robot, UrdfArm) else robot
+
+
 def _sensor(args: argparse.Namespace) -> PoseSensor | None:
     if args.camera_rate is None:
         return None
@@ -199,11 +245,11 @@ def _parser() -> _Parser:
     run.add_argument(
         "--solver", type=_solver, help="QP solver of the hqp backend (default daqp-hierarchical; see 'qpucm solvers')"
     )
-    run.add_argument("--robot", choices=("none", *ROBOTS), help="robot model (default none: the twist is the command)")
     run.add_argument("--projector", choices=PROJECTORS, help="projector of the projection backend (default exact)")
     run.add_argument("--out", default="out", type=pathlib.Path, help="output folder (default ./out)")
     run.add_argument("--single", action="store_true", help="only the scenario's defaults, not the paper's sweep")
     _add_overrides(run)
+    _add_robot(run, "robot model (default none: the twist is the command)")
     _add_camera(run)
 
     serve = sub.add_parser("serve-sim", help="a simulated robot behind the TCP link (one controller at a time)")
@@ -232,7 +278,6 @@ def _parser() -> _Parser:
     drive.add_argument("--port", type=int, default=5555, help="its port (default 5555)")
     drive.add_argument("--backend", choices=BACKENDS, help="hierarchy backend (default projection)")
     drive.add_argument("--solver", type=_solver, help="QP solver of the hqp backend (see 'qpucm solvers')")
-    drive.add_argument("--robot", choices=("none", *ROBOTS), help="robot model (must match the server's)")
     drive.add_argument("--projector", choices=PROJECTORS, help="projector of the projection backend")
     drive.add_argument("--out", default="out/drive", type=pathlib.Path, help="output folder (default out/drive)")
     drive.add_argument("--secret-file", type=pathlib.Path, help="shared secret for the hello's HMAC")
@@ -244,6 +289,7 @@ def _parser() -> _Parser:
     )
     drive.add_argument("--reconnect-timeout", type=float, default=10.0, help="give up reconnecting after [s]")
     _add_overrides(drive)
+    _add_robot(drive, "robot model (must match the server's)")
     _add_camera(drive)
 
     compare = sub.add_parser("compare", help="run one scenario with several backends: one table, overlaid plots")
@@ -253,8 +299,8 @@ def _parser() -> _Parser:
         default="projection,hqp:daqp-hierarchical",
         help="comma-separated: projection, projection:paper, hqp, hqp:SOLVER (default: %(default)s)",
     )
-    compare.add_argument("--robot", choices=("none", *ROBOTS), help="robot model (default none)")
     compare.add_argument("--out", default="out/compare", type=pathlib.Path, help="output folder")
+    _add_robot(compare, "robot model (default none)")
 
     view = sub.add_parser(
         "view",
@@ -393,20 +439,25 @@ def _write(result: Result, folder: pathlib.Path, run: dict[str, Any]) -> list[pa
     return [folder / "run.json", folder / "metrics.json", folder / "timeseries.csv", *save_plots(result, folder)]
 
 
-def _simulate_options(args: argparse.Namespace, defaults: RunOptions) -> dict[str, Any]:
-    """backend, solver, robot and projector: the command line's, else the scenario file's."""
-    robot = args.robot or defaults.robot or "none"
+def _simulate_options(args: argparse.Namespace, defaults: RunOptions, sc: Scenario) -> dict[str, Any]:
+    """backend, solver, robot and projector: the command line's, else the scenario file's (a URDF
+    robot placed for ``sc``, see :func:`_robot_option`)."""
     return {
         "backend": args.backend or defaults.backend,
         "solver": args.solver or defaults.solver,
-        "robot": None if robot == "none" else robot,
+        "robot": _robot_option(args, defaults, sc),
         "projector": args.projector or defaults.projector,
     }
 
 
+def _robot_record(robot: str | Robot | None) -> str | None:
+    """The robot as ``run.json`` records it: its name (a URDF arm's is its file's stem)."""
+    return robot.name if isinstance(robot, Robot) else robot
+
+
 def _run(args: argparse.Namespace) -> int:
     base, defaults, overrides = _load(args.scenario, args)
-    options = {**_simulate_options(args, defaults), "sensor": _sensor(args)}
+    options = {**_simulate_options(args, defaults, base), "sensor": _sensor(args)}
     swept = base.paper.parameter if base.paper is not None else ""
     values = base.variants.get(swept, ()) if swept and swept not in overrides and not args.single else ()
     runs = [(base.replace(**{swept: v}), {swept: v}) for v in values] or [(base, {})]
@@ -415,7 +466,9 @@ def _run(args: argparse.Namespace) -> int:
     for sc, variant in runs:
         label = sc.name + "".join(f" {k}={v:g}" for k, v in variant.items())
         r = results[label] = _simulate(sc, label, **options)
-        record = run_record(args.scenario, {**overrides, **variant}, options["backend"], options["robot"])
+        record = run_record(
+            args.scenario, {**overrides, **variant}, options["backend"], _robot_record(options["robot"])
+        )
         written += _write(r, args.out.joinpath(*(f"{k}={v:g}" for k, v in variant.items())), record)
     paper = base.paper
     print(f"\n{base.name}: ours / paper ({paper.source if paper else 'no paper figures'})")
@@ -461,7 +514,7 @@ def _drive(args: argparse.Namespace) -> int:
 
     logging.basicConfig(level=logging.INFO, stream=sys.stderr, format="%(asctime)s %(name)s %(levelname)s %(message)s")
     sc, defaults, overrides = _load(args.scenario, args)
-    options = _simulate_options(args, defaults)
+    options = _simulate_options(args, defaults, sc)
     sensor, secret = _sensor(args), _secret(args.secret_file)
     with _path_bar(sc, f"{sc.name} over {args.host}:{args.port}") as progress:
         r = drive(
@@ -475,7 +528,7 @@ def _drive(args: argparse.Namespace) -> int:
             progress=progress,
             **options,
         )
-    record = run_record(args.scenario, overrides, options["backend"], options["robot"])
+    record = run_record(args.scenario, overrides, options["backend"], _robot_record(options["robot"]))
     written = _write(r, args.out, record)
     paper = sc.paper
     print(f"\n{sc.name} over the link: ours / paper ({paper.source if paper else 'no paper figures'})")
@@ -487,11 +540,11 @@ def _drive(args: argparse.Namespace) -> int:
 
 def _compare(args: argparse.Namespace) -> int:
     sc, defaults = load_any(args.scenario)
-    robot = args.robot or defaults.robot or "none"
+    robot = _robot_option(args, defaults, sc)
     results: dict[str, Result] = {}
     for options in parse_backends(args.backends):
         label = options["backend"] + ":" + str(options.get("solver") or options.get("projector") or "")
-        results[label.rstrip(":")] = _simulate(sc, label, robot=None if robot == "none" else robot, **options)
+        results[label.rstrip(":")] = _simulate(sc, label, robot=robot, **options)
     print(f"\n{sc.name}: backends side by side (ours / paper where the paper has a figure)")
     print(table(rows_for(list(results.values()))))
     from .plots import compare_errors
@@ -585,7 +638,7 @@ def _serve_until_stopped() -> None:
 
 
 def _matrix(names: Sequence[str]) -> Iterator[str]:
-    """Every scenario at its defaults, on robot None / hexapod / panda, with projection and hqp (DAQP):
+    """Every scenario at its defaults, on robot None and ``MATRIX_ROBOTS``, with projection and hqp (DAQP):
     the lines of one Markdown table, each as soon as its runs are done."""
     cols = ("rcm_angle_deg.mean", "ucm_lateral_mm.max", "pf_mm.median", "joint_limit_violation", "completed")
     yield "| scenario | robot | backend | " + " | ".join(cols) + " | paper |"
@@ -594,7 +647,7 @@ def _matrix(names: Sequence[str]) -> Iterator[str]:
         sc = scenarios.load(name)
         paper = sc.paper.by_variant.get(sc.lam, sc.paper.values) if sc.paper else {}
         ref = ", ".join(f"{k} {v:g}" for k, v in paper.items() if k.endswith(("mean", "median")))
-        for robot in (None, *ROBOTS):
+        for robot in (None, *MATRIX_ROBOTS):
             for backend in BACKENDS:
                 r = simulate(sc, backend=backend, robot=robot)
                 cells = [

@@ -25,6 +25,8 @@ as in :class:`~qpucm.Scenario` (``lam`` [1/s], ``dt`` [s]) or plain numbers (``t
     inside = [["rcm"], ["path_following"], ["posture"]]   # a level: a name or an array of names
     on_robot = [["no_spin"]]     # levels appended on a robot; [stack.hard]: phase key -> hard tasks
     [run]                        # CLI defaults: robot ("none"), backend, solver, projector
+    [robot]                      # instead of [run] robot: name = "ur5", or urdf = "arm.urdf" (next to
+    mount_frame = "tool0"        # the file), mount_frame, mount_offset_mm, mount_rpy_deg, locked_joints
 
 Path segments (``path[0]`` is the first ``[[path]]``). The "current end" is ``O_r = (0, 0, 0)``
 before the first segment, then the end of the previous one; a segment that does not start
@@ -73,7 +75,7 @@ from .errors import InvalidArgumentError
 from .geometry import CurvedTool, SplineTool, StraightTool, Tool
 from .hierarchy import BACKENDS, PROJECTORS, SOLVERS
 from .paths import Helix, Line, Path, Polyline, Spiral, concat, text
-from .robots import ROBOTS
+from .robots import ROBOTS, UrdfArm
 from .scenario import Scenario, aligned_start
 from .stack import PHASE_KEYS, Stack
 from .tasks.registry import BUILTIN_TASKS
@@ -106,7 +108,9 @@ _NUMERIC = {
     **dict.fromkeys(("angle_tolerance", "lost_angle"), "_deg"),
     "max_angular_speed": "_deg_s",
 }
-_TOP = ("name", "description", "mode", "base", "tool", "incision", "start", "path", "gains", "ucm", "stack", "run")
+_TOP = (
+    "name", "description", "mode", "base", "tool", "incision", "start", "path", "gains", "ucm", "stack", "run", "robot"
+)  # fmt: skip
 _TOOL_KEYS = {"straight": ("length_mm",), "curved": ("radius_mm", "arc_length_mm"), "spline": ("points_mm",)}
 _PATH_KEYS = {
     "line": ("end_mm", "start_mm"),
@@ -136,9 +140,9 @@ class ScenarioFileError(InvalidArgumentError):
 
 @dataclass(frozen=True)
 class RunOptions:
-    """The ``[run]`` table: defaults for :func:`qpucm.simulate` on the command line."""
+    """The ``[run]`` table (and ``[robot]``): defaults for :func:`qpucm.simulate` on the command line."""
 
-    robot: str | None = None
+    robot: str | UrdfArm | None = None
     backend: str = "projection"
     solver: str | None = None
     projector: str = "exact"
@@ -435,14 +439,54 @@ def _scenario(file: str, doc: dict[str, Any], folder: FilePath) -> tuple[Scenari
         "stack": _stack(_Table(file, "stack", doc["stack"])) if "stack" in doc else defaults.stack,
         **values,
     }
-    if base is None or set(doc) - {"name", "description", "run", "base"}:
+    if base is None or set(doc) - {"name", "description", "run", "robot", "base"}:
         fields |= {"paper": None, "variants": {}}
     try:
         sc = dataclasses.replace(defaults, **fields)
     except InvalidArgumentError as e:
         field = given[e.argument][1] if e.argument in given else e.argument
         raise ScenarioFileError(file, field, e.expected, e.value) from None
-    return sc, _run(_Table(file, "run", doc.get("run", {}), ("robot", "backend", "solver", "projector")))
+    run = _run(_Table(file, "run", doc.get("run", {}), ("robot", "backend", "solver", "projector")))
+    if "robot" in doc:
+        if "robot" in doc.get("run", {}):
+            raise ScenarioFileError(file, "run.robot", "no robot in [run] beside a [robot] table", doc["run"]["robot"])
+        run = dataclasses.replace(run, robot=_robot(_Table(file, "robot", doc["robot"]), folder, sc.tool))
+    return sc, run
+
+
+_ROBOT_KEYS = ("name", "urdf", "mount_frame", "mount_offset_mm", "mount_rpy_deg", "locked_joints")
+#: from_urdf's arguments -> the [robot] keys they come from (for the errors).
+_ROBOT_FIELDS = {
+    "path": "urdf",
+    "mount_frame": "mount_frame",
+    "locked_joints": "locked_joints",
+    "mount": "mount_rpy_deg",
+}
+
+
+def _robot(t: _Table, folder: FilePath, tool: Tool) -> str | UrdfArm:
+    """The ``[robot]`` table: a robot ``name``, or a URDF arm (built once here, to check it)."""
+    t.check(_ROBOT_KEYS)
+    if "name" in t.data:
+        if len(t.data) > 1:
+            raise t.fail(next(k for k in t.data if k != "name"), "nothing beside name (or: urdf, mount_frame, ...)")
+        return t.choice("name", ROBOTS)
+    urdf = FilePath(t.string("urdf"))
+    locked = t.get("locked_joints", [])
+    if not (isinstance(locked, list) and all(isinstance(j, str) for j in locked)):
+        raise t.fail("locked_joints", "an array of joint names")
+    arm = UrdfArm(
+        str(urdf if urdf.is_absolute() else folder / urdf),
+        t.string("mount_frame"),
+        tuple(t.vector("mount_offset_mm", (0.0, 0.0, 0.0), 1.0)),
+        tuple(t.vector("mount_rpy_deg", (0.0, 0.0, 0.0), 1.0)),
+        tuple(locked),
+    )
+    try:
+        arm.load(tool)
+    except InvalidArgumentError as e:
+        raise ScenarioFileError(t.file, t.at(_ROBOT_FIELDS.get(e.argument, "urdf")), e.expected, e.value) from None
+    return arm
 
 
 def _run(t: _Table) -> RunOptions:

@@ -28,6 +28,10 @@ from .sim import Result
 REPRODUCTION_PAGE = "reproduction.md"
 MATRIX_PAGE = "backends-and-robots.md"
 MATRIX_BLOCK = "matrix"
+#: The robots of the backend/robot matrix (besides none): the paper's, the Panda, and two of the
+#: example-robot-data arms (a 6-DoF UR5 and Kinova); every other arm runs the same way
+#: (``qpucm run --robot NAME``), left out of the matrix only to keep its regeneration short.
+MATRIX_ROBOTS = ("hexapod", "panda", "ur5", "kinova")
 
 #: The metric columns shown for each mode, as "metric.statistic" keys of Result.metrics.
 COLUMNS = {

@@ -8,12 +8,13 @@ Jacobians are LOCAL to R_e, as the library's twists.
 from .ik import UnreachablePoseError, inverse_kinematics
 from .placement import base_for, place_for
 from .robot import ROBOTS, Robot, load
-from .urdf import from_urdf, mount_pose
+from .urdf import UrdfArm, from_urdf, mount_pose
 
 __all__ = [
     "ROBOTS",
     "Robot",
     "UnreachablePoseError",
+    "UrdfArm",
     "base_for",
     "from_urdf",
     "inverse_kinematics",

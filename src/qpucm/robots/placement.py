@@ -12,21 +12,25 @@ from .._validate import pose
 from ..errors import InvalidArgumentError
 from ..geometry.tool import Tool
 from .ik import inverse_kinematics
-from .robot import Robot, load
+from .robot import ROBOTS, Robot, load, with_tool
+from .urdf import UrdfArm
 
 if TYPE_CHECKING:
     from ..scenario import Scenario
 
 
-def _robot(robot: str | Robot, tool: Tool | None = None) -> Robot:
+def _robot(robot: str | Robot | UrdfArm, tool: Tool | None = None) -> Robot:
+    """The robot ``robot`` with ``tool``: a Robot that has a tool keeps its frames."""
     if isinstance(robot, Robot):
-        return robot
+        return robot if robot.tool is not None else with_tool(robot, tool)
+    if isinstance(robot, UrdfArm):
+        return robot.load(tool)
     if isinstance(robot, str):
         return load(robot, tool=tool)
-    raise InvalidArgumentError("robot", "a robot name ('hexapod', 'panda') or a qpucm.robots.Robot", robot)
+    raise InvalidArgumentError("robot", f"a robot name (one of {', '.join(ROBOTS)}), a Robot or a UrdfArm", robot)
 
 
-def base_for(robot: str | Robot, start: pin.SE3) -> pin.SE3:
+def base_for(robot: str | Robot | UrdfArm, start: pin.SE3) -> pin.SE3:
     """The base placement (world) that puts R_e exactly at ``start`` at the nominal configuration.
 
     ``base = start * oMe(q_nominal)^-1``, with ``oMe`` taken relative to the robot's own base.
@@ -38,7 +42,7 @@ def base_for(robot: str | Robot, start: pin.SE3) -> pin.SE3:
 
 
 def place_for(
-    robot: str | Robot,
+    robot: str | Robot | UrdfArm,
     scenario: Scenario,
     tool: Tool | None = None,
     base: pin.SE3 | None = None,
@@ -46,7 +50,8 @@ def place_for(
     """The robot placed for ``scenario`` and its start configuration (IK of ``scenario.start``).
 
     The base is ``base`` if given, else :func:`base_for` the scenario's start pose; ``tool``
-    defaults to ``scenario.tool`` (it adds the "tool_tip" frame).
+    defaults to ``scenario.tool`` (it adds the "tool_tip" frame, also to a ``Robot`` without a
+    tool). A :class:`~qpucm.robots.urdf.UrdfArm` is loaded first.
 
     Raises:
         UnreachablePoseError: the start pose is out of reach (e.g. with a user's ``base``).

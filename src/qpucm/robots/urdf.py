@@ -15,6 +15,7 @@ import math
 import os
 import xml.etree.ElementTree as ET
 from collections.abc import Sequence
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -285,3 +286,31 @@ def from_urdf(
     )
     robot = with_tool(robot, tool)
     return robot if base is None else robot.placed(base)
+
+
+@dataclass(frozen=True)
+class UrdfArm:
+    """A URDF arm as the command line (``--robot FILE.urdf``) and scenario files (``[robot]``)
+    describe it; :meth:`load` builds it with :func:`from_urdf`.
+
+    Attributes:
+        path: the URDF file.
+        mount_frame: the frame R_e is attached to.
+        mount_offset_mm: R_e's origin in ``mount_frame`` [mm].
+        mount_rpy_deg: R_e's roll, pitch, yaw in ``mount_frame`` [deg] (see :func:`mount_pose`).
+        locked_joints: joints held fixed.
+    """
+
+    path: str
+    mount_frame: str
+    mount_offset_mm: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    mount_rpy_deg: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    locked_joints: tuple[str, ...] = ()
+
+    def load(self, tool: Tool | None = None) -> Robot:
+        """The arm, with ``tool`` (see :func:`from_urdf`); its base at the world's origin."""
+        mount = mount_pose(self.mount_offset_mm, self.mount_rpy_deg)
+        return from_urdf(self.path, self.mount_frame, mount, self.locked_joints, tool=tool)
+
+    def __str__(self) -> str:
+        return self.path
