@@ -23,15 +23,17 @@ class UnreachablePoseError(QpucmError):
         position: the best residual distance between R_e and the target [m].
         angle: the best residual rotation angle between R_e and the target [rad].
         q: the configuration that reached that residual, (nq,).
+        argument: the argument that gave the pose ("oMe_target", "scenario.start").
     """
 
-    def __init__(self, robot: str, position: float, angle: float, q: Array) -> None:
+    def __init__(self, robot: str, position: float, angle: float, q: Array, argument: str = "oMe_target") -> None:
         self.robot = robot
         self.position = float(position)
         self.angle = float(angle)
         self.q = q
+        self.argument = argument
         super().__init__(
-            f"pose out of reach of the {robot} within its joint limits: the closest configuration found "
+            f"{argument}: pose out of reach of the {robot} within its joint limits: the closest configuration found "
             f"leaves a residual of {self.position:.3e} m ({self.position * 1e3:.3g} mm) "
             f"and {self.angle:.3e} rad ({np.degrees(self.angle):.3g} deg)"
         )

@@ -11,7 +11,7 @@ from numpy.typing import NDArray
 from .._validate import pose
 from ..errors import InvalidArgumentError
 from ..geometry.tool import Tool
-from .ik import inverse_kinematics
+from .ik import UnreachablePoseError, inverse_kinematics
 from .robot import ROBOTS, Robot, load, with_tool
 from .urdf import UrdfArm
 
@@ -60,4 +60,7 @@ def place_for(
     tool = getattr(scenario, "tool", None) if tool is None else tool
     r = _robot(robot, tool)  # a Robot given as such keeps its own frames
     r = r.placed(base_for(r, start) if base is None else base)
-    return r, inverse_kinematics(r, start, q0=r.q_nominal)
+    try:
+        return r, inverse_kinematics(r, start, q0=r.q_nominal)
+    except UnreachablePoseError as e:
+        raise UnreachablePoseError(e.robot, e.position, e.angle, e.q, "scenario.start") from None
