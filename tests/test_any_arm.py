@@ -120,9 +120,7 @@ def test_tool_axis_along_the_last_joint_away_from_the_wrist(name: str) -> None:
     rng = np.random.default_rng(4)
     data = r.data()
     last = r.model.njoints - 1
-    flange_id = next(
-        i for i, f in enumerate(r.model.frames) if f.name == arm.flange and f.type == pin.FrameType.BODY
-    )
+    flange_id = next(i for i, f in enumerate(r.model.frames) if f.name == arm.flange and f.type == pin.FrameType.BODY)
     for q in (r.q_nominal, random_q(r, rng)):
         oMe = r.pose(q, data)
         pin.updateFramePlacements(r.model, data)
@@ -335,7 +333,7 @@ def test_robot_table(six: Path) -> None:
         '[robot]\nurdf = "six.urdf"\nmount_frame = "flange"\nlocked_joints = ["x"]\n': "robot.locked_joints",
         '[robot]\nurdf = "six.urdf"\nmount_frame = "flange"\nmount_offset_mm = [1, 2]\n': "robot.mount_offset_mm",
         '[robot]\nurdf = "six.urdf"\nmount_frame = "flange"\nlocked_joints = "x"\n': "robot.locked_joints",
-        '[robot]\nmass = 3\n': "robot.mass",
+        "[robot]\nmass = 3\n": "robot.mass",
         '[run]\nrobot = "ur5"\n[robot]\nname = "ur5"\n': "run.robot",
     }
     for table, field in bad.items():
