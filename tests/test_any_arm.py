@@ -353,6 +353,6 @@ def test_every_scenario_on_ur5_and_kinova_with_hqp(name: str, scenario: str) -> 
     r = qpucm.simulate(sc, backend="hqp", robot=name)
     seconds = time.perf_counter() - t
     m = r.metrics
-    print(f"{name} {scenario}: completed {r.completed} ({m['status']}) in {seconds:.1f} s, {len(r.trajectory)} steps")
+    print(f"{name} {scenario}: completed {r.completed} ({m['outcome']}) in {seconds:.1f} s, {len(r.trajectory)} steps")
     assert m["joint_limit_violation"] <= 1e-9
-    assert r.completed, (m["status"], m["stop_reason"])
+    assert r.completed, (m["outcome"], m["stop_reason"])
