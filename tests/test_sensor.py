@@ -1,4 +1,5 @@
-"""The camera-like pose sensor, alone and in ``simulate`` (camera feedback at 20 Hz, as in the paper)."""
+"""The camera-like pose sensor, alone and in ``simulate`` (camera feedback at 20 Hz, as in the paper), with and
+without a robot (on one, the camera measures R_e's pose; the joints keep their own q and J_e)."""
 
 from __future__ import annotations
 
@@ -53,7 +54,7 @@ def test_bad_sensor_arguments_are_named() -> None:
         s.measure(0.5, _pose(0.0))
     sc = qpucm.scenarios.load("paper-rcm-helix")
     with pytest.raises(qpucm.InvalidArgumentError, match="sensor"):
-        qpucm.simulate(sc, robot="hexapod", sensor=PoseSensor())
+        qpucm.simulate(sc, robot="hexapod", sensor=CAMERA)  # type: ignore[arg-type]
 
 
 def test_a_perfect_sensor_changes_nothing() -> None:
@@ -62,6 +63,50 @@ def test_a_perfect_sensor_changes_nothing() -> None:
     r = qpucm.simulate(sc, sensor=PoseSensor(rate=1e6))  # a frame at every step, no noise, no latency
     np.testing.assert_allclose(r.trajectory.d_pf_mm, ref.trajectory.d_pf_mm, rtol=1e-9, atol=1e-12, equal_nan=True)
     np.testing.assert_allclose(r.trajectory.oMe, ref.trajectory.oMe, atol=1e-12)
+
+
+def test_a_perfect_sensor_changes_nothing_on_a_robot() -> None:
+    sc = qpucm.scenarios.load("bench-rcm-spiral", duration=8.0)
+    ref = qpucm.simulate(sc, backend="hqp", robot="hexapod")
+    r = qpucm.simulate(sc, backend="hqp", robot="hexapod", sensor=PoseSensor(rate=1e6))
+    np.testing.assert_allclose(r.trajectory.q, ref.trajectory.q, atol=1e-12)
+    np.testing.assert_allclose(r.trajectory.d_pf_mm, ref.trajectory.d_pf_mm, rtol=1e-9, atol=1e-12, equal_nan=True)
+
+
+def test_on_a_robot_the_controller_sees_the_camera_pose_with_the_true_joints() -> None:
+    sc = qpucm.scenarios.load("bench-rcm-spiral", duration=3.0)
+    r = qpucm.simulate(sc, backend="hqp", robot="hexapod", sensor=PoseSensor(rate=20.0, latency=0.1))
+    robot, tr = r.robot, r.trajectory
+    assert robot is not None
+    # the trajectory logs the true pose, that of the logged joints
+    for k in (0, 30, len(tr) - 1):
+        np.testing.assert_allclose(tr.oMe[k], pin.SE3ToXYZQUAT(robot.pose(tr.q[k])), atol=1e-12)
+    # what the controller saw at t = 0.5 s: the frame captured at 0.4 s (due at 0.5 s)
+    ctrl = qpucm.Controller(sc, backend="hqp", robot=robot)
+    sensor = PoseSensor(rate=20.0, latency=0.1)
+    data = robot.data()
+    for k in range(11):
+        true, seen = qpucm.sensor.measured_kinematics(sensor, k * sc.dt, robot, tr.q[k], data)
+    np.testing.assert_allclose(pin.SE3ToXYZQUAT(seen.oMe), tr.oMe[8], atol=1e-12)
+    np.testing.assert_allclose(pin.SE3ToXYZQUAT(true), tr.oMe[10], atol=1e-12)
+    np.testing.assert_array_equal(seen.q, tr.q[10])
+    np.testing.assert_allclose(seen.J_e, robot.jacobian(tr.q[10]), atol=1e-12)
+    assert ctrl.step(seen).oMe == seen.oMe
+
+
+def test_a_given_kinematics_is_checked_against_the_robot() -> None:
+    sc = qpucm.scenarios.load("bench-rcm-spiral")
+    on_robot = qpucm.Controller(sc, robot="hexapod")
+    q = on_robot.q_start
+    assert q is not None and on_robot.robot is not None
+    oMe, J_e = on_robot.robot.pose(q), on_robot.robot.jacobian(q)
+    with pytest.raises(qpucm.InvalidArgumentError, match="state: expected a Kinematics with a finite J_e"):
+        on_robot.step(qpucm.Kinematics(oMe))
+    with pytest.raises(qpucm.InvalidArgumentError, match="state.q"):
+        on_robot.step(qpucm.Kinematics(oMe, q[:3], J_e))
+    with pytest.raises(qpucm.InvalidArgumentError, match="state: expected a Kinematics without q"):
+        qpucm.Controller(sc).step(qpucm.Kinematics(oMe, q, J_e))
+    assert on_robot.step(qpucm.Kinematics(oMe, q, J_e)).velocity.shape == (6,)
 
 
 @pytest.mark.parametrize("name", ["paper-rcm-helix", "bench-ucm-spiral-curved"])

@@ -113,8 +113,10 @@ class Controller:
         self._phases.reset()
         self._watch.reset()
 
-    def step(self, state: pin.SE3 | ArrayLike) -> Command:
-        """The command for ``state``: the pose ``oMe`` (no robot) or the joint configuration ``q``."""
+    def step(self, state: pin.SE3 | ArrayLike | Kinematics) -> Command:
+        """The command for ``state``: the pose ``oMe`` (no robot) or the joint configuration ``q``,
+        or a :class:`~qpucm.Kinematics` built by the caller (on a robot: a camera's ``oMe`` with the
+        joints' own ``q`` and ``J_e(q)``, see :func:`qpucm.sensor.measured_kinematics`)."""
         k = self._kinematics(state)
         events = StepEvents()
         d_norm, angle = self._incision.distances(k)
@@ -208,12 +210,28 @@ class Controller:
         alpha = self.ucm_weight(d_norm) if self._ucm and self._phases.phase == "inside" else math.nan
         return StepErrors(angle, d_norm, d_pf, e_app, alpha, self.path_following.tracker.s)
 
-    def _kinematics(self, state: pin.SE3 | ArrayLike) -> Kinematics:
+    def _kinematics(self, state: pin.SE3 | ArrayLike | Kinematics) -> Kinematics:
+        if isinstance(state, Kinematics):
+            return self._given(state)
         if self.robot is None:
             return Kinematics(pose("state", state))
         q = vector("state", state, self.robot.model.nq)
         oMe, J_e = self.robot.kinematics(q, self._data)
         return Kinematics(oMe, q, J_e)
+
+    def _given(self, k: Kinematics) -> Kinematics:
+        """A caller's :class:`Kinematics`, checked: ``q`` and ``J_e`` exactly when there is a robot."""
+        if self.robot is None:
+            if k.q is not None or k.J_e is not None:
+                raise InvalidArgumentError("state", "a Kinematics without q and J_e (no robot)", k)
+            return Kinematics(pose("state.oMe", k.oMe))
+        shape = (6, self.robot.model.nv)
+        if k.J_e is None or np.shape(k.J_e) != shape or not np.all(np.isfinite(k.J_e)):
+            raise InvalidArgumentError("state", f"a Kinematics with a finite J_e of shape {shape}", k)
+        if k.q is None:
+            raise InvalidArgumentError("state", "a Kinematics with the joint positions q (on a robot)", k)
+        q = vector("state.q", k.q, self.robot.model.nq)
+        return Kinematics(pose("state.oMe", k.oMe), q, np.asarray(k.J_e, dtype=float))
 
 
 def _robot_for(robot: str | Robot | None, scenario: Scenario) -> tuple[Robot | None, Array | None]:

@@ -1,7 +1,9 @@
 """A camera-like pose sensor: measurements at a set rate, with Gaussian noise and a latency.
 
 The controller holds the last measurement between frames. Used by :func:`qpucm.simulate`
-(``sensor=``) and by the link client (``qpucm drive --camera-rate ...``) alike.
+(``sensor=``, with or without a robot) and by the link client (``qpucm drive --camera-rate ...``).
+On a robot the camera measures the pose of R_e only: the joints keep their encoders (see
+:func:`measured_kinematics`).
 """
 
 from __future__ import annotations
@@ -9,15 +11,21 @@ from __future__ import annotations
 import math
 from collections import deque
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pinocchio as pin
 
+from ._array import Array
 from ._validate import non_negative, positive
 from .command import StepErrors
 from .errors import InvalidArgumentError
+from .kinematics import Kinematics
 
-__all__ = ["PoseSensor", "errors_at"]
+if TYPE_CHECKING:
+    from .robots import Robot
+
+__all__ = ["PoseSensor", "errors_at", "measured_kinematics"]
 
 
 @dataclass
@@ -102,6 +110,21 @@ class PoseSensor:
         if self.orientation_noise > 0.0:
             noisy.rotation = true.rotation @ pin.exp3(self._rng.normal(0.0, self.orientation_noise, 3))
         return noisy
+
+
+def measured_kinematics(
+    sensor: PoseSensor, t: float, robot: Robot, q: Array, data: pin.Data
+) -> tuple[pin.SE3, Kinematics]:
+    """``(oMe, k)`` on a robot at joint positions ``q`` (nq,) [m or rad] at time ``t`` [s]: the true pose
+    ``oMe(q)`` of R_e in the world, and what the controller steps on, ``Kinematics(measured oMe, q, J_e(q))``.
+
+    The camera gives the pose the tasks' errors are taken at (held, noisy, late: ``sensor.measure(t,
+    oMe)``); the joint positions and the LOCAL Jacobian of R_e are the robot's own (its encoders, its
+    model), so the joint limits bound the true configuration and the command is mapped to the joints
+    where they are. ``data``: the robot's ``pinocchio.Data`` (overwritten).
+    """
+    oMe, J_e = robot.kinematics(q, data)
+    return oMe, Kinematics(sensor.measure(t, oMe), q, J_e.copy())
 
 
 def errors_at(ctrl: object, oMe: pin.SE3) -> StepErrors:

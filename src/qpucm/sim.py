@@ -22,7 +22,7 @@ if TYPE_CHECKING:
 from ._array import Array
 from .metrics import compute_metrics
 from .scenario import Scenario
-from .sensor import PoseSensor, errors_at
+from .sensor import PoseSensor, errors_at, measured_kinematics
 from .tasks import Task
 
 
@@ -171,15 +171,17 @@ def simulate(
     inside phase (see :func:`~qpucm.metrics.compute_metrics`). ``progress(s, length)`` is
     called after each step with the arc length ``s`` reached on the path and the path's ``length`` [m].
 
-    With a ``sensor`` (no robot only), the controller steps on ``sensor.measure(t, oMe)``
-    (a held, noisy, late camera frame) while the trajectory logs the true pose and its errors.
+    With a ``sensor``, the controller steps on ``sensor.measure(t, oMe)`` (a held, noisy, late camera
+    frame; on a robot, with the true joint positions and Jacobian: :func:`~qpucm.sensor.measured_kinematics`)
+    while the trajectory logs the true pose and its errors.
     ``tasks``: the user's own tasks, by the names ``scenario.stack`` gives them (see :class:`Controller`).
     """
-    if sensor is not None and (robot is not None or not isinstance(sensor, PoseSensor)):
-        raise InvalidArgumentError("sensor", "None, or a qpucm.PoseSensor in a run without a robot", sensor)
+    if sensor is not None and not isinstance(sensor, PoseSensor):
+        raise InvalidArgumentError("sensor", "None or a qpucm.PoseSensor", sensor)
     ctrl = Controller(scenario, backend=backend, solver=solver, robot=robot, projector=projector, tasks=tasks)
     if sensor is not None:
         sensor.reset()
+    data = None if ctrl.robot is None else ctrl.robot.data()  # the true pose, for the sensor
     dt = scenario.dt
     n_max = int(np.ceil(scenario.duration / dt)) + 1
     state = ctrl.start_state
@@ -189,9 +191,17 @@ def simulate(
     notes: Counter[str] = Counter()
     completed = False
     for k in range(n_max):
-        cmd = ctrl.step(state if sensor is None else sensor.measure(k * dt, state))
-        oMe = cmd.oMe if sensor is None else cast(pin.SE3, state)  # the true pose (no robot)
-        e = cmd.errors if sensor is None else errors_at(ctrl, state)
+        if sensor is None:
+            cmd = ctrl.step(state)
+            oMe = cmd.oMe
+        elif ctrl.robot is None:
+            oMe = cast(pin.SE3, state)  # the true pose
+            cmd = ctrl.step(sensor.measure(k * dt, oMe))
+        else:
+            assert data is not None
+            oMe, seen = measured_kinematics(sensor, k * dt, ctrl.robot, cast(Array, state), data)
+            cmd = ctrl.step(seen)
+        e = cmd.errors if sensor is None else errors_at(ctrl, oMe)
         rows.append(trajectory_row(ctrl, k * dt, cmd, oMe, e, state, rMo, tip_e))
         notes.update(note.split(" (")[0] for note in cmd.notes)
         if progress is not None:
