@@ -2,15 +2,45 @@
 
 Where the paper leaves a dimension out, the choice is written here and kept:
 
-- every inside path starts with a straight insertion from ``O_r`` along ``r_y``;
+- the ``paper-*`` inside paths start with a straight insertion of 13 mm from ``O_r`` along ``r_y``;
 - ``paper-rcm-helix``: 13 mm line, then a conical helix about ``r_y``, radius 0 -> 2 mm,
   4 turns, 3 mm pitch (depth 13 -> 25 mm);
 - ``paper-ucm-murocs``: curved tool of radius 25 mm and arc 40 mm; 13 mm line, then the
   word "μRoCS" (cap height 2.5 mm) in the plane normal to ``r_y`` at 13 mm depth,
   joined by straight travel segments;
-- the ``bench-*`` spirals: 13 mm line, then an Archimedean spiral of 3 turns to 2 mm in the
-  plane normal to ``r_y``; the curved-tool one is rotated by 90 deg about the insertion
-  axis ``r_y`` (the paper's "rotated about z"; its insertion axis is our ``r_y``).
+- the ``bench-*`` spirals (sec. 7.2-7.3, run on the SpaceFAB hexapod): an Archimedean spiral of
+  3 turns to 2 mm in the plane normal to ``r_y``. Their geometry is chosen so that the hexapod
+  (``robot="hexapod"``: +-25 / +-50 / +-6.35 mm and +-5 deg about the platform centre, which is
+  R_e; the tool's axis ``e_y`` is the platform's y) does them within its travel, with the paper's gains:
+
+  - straight tool (``bench-rcm-spiral``, ``bench-ucm-spiral-straight``; 100 mm long): the spiral
+    lies :data:`BENCH_DEPTH` = 40 mm below the incision, after a straight 40 mm insertion along
+    ``r_y``; the start pose has the tip 2 mm before ``O_r`` (as the ``paper-*`` ones). A lateral
+    tip motion r at depth h turns the tool by about atan(r / h): 2.9 deg for the 2 mm spiral (at
+    13 mm, the ``paper-*`` depth: 8.7 deg; the +-5 deg travel needs h > 23 mm). The platform
+    centre, 60 mm above the incision, moves sideways by about 60 mm * r / h = 3 mm (of +-6.35 mm on
+    the platform's z, +-25 on its x); the insertion runs along the tool's axis, the platform's y,
+    and takes 42 of its +-50 mm. Along the spiral at 4 mm/s the tool turns at up to 4 / 40 = 0.1
+    rad/s, the model's rotation velocity limit: at 35 mm that limit binds (``projection`` scales
+    its command down, ``hqp`` rolls the tool about its own axis to the end of its travel); at 30 mm
+    the tilt takes 78 % of the travel and the sideways motion 75 % of the z travel;
+  - curved tool (``bench-ucm-spiral-curved``, radius 16 mm as in sec. 7, arc 25 mm): the start
+    pose has the tip at ``O_r`` with the tool's tangent there along ``r_y``, so the run is inside
+    from its first step (an approach slides a curved tool along its circle partly by turning it:
+    2.4 deg of the 5). A curved tool inserted along a straight line must turn by asin(h / 2 r_Ct),
+    24 deg at 13 mm; so the insertion is the tip's path while the tool slides
+    :data:`BENCH_CURVED_INSERTION` = 17 mm of its arc through ``O_r`` by a pure translation (a
+    circle of the tool's radius, see :func:`_sliding_insertion`). The incision then cuts the tool
+    8 mm of arc from its base O_e and the tip is 16.2 mm from ``O_r`` (14 mm deep, 8.2 mm aside):
+    the lever the spiral's lateral motion turns the tool with, besides the slack d_cri leaves in
+    the hole. 20 mm (a longer lever) turned the tool to its travel under the camera's noise with
+    the ``projection`` backend; 17 and 18 mm kept every joint within 80 % of its travel. The
+    spiral, in the plane normal to ``r_y`` centred at the insertion's end, is turned by 90 deg about
+    its axis (the paper's "rotated about z"; its insertion axis is our ``r_y``). The platform moves
+    by the slide's chord, 14 / 8 mm on its x / y. The tool's plane is turned by
+    :data:`BENCH_CURVED_AZIMUTH` = 135 deg about ``r_y`` (with the spiral): the whole scene, the
+    robot's base with it, turns about ``r_y``, so the run is the same at any azimuth; at 135 deg the
+    replay's camera (it looks from ``-r_y + 0.6 (r_x + r_z)``) sees the slide side-on.
 """
 
 from __future__ import annotations
@@ -21,13 +51,21 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
-from .errors import UnknownNameError
+from .errors import InvalidArgumentError, UnknownNameError
 from .geometry import CurvedTool, StraightTool, Tool
 from .paths import Helix, Line, Path, Spiral, concat, text
 from .scenario import PaperFigures, Scenario, aligned_start
 
 MM = 1e-3
 INSERTION = 13 * MM
+#: Depth of the straight-tool ``bench-*`` spirals below the incision [m] (see the module docstring).
+BENCH_DEPTH = 40 * MM
+#: Arc length of the curved tool slid through the incision in ``bench-ucm-spiral-curved`` [m].
+BENCH_CURVED_INSERTION = 17 * MM
+#: Azimuth of the curved tool's plane about ``r_y`` in ``bench-ucm-spiral-curved`` [rad]: presentation only.
+BENCH_CURVED_AZIMUTH = np.radians(135.0)
+#: The ``bench-*`` spiral: its radius [m] and turns (sec. 7.3: "its maximum radius reaches 2mm").
+SPIRAL_RADIUS, SPIRAL_TURNS = 2 * MM, 3
 # The incision frame R_r: r_y (into the body) points down, world -z, so that a robot placed for a
 # scenario stands upright above the incision.
 _INCISION = pin.SE3(pin.exp3(np.array([-np.pi / 2, 0.0, 0.0])), np.zeros(3))
@@ -41,8 +79,29 @@ def _insertion(depth: float = INSERTION) -> Path:
     return Line([0.0, 0.0, 0.0], [0.0, depth, 0.0])
 
 
-def _spiral() -> Path:
-    return concat(_insertion(), Spiral(radius=2 * MM, turns=3, start=[0.0, INSERTION, 0.0]))
+def _spiral(depth: float = BENCH_DEPTH) -> Path:
+    """A straight insertion along ``r_y`` to ``depth`` [m], then the spiral in the plane normal to ``r_y``."""
+    return concat(_insertion(depth), Spiral(radius=SPIRAL_RADIUS, turns=SPIRAL_TURNS, start=[0.0, depth, 0.0]))
+
+
+def _sliding_insertion(tool: Tool, rMe: pin.SE3, arc: float, ds: float = 5e-5) -> Path:
+    """The tip's path, in R_r [m], while ``tool`` (at ``rMe``, its pose in R_r, tip at ``O_r``) slides
+    ``arc`` [m] of its centre line through ``O_r`` by a pure translation.
+
+    The point of the centre line at ``O_r`` goes from the tip (arc length ``L``) to ``L - arc``, so
+    the tip is at ``O_r + rRe (p(L) - p(L - u))`` after a slide of ``u``: no rotation, and ``O_r``
+    stays on the centre line. For a curved tool it is a circle of the tool's radius; for a straight
+    one, the straight insertion along the tool. Vertices are at most ``ds`` [m] apart (about).
+    """
+    L = tool.length
+    if not 0.0 < arc < L:
+        raise InvalidArgumentError("arc", f"a length in (0, tool.length = {L}) [m]", arc)
+    u = np.linspace(0.0, arc, int(np.ceil(arc / ds)) + 1)
+    R = rMe.rotation
+    origin = rMe.act(tool.tip)
+    points = [origin + R @ (tool.tip - tool.point(L - x)) for x in u]
+    tangents = [R @ tool.project(tool.point(L - x)).tangent for x in u]
+    return Path(points, tangents)
 
 
 def _table(metrics: tuple[str, str], rows: dict[float, tuple[float, ...]]) -> dict[float, dict[str, float]]:
@@ -140,7 +199,7 @@ def bench_rcm_spiral() -> Scenario:
     tool = _straight()
     return Scenario(
         name="bench-rcm-spiral",
-        description="RCM, straight tool, a 2 mm spiral, as in the experiment of section 7.2.",
+        description="RCM, straight tool, a 2 mm spiral 40 mm deep, as in the experiment of section 7.2.",
         tool=tool,
         incision=_INCISION,
         path=_spiral(),
@@ -170,7 +229,7 @@ def bench_ucm_spiral_straight() -> Scenario:
     tool = _straight()
     return Scenario(
         name="bench-ucm-spiral-straight",
-        description="UCM, straight tool, a 2 mm spiral, d 0.5/0.75/1 mm, as in section 7.3.",
+        description="UCM, straight tool, a 2 mm spiral 40 mm deep, d 0.5/0.75/1 mm, as in section 7.3.",
         tool=tool,
         incision=_INCISION,
         path=_spiral(),
@@ -200,14 +259,20 @@ def bench_ucm_spiral_straight() -> Scenario:
 
 def bench_ucm_spiral_curved() -> Scenario:
     tool = CurvedTool(radius=16 * MM, arc_length=25 * MM)
-    turn = pin.SE3(pin.exp3(np.array([0.0, np.pi / 2, 0.0])), np.zeros(3))
+    # the tip at O_r, its tangent along r_y; the tool's plane turned by the azimuth about r_y
+    azimuth = pin.SE3(pin.exp3(np.array([0.0, BENCH_CURVED_AZIMUTH, 0.0])), np.zeros(3))
+    rMe = azimuth * _INCISION.inverse() * aligned_start(tool, _INCISION, offset=0.0)
+    insertion = _sliding_insertion(tool, rMe, BENCH_CURVED_INSERTION)
+    # the spiral about r_y through the insertion's end, turned by 90 deg about that axis (in the tool's plane)
+    turn = pin.SE3(pin.exp3(np.array([0.0, BENCH_CURVED_AZIMUTH + np.pi / 2, 0.0])), insertion.end)
+    spiral = Spiral(radius=SPIRAL_RADIUS, turns=SPIRAL_TURNS).transformed(turn)
     return Scenario(
         name="bench-ucm-spiral-curved",
-        description="UCM, curved tool of radius 16 mm, the same spiral turned about r_y, as in section 7.3.",
+        description="UCM, curved tool of radius 16 mm slid 20 mm in, the same spiral turned about r_y (section 7.3).",
         tool=tool,
         incision=_INCISION,
-        path=_spiral().transformed(turn),
-        start=aligned_start(tool, _INCISION),
+        path=concat(insertion, spiral),
+        start=_INCISION * rMe,
         mode="ucm",
         lam=0.5,
         v_tis=2 * MM,
