@@ -65,7 +65,7 @@ def test_bad_input_is_one_line_and_exit_code_2(tmp_path: pathlib.Path) -> None:
 def test_run_on_a_robot_writes_the_time_series_and_the_joint_plot(tmp_path: pathlib.Path) -> None:
     out = _qpucm("run", "bench-rcm-spiral", "--backend", "hqp", "--robot", "panda", "--out", str(tmp_path))
     assert out.returncode == 0, out.stderr
-    assert "32.1/32.1 mm of the path" in out.stderr  # the progress bar, over the path
+    assert "59.1/59.1 mm of the path" in out.stderr  # the progress bar, over the path
     header = (tmp_path / "timeseries.csv").read_text().splitlines()[0].split(",")
     for column in ("t_s", "rcm_angle_deg", "d_pf_mm", "tip_x_mm", "q0", "dq6"):
         assert column in header
@@ -87,7 +87,7 @@ def test_compare_puts_backends_side_by_side(tmp_path: pathlib.Path) -> None:
     assert out.returncode == 3
     (why,) = [line for line in out.stderr.splitlines() if "did not reach" in line]
     assert why.startswith("qpucm: bench-rcm-spiral with projection:paper did not reach the end of its path: ")
-    assert "stalled: no progress for 5 s (inside, at 13 of 32.07 mm of the path)" in why, why
+    assert "stalled: no progress for 5 s (inside, at 40.03 of 59.07 mm of the path)" in why, why
     for label in ("[exact]", "[paper]", "[hqp:quadprog]"):
         assert label in out.stdout
     assert json.loads((tmp_path / "compare.json").read_text()).keys() == {
