@@ -11,6 +11,8 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
+import pinocchio as pin
 import pytest
 
 import qpucm
@@ -49,3 +51,14 @@ def test_bench_scenario_on_the_hexapod_with_the_camera(name: str, backend: str) 
     if sc.mode == "ucm" and backend == "hqp":  # its wall is a hard constraint (on the measured pose)
         inside = r.trajectory.phase == "inside"
         assert r.trajectory.d_rcm_mm[inside].max() <= 1e3 * sc.d_cri
+
+
+def test_the_curved_tools_insertion_is_a_slide_through_the_incision_without_rotation() -> None:
+    sc = qpucm.scenarios.load("bench-ucm-spiral-curved")
+    tool, rMe = sc.tool, sc.incision.inverse() * sc.start
+    assert np.linalg.norm(rMe.act(tool.tip)) < 1e-12  # the start: the tip at O_r
+    L, arc = tool.length, qpucm.scenarios.BENCH_CURVED_INSERTION
+    for u in np.linspace(0.0, arc, 7):
+        tip = sc.path.point(u)  # the slide's points are spaced by arc length u along the tool
+        moved = pin.SE3(rMe.rotation, rMe.translation + tip)  # the start pose translated by the tip's motion
+        assert np.linalg.norm(moved.act(tool.point(L - u))) < 1e-6  # O_r on the tool, at arc length L - u

@@ -91,7 +91,7 @@ def _sliding_insertion(tool: Tool, rMe: pin.SE3, arc: float, ds: float = 5e-5) -
     The point of the centre line at ``O_r`` goes from the tip (arc length ``L``) to ``L - arc``, so
     the tip is at ``O_r + rRe (p(L) - p(L - u))`` after a slide of ``u``: no rotation, and ``O_r``
     stays on the centre line. For a curved tool it is a circle of the tool's radius; for a straight
-    one, the straight insertion along the tool. Vertices are at most ``ds`` [m] apart (about).
+    one, the straight insertion along the tool. Vertices are at most ``ds`` [m] apart.
     """
     L = tool.length
     if not 0.0 < arc < L:
@@ -263,12 +263,12 @@ def bench_ucm_spiral_curved() -> Scenario:
     azimuth = pin.SE3(pin.exp3(np.array([0.0, BENCH_CURVED_AZIMUTH, 0.0])), np.zeros(3))
     rMe = azimuth * _INCISION.inverse() * aligned_start(tool, _INCISION, offset=0.0)
     insertion = _sliding_insertion(tool, rMe, BENCH_CURVED_INSERTION)
-    # the spiral about r_y through the insertion's end, turned by 90 deg about that axis (in the tool's plane)
+    # the spiral about r_y through the insertion's end, turned by 90 deg about that axis (relative to the tool's plane)
     turn = pin.SE3(pin.exp3(np.array([0.0, BENCH_CURVED_AZIMUTH + np.pi / 2, 0.0])), insertion.end)
     spiral = Spiral(radius=SPIRAL_RADIUS, turns=SPIRAL_TURNS).transformed(turn)
     return Scenario(
         name="bench-ucm-spiral-curved",
-        description="UCM, curved tool of radius 16 mm slid 20 mm in, the same spiral turned about r_y (section 7.3).",
+        description="UCM, curved tool of radius 16 mm slid 17 mm in, the same spiral turned about r_y (section 7.3).",
         tool=tool,
         incision=_INCISION,
         path=concat(insertion, spiral),
