@@ -26,7 +26,7 @@ TOLERANCES = {"approach_tolerance": 3e-4, "angle_tolerance": math.radians(0.5)}
 
 def _check(r: qpucm.Result) -> None:
     m = r.metrics
-    assert r.completed and m["status"] == "completed", m["stop_reason"]
+    assert r.completed and m["outcome"] == "completed", m["stop_reason"]
     assert r.trajectory.progress[-1] == pytest.approx(r.scenario.path.length, abs=1e-9)
     assert m["joint_limit_violation"] == 0.0
 
