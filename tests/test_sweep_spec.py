@@ -99,7 +99,7 @@ BAD = [
     ("bad-backend", BASE + 'backends = ["qp"]\n', "backends: expected entries projection[:paper]", ["'qp'"]),
     ("bad-solver", BASE + 'backends = ["hqp:gurobi"]\n', "backends: expected hqp:SOLVER", ["daqp", "'hqp:gurobi'"]),
     ("dup-backend", BASE + 'backends = ["projection", "projection:exact"]\n', "backends: expected distinct", []),
-    ("bad-robot", BASE + 'robots = ["ur5"]\n', "robots: expected entries none, hexapod, panda", ["'ur5'"]),
+    ("bad-robot", BASE + 'robots = ["ur55"]\n', "robots: expected entries none, hexapod, panda, ur3", ["'ur55'"]),
     ("empty-robots", BASE + "robots = []\n", "robots: expected a non-empty array", []),
     ("replicates", BASE + "replicates = 0\n", "replicates: expected an integer >= 1", []),
     ("grid-field", BASE + "[grid]\nlamb = [1.0]\n", "grid.lamb: expected a Scenario field", ["lam", "v_tis", "mode"]),
