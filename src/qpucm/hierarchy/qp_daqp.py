@@ -66,7 +66,8 @@ What the hierarchical mode turned out to do, checked on DAQP 0.11:
   6 over 7 joints): the answer is then the minimum of ``||y||``, not of ``||x||``, and the
   self-motion differed from the cascade's by up to 30 % on the Panda. Such a part ends without
   it, and the minimum-norm level is a part of its own over the independent rows ``C`` it keeps
-  (:func:`dependent_rows`): in closed form, ``x = C^T C x*``, where that meets the hard
+  (:func:`min_norm_apart`; where the rows fix ``x`` entirely, there is nothing to choose): in
+  closed form, ``x = C^T C x*``, where that meets the hard
   constraints and nothing else is kept (:func:`minimum_norm_point`), else one more DAQP solve.
   The self-motion then agrees with the cascade to about 1e-7;
 - when a level fails (also when the hard constraints are infeasible) DAQP returns
@@ -517,7 +518,7 @@ class DaqpHierarchical:
             segment = parts[key]
             if kept.C.shape[0] == n:
                 break  # nothing left to choose
-            if segment.min_norm and segment.levels and dependent_rows(kept.C, tuple(lv.J for _, lv in segment.levels)):
+            if segment.min_norm and segment.levels and min_norm_apart(kept.C, tuple(lv.J for _, lv in segment.levels)):
                 parts[key : key + 1] = [Segment(segment.levels, False), Segment((), True)]
                 segment = parts[key]
             if not segment.levels and kept.G.shape[0] == 0:  # min ||x|| alone: closed form if feasible
@@ -613,7 +614,7 @@ class DirectSolve:
                 break  # nothing left to choose
             min_norm = end == count and not (end and levels[end - 1].damping > 0.0)
             basis = row_basis(kept.C, a.Js[start:end]) if min_norm and end > start else None
-            if basis is not None and basis.shape[0] < kept.C.shape[0] + _row_count(a.Js[start:end]):
+            if basis is not None and _apart(basis, kept.C.shape[0] + _row_count(a.Js[start:end]), n):
                 cuts.append(count)  # min ||x|| in a part of its own (see the module docstring)
                 min_norm = False
             else:
@@ -682,7 +683,7 @@ def direct_problem(
     Returns ``(A, bupper, blower, break_points, S, C, dampings, whole, adaptive)``; ``whole`` is False
     (and ``A`` has no rows) when a damped level above another needs a cut, or without ``build``; ``adaptive``: whether a
     level's adaptive damping was switched on. ``C`` has rows when the levels' rows are dependent (see
-    :func:`dependent_rows`): the problem then ends without ``min ||x||``, which is ``C^T C x`` after it
+    :func:`min_norm_apart`): the problem then ends without ``min ||x||``, which is ``C^T C x`` after it
     (:func:`minimum_norm_point`) where that is feasible."""
     rcond, atol, threshold, max_damping = damping
     lower, upper, G, g_lower, g_upper = hard
@@ -698,7 +699,7 @@ def direct_problem(
     C = np.zeros((0, n))
     if whole and min_norm:
         basis = row_basis(C, Js)
-        if basis.shape[0] < _row_count(Js):  # dependent rows: min ||x|| in closed form after the part
+        if _apart(basis, _row_count(Js), n):  # dependent rows: min ||x|| in closed form after the part
             whole, min_norm, C = Gl.shape[0] == 0, False, basis
     if not whole:
         none = np.zeros((0, n)), np.zeros(0), np.zeros(0), np.zeros(0, np.int32), np.ones(n)
@@ -729,10 +730,17 @@ def row_basis(C: Array, Js: tuple[Array, ...]) -> Array:
     return basis
 
 
-def dependent_rows(C: Array, Js: tuple[Array, ...]) -> bool:
-    """Whether the rows of ``Js`` and ``C`` (see :func:`row_basis`) are not independent: DAQP's
-    minimum-norm level then does not act (see the module docstring)."""
-    return bool(row_basis(C, Js).shape[0] < C.shape[0] + _row_count(Js))
+def min_norm_apart(C: Array, Js: tuple[Array, ...]) -> bool:
+    """Whether ``min ||x||`` needs a part of its own after the levels ``Js`` (with ``C``, see
+    :func:`row_basis`): their rows are not independent, so DAQP's minimum-norm level would not act,
+    and they leave some freedom for it (see the module docstring)."""
+    return _apart(row_basis(C, Js), C.shape[0] + _row_count(Js), C.shape[1])
+
+
+@kernel
+def _apart(basis: Array, rows: int, n: int) -> bool:
+    """:func:`min_norm_apart` from the levels' ``basis`` and their number of ``rows``, over ``n`` variables."""
+    return basis.shape[0] < rows and basis.shape[0] < n
 
 
 @kernel
