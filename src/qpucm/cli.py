@@ -133,7 +133,9 @@ def _load(scenario: str, args: argparse.Namespace) -> tuple[Scenario, RunOptions
 
 def _add_camera(p: argparse.ArgumentParser) -> None:
     """The camera-feedback options (a :class:`~qpucm.sensor.PoseSensor`), shared by run and drive."""
-    g = p.add_argument_group("camera feedback (no robot): the controller sees a held, noisy, late pose")
+    g = p.add_argument_group(
+        "camera feedback (drive: without a robot only): the controller sees a held, noisy, late pose"
+    )
     g.add_argument(
         "--camera-rate", type=float, metavar="HZ", help="frame rate [Hz] (e.g. 20, as in the paper); off if not given"
     )
