@@ -697,7 +697,12 @@ def direct_problem(
             whole = False
     min_norm = not dampings[count - 1] > 0.0
     C = np.zeros((0, n))
-    if whole and min_norm:
+    rank = 0.0
+    for i in range(count):
+        rank += info[i, 0]
+    # the levels' ranks (the hierarchy kernel's) rule out most steps without the basis: rows that are
+    # independent, or that fix x entirely, need no part of their own for min ||x||
+    if whole and min_norm and rank < _row_count(Js) and rank < n:
         basis = row_basis(C, Js)
         if _apart(basis, _row_count(Js), n):  # dependent rows: min ||x|| in closed form after the part
             whole, min_norm, C = Gl.shape[0] == 0, False, basis
