@@ -21,9 +21,10 @@ What the hierarchical mode turned out to do, checked on DAQP 0.11:
 
 - ``H=None`` (a pure least-distance problem) is what the hierarchical mode is made
   for, but ``daqp.Model.setup`` of 0.11 rejects it (``daqp.solve`` accepts it);
-  ``H = I, f = 0`` is the same problem. The ``||x||^2`` term resolves every level's
-  remaining freedom, so the answer is the minimum-norm one even without the
-  explicit ``I x = 0`` level (kept: it is the definition, and costs little);
+  ``H = I, f = 0`` is the same problem. That term is ``||y||^2`` in the scaled
+  variables (below), not ``||x||^2``: the explicit ``I x = 0`` level (in ``x``) gives
+  the minimum-norm answer, and where it cannot act (dependent rows, below) the
+  ``||y||^2`` term decides instead, which is not the definition;
 - the level's slack norm is ``w^2 ||J x - t||^2 + mu^2 ||x||^2`` only after
   ``Model.soft_weights`` is called; without it DAQP weighs each soft row by its
   *normalised* residual, a different least-squares problem (the ``mu I`` rows then
