@@ -119,18 +119,21 @@ class HQPBackend:
             SCALE_SPREAD, self._direct is not None, info,
         )  # fmt: skip
         damped = _damped(records, info) if adaptive else ()
+        cut = not whole  # the direct path in parts: a cut, or min ||x|| needing a DAQP part of its own
         if self._direct is not None and whole:
             x = self._direct.solve_part(0, DaqpProblem(A, bu, bl, breaks, S, (A.shape, tuple(breaks.tolist()))), bounds)
             if x is not None and C.shape[0]:
-                x = minimum_norm_point(C, x, bounds)  # dependent rows: min ||x|| after the part
-                x = x if x.shape[0] else None
-            if x is not None:
+                x_mn = minimum_norm_point(C, x, bounds)  # dependent rows: min ||x|| after the part
+                if x_mn.shape[0]:
+                    return BackendSolution(x_mn, damped)
+                cut = True
+            elif x is not None:
                 return BackendSolution(x, damped)
         taking = [
             Level.checked_by_caller(r.name, r.jacobian, r.target, r.weight, mu, *_rows(r.bounds))
             for r, mu in zip(records, dampings.tolist(), strict=True)
         ]
-        if self._direct is not None:
+        if self._direct is not None and cut:  # (DAQP failed on the whole problem: the full path retries)
             x = self._direct.solve(n, taking, bounds)
             if x is not None:
                 return BackendSolution(x, damped)
