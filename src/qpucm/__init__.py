@@ -5,20 +5,22 @@ passes through the incision point (RCM) or stays inside a wider hole (UCM).
 See the README for the notation table and the paper's equations.
 """
 
-from . import paths, robots, scenarios
+from . import obstacles, paths, robots, scenarios
 from .command import Command, StepErrors
 from .controller import BACKENDS, Controller
 from .errors import InvalidArgumentError, QpucmError, UnknownNameError
 from .geometry import CurvedTool, SplineTool, StraightTool, Tool, ToolPoint
+from .geometry.tool_body import ToolBody
 from .hierarchy import ProjectionHierarchy
 from .kinematics import Kinematics
 from .scenario import PaperFigures, Scenario, aligned_start
 from .sensor import PoseSensor
 from .sim import Result, Trajectory, simulate
-from .stack import PAPER_STACK, Stack
+from .stack import CLEARANCE_STACK, PAPER_STACK, Stack
 from .tasks import (
     ApproachTask,
     Bounds,
+    ClearanceTask,
     NoSpinTask,
     PathFollowingTask,
     PostureTask,
@@ -35,6 +37,8 @@ __all__ = [
     "ApproachTask",
     "BACKENDS",
     "Bounds",
+    "CLEARANCE_STACK",
+    "ClearanceTask",
     "Command",
     "Controller",
     "CurvedTool",
@@ -58,6 +62,7 @@ __all__ = [
     "Task",
     "TaskRecord",
     "Tool",
+    "ToolBody",
     "ToolPoint",
     "Trajectory",
     "UCMTask",
@@ -65,6 +70,7 @@ __all__ = [
     "UnknownNameError",
     "__version__",
     "aligned_start",
+    "obstacles",
     "paths",
     "robots",
     "scenarios",

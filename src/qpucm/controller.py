@@ -144,7 +144,8 @@ class Controller:
                 solution = self._solve(key, k, records, hard)
                 events.notes.append("wall ahead: alignment first for this step")
             names = self._stack.names[key]
-            self._report(solution, names, records, events)
+            hard_names = tuple(t.name for t in self._stack.hard[key]) if self._enforced else ()
+            self._report(solution, names, hard_names, records, events)
             v = solution.velocity
         v, twist = self._limits.bounded(v, k.J_e, events)
         return Command(
@@ -183,6 +184,7 @@ class Controller:
                 bounds,
                 rec.status,
                 "joint",
+                rec.note,
             )
         return rec
 
@@ -192,14 +194,24 @@ class Controller:
         return d_norm + self.scenario.dt * float(wall.bounds.G[0] @ x) >= self.scenario.d_cri
 
     def _report(
-        self, solution: BackendSolution, names: tuple[str, ...], records: dict[str, TaskRecord], events: StepEvents
+        self,
+        solution: BackendSolution,
+        names: tuple[str, ...],
+        hard: tuple[str, ...],
+        records: dict[str, TaskRecord],
+        events: StepEvents,
     ) -> None:
         for level in solution.damped:
             events.add("damped", f"{level.name}: damped near a singularity (sigma_min {level.sigma_min:.2g})")
         for name in names:
-            status = records[name].status
-            if status not in ("ok", "end of path"):
-                events.add("degraded", f"{name}: {status}")
+            rec = records[name]
+            if rec.status not in ("ok", "end of path"):
+                events.add("degraded", f"{name}: {rec.status}")
+            if rec.note:
+                events.notes.append(f"{name}: {rec.note}")
+        for name in hard:  # hard tasks: their notes (what is close to binding)
+            if records[name].note:
+                events.notes.append(f"{name}: {records[name].note}")
         if solution.problem:
             events.add("degraded", f"{self.backend.name}: {solution.problem}")
 

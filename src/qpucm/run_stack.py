@@ -50,6 +50,11 @@ class RunStack:
     ) -> None:
         sc = scenario
         self.tasks = _tasks(sc, robot, q_start, user)
+        if not backend.solves_inequalities:  # an inequality-only task's equality form, where it has one
+            for name, task in self.tasks.items():
+                form = None if task.has_equality_rows else task.equality_form()
+                if form is not None:
+                    self.tasks[name] = form
         rcm = self.tasks["rcm"]
         assert isinstance(rcm, RCMTask)  # a built-in name: the user's tasks cannot take it
         for task in self.tasks.values():  # one incision evaluation per step for every task reading it

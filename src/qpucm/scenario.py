@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 from collections.abc import Collection, Mapping
 from dataclasses import dataclass, field
@@ -14,13 +15,17 @@ import pinocchio as pin
 from ._validate import choice, finite_float, negative, pose, positive, power_text, within
 from .errors import InvalidArgumentError
 from .geometry.tool import Tool
+from .geometry.tool_body import ToolBody
+from .obstacles import Obstacle, ToolClearance
 from .paths import Path
 from .phases import Mode
-from .stack import PAPER_STACK, Stack
+from .stack import CLEARANCE_STACK, PAPER_STACK, Stack
 from .tasks.ucm_weight import UCMWeight, WeightKind
 
 #: Most control steps (``duration / dt``) a run may take.
 MAX_STEPS = 10**7
+#: Most obstacles a scenario may hold (each is checked against each tool capsule every step).
+MAX_OBSTACLES = 256
 
 #: Plausible ranges of the numeric Scenario fields, SI: ``field -> (low, high, unit, what)``
 #: (None: no bound beyond the sign). They are finite ceilings well above what a surgical tool
@@ -45,6 +50,9 @@ LIMITS: dict[str, tuple[float | None, float | None, str, str]] = {
     "lost_distance": (None, 1.0, "m", "a lost-state distance"),
     "lost_angle": (None, math.pi, "rad", "a lost-state angle"),
     "stall_time": (None, 3600.0, "s", "a stall time"),
+    "d_influence": (None, 0.1, "m", "an influence distance"),
+    "d_safety": (None, 0.05, "m", "a safety distance"),
+    "clearance_speed": (None, 1.0, "m/s", "an approach speed"),
 }
 
 
@@ -56,12 +64,13 @@ def check_field(name: str, value: object) -> float:
 
 
 def check_relations(values: Mapping[str, float], changed: Collection[str] = ()) -> None:
-    """``d_min < d_max <= d_cri`` and ``duration / dt <= MAX_STEPS`` (SI values by field).
+    """``d_min < d_max <= d_cri``, ``d_safety < d_influence``, ``clearance_speed * dt < d_influence -
+    d_safety`` and ``duration / dt <= MAX_STEPS`` (SI values by field).
 
     Of a pair that fails, the error names the field in ``changed`` if only one of them is (the
     value just set, not the one kept), else the second of the pair.
     """
-    for lo, hi, strict in (("d_min", "d_max", True), ("d_max", "d_cri", False)):
+    for lo, hi, strict in (("d_min", "d_max", True), ("d_max", "d_cri", False), ("d_safety", "d_influence", True)):
         if values[hi] > values[lo] or (not strict and values[hi] == values[lo]):
             continue
         if lo in changed and hi not in changed:
@@ -70,6 +79,13 @@ def check_relations(values: Mapping[str, float], changed: Collection[str] = ()) 
         op = ">" if strict else ">="
         raise InvalidArgumentError(hi, f"a distance {op} {lo} = {values[lo]:g} m", values[hi])
     dt, duration = values["dt"], values["duration"]
+    band = values["d_influence"] - values["d_safety"]
+    if values["clearance_speed"] * dt >= band:  # the damper could cross d_safety within one period
+        if "dt" in changed and "clearance_speed" not in changed:
+            limit = band / values["clearance_speed"]
+            raise InvalidArgumentError("dt", f"a period < (d_influence - d_safety) / clearance_speed = {limit:g} s", dt)
+        expected = f"a speed < (d_influence - d_safety) / dt = {band / dt:g} m/s"
+        raise InvalidArgumentError("clearance_speed", expected, values["clearance_speed"])
     if duration / dt > MAX_STEPS:
         steps = power_text(MAX_STEPS)
         if "dt" in changed and "duration" not in changed:
@@ -128,7 +144,14 @@ class Scenario:
         stall_time: a run whose tip neither comes closer to the incision nor moves on along the
             path for this long is "stalled" and stops [s] (see :mod:`qpucm.progress`).
         stack: which tasks are solved in which priority order, per phase key (default
-            :data:`~qpucm.PAPER_STACK`, sec. 5.2).
+            :data:`~qpucm.PAPER_STACK`, sec. 5.2; with obstacles :data:`~qpucm.CLEARANCE_STACK`).
+        obstacles: the anatomy, placed in R_r (:mod:`qpucm.obstacles`); the stack must name the
+            ``clearance`` task when there are any.
+        tool_diameter: ``(base, tip)`` [m] of the tool's body (linear in between); None: the paper's,
+            2.4 -> 0.5 mm for a straight tool, 1 mm otherwise (:class:`~qpucm.geometry.ToolBody`).
+        d_influence: obstacles farther than this from the body are not constrained [m].
+        d_safety: the clearance the ``clearance`` task keeps [m].
+        clearance_speed: the fastest approach to an obstacle the damper allows (at ``d_influence``) [m/s].
         name, description: for listings.
         paper: the paper's figures for this scenario, if any.
         variants: the paper's sweep, e.g. ``{"lam": (0.1, 1.0, 10.0)}``.
@@ -159,6 +182,11 @@ class Scenario:
     lost_angle: float = math.radians(45.0)
     stall_time: float = 5.0
     stack: Stack = PAPER_STACK
+    obstacles: tuple[Obstacle, ...] = ()
+    tool_diameter: tuple[float, float] | None = None
+    d_influence: float = 5e-3
+    d_safety: float = 0.5e-3
+    clearance_speed: float = 10e-3
     name: str = "custom"
     description: str = ""
     paper: PaperFigures | None = None
@@ -174,14 +202,51 @@ class Scenario:
         choice("mode", self.mode, ("rcm", "ucm"))
         if not isinstance(self.stack, Stack):
             raise InvalidArgumentError("stack", "a qpucm.Stack", self.stack)
+        obstacles = self.obstacles
+        if not isinstance(obstacles, (tuple, list)) or not all(isinstance(o, Obstacle) for o in obstacles):
+            raise InvalidArgumentError("obstacles", "a tuple of qpucm.obstacles shapes", obstacles)
+        object.__setattr__(self, "obstacles", tuple(obstacles))
+        if self.obstacles and self.stack is PAPER_STACK:
+            object.__setattr__(self, "stack", CLEARANCE_STACK)
+        if self.obstacles and "clearance" not in self.stack.names():
+            raise InvalidArgumentError("stack", "a stack naming 'clearance' (the scenario has obstacles)", self.stack)
+        if self.tool_diameter is not None:
+            d = self.tool_diameter
+            if not isinstance(d, (tuple, list)) or len(d) != 2:
+                raise InvalidArgumentError("tool_diameter", "None or (base, tip) diameters [m]", d)
+            object.__setattr__(self, "tool_diameter", (float(d[0]), float(d[1])))
         for name in LIMITS:
             object.__setattr__(self, name, check_field(name, getattr(self, name)))
         check_relations({name: getattr(self, name) for name in LIMITS})
         UCMWeight(self.d_min, self.d_max, self.ucm_weight)  # validates the kind
+        object.__setattr__(self, "tool_body", ToolBody(self.tool, self.tool_diameter))  # checks its diameters
+        self._check_obstacles()
         floor = "d_cri" if self.mode == "ucm" else "approach_tolerance"
         if self.lost_distance <= getattr(self, floor):
             expected = f"a distance above {floor} = {getattr(self, floor):g} m"
             raise InvalidArgumentError("lost_distance", expected, self.lost_distance)
+
+    def _check_obstacles(self) -> None:
+        """No obstacle holds the incision point, and the tool touches none at ``start``."""
+        if len(self.obstacles) > MAX_OBSTACLES:
+            raise InvalidArgumentError("obstacles", f"at most {MAX_OBSTACLES} obstacles", f"{len(self.obstacles)}")
+        for i, ob in enumerate(self.obstacles):
+            if ob.contains(np.zeros(3)):
+                raise InvalidArgumentError(
+                    f"obstacles[{i}] ({ob.name!r})", "an obstacle that leaves the incision point O_r free", ob
+                )
+        for pair in ToolClearance(self.tool_body, self.obstacles, self.incision).pairs(self.start, reach=0.0):
+            ob = self.obstacles[pair.obstacle]
+            raise InvalidArgumentError(
+                f"obstacles[{pair.obstacle}] ({ob.name!r})",
+                f"an obstacle clear of the tool at start (the tool is {-1e3 * pair.distance:.3g} mm inside it)",
+                ob,
+            )
+
+    @functools.cached_property
+    def tool_body(self) -> ToolBody:
+        """The tool's capsules (from ``tool`` and ``tool_diameter``), in R_e."""
+        return ToolBody(self.tool, self.tool_diameter)
 
     def replace(self, **overrides: Any) -> Scenario:
         """A copy with some fields changed; an unknown field name is an error naming it.

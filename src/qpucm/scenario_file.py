@@ -106,7 +106,8 @@ _SCALE = {"": 1.0, "_mm": MM, "_mm_s": MM, "_deg": DEG, "_deg_s": DEG}
 _NUMERIC = {
     **dict.fromkeys(("lam", "gamma", "beta", "ucm_damping", "dt", "duration", "stall_time"), ""),
     **dict.fromkeys(("d_min", "d_max", "d_cri", "approach_tolerance", "path_window", "lost_distance"), "_mm"),
-    **dict.fromkeys(("v_tis", "max_linear_speed"), "_mm_s"),
+    **dict.fromkeys(("d_influence", "d_safety"), "_mm"),
+    **dict.fromkeys(("v_tis", "max_linear_speed", "clearance_speed"), "_mm_s"),
     **dict.fromkeys(("angle_tolerance", "lost_angle"), "_deg"),
     "max_angular_speed": "_deg_s",
 }

@@ -126,3 +126,14 @@ PAPER_STACK = Stack(
     critical=(("rcm",), ("path_following",)),
 )
 _PAPER = PAPER_STACK
+
+#: The paper's stack with the ``clearance`` task above the path (and the approach): below the RCM
+#: alignment where that comes first (outside, inside in RCM mode, the critical region), first in the
+#: UCM free and safe regions. The default of a scenario with obstacles.
+CLEARANCE_STACK = Stack(
+    outside=(("rcm",), ("clearance",), ("approach",)),
+    inside=(("rcm",), ("clearance",), ("path_following",)),
+    free=(("clearance",), ("path_following",), ("ucm",)),
+    safe=(("clearance",), ("path_following",), ("ucm",)),
+    critical=(("rcm",), ("clearance",), ("path_following",)),
+)

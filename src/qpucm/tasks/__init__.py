@@ -2,6 +2,8 @@
 :mod:`.registry`)."""
 
 from .approach import ApproachTask
+from .clearance import ClearanceTask
+from .clearance_repulsion import ClearanceRepulsionTask
 from .no_spin import NoSpinTask
 from .path_following import PathFollowingTask
 from .posture import PostureTask
@@ -13,6 +15,8 @@ from .ucm_weight import UCMWeight
 
 __all__ = [
     "ApproachTask",
+    "ClearanceRepulsionTask",
+    "ClearanceTask",
     "Bounds",
     "NoSpinTask",
     "PathFollowingTask",

@@ -13,6 +13,7 @@ from typing import TYPE_CHECKING
 from .._array import Array
 from ..errors import InvalidArgumentError
 from .approach import ApproachTask
+from .clearance import ClearanceTask
 from .no_spin import NoSpinTask
 from .path_following import PathFollowingTask
 from .posture import PostureTask
@@ -49,6 +50,9 @@ BUILTIN_TASKS: dict[str, Factory] = {
     "approach": lambda sc, robot, q: ApproachTask(sc.tool, sc.incision, sc.gamma),
     "path_following": lambda sc, robot, q: PathFollowingTask(
         sc.tool, sc.incision, sc.path, sc.v_tis, sc.beta, sc.path_window
+    ),
+    "clearance": lambda sc, robot, q: ClearanceTask(
+        sc.tool_body, sc.obstacles, sc.incision, sc.d_influence, sc.d_safety, sc.clearance_speed
     ),
     "no_spin": lambda sc, robot, q: NoSpinTask(),
     "posture": _posture,

@@ -49,6 +49,7 @@ class TaskRecord(NamedTuple):
         bounds: inequality rows on ``x`` (``hqp`` only), or None.
         status: "ok", or what was degenerate when it was evaluated.
         space: "twist" (columns: the twist ``v_e`` in R_e) or "joint" (the joint velocities).
+        note: what the step should report without degrading it (a constraint close to binding), or "".
     """
 
     name: str
@@ -60,6 +61,7 @@ class TaskRecord(NamedTuple):
     bounds: Bounds | None = None
     status: str = "ok"
     space: Space = "twist"
+    note: str = ""
 
     @property
     def rows(self) -> int:
@@ -83,6 +85,11 @@ class Task(ABC):
     @abstractmethod
     def evaluate(self, k: Kinematics) -> TaskRecord:
         """The record a backend reads at the state ``k`` (its rows over ``space``)."""
+
+    def equality_form(self) -> Task | None:
+        """An inequality-only task's weighted equality form, which a backend that solves no inequality
+        rows (``projection``) solves instead; None (the default): it has none, and such a backend refuses it."""
+        return None
 
 
 def orthonormal_complement(u: Array) -> Array:

@@ -12,7 +12,7 @@ from ..errors import InvalidArgumentError
 WeightKind = Literal["smooth", "paper"]
 
 
-def _smoothstep(x: float) -> float:
+def smoothstep(x: float) -> float:
     """C-infinity sigmoid on [0, 1]: 0 at 0, 1 at 1, all derivatives 0 at both ends."""
     if x <= 0.0:
         return 0.0
@@ -63,7 +63,7 @@ class UCMWeight:
         if d >= self.d_max:
             return 1.0
         if self.kind == "smooth":
-            return _smoothstep((d - self.d_min) / (self.d_max - self.d_min))
+            return smoothstep((d - self.d_min) / (self.d_max - self.d_min))
         centre = 0.5 * (self.d_min + self.d_max) if self.sigma_min is None else self.sigma_min
         step = -10.0 / (self.d_max - self.d_min) if self.sigma_step is None else self.sigma_step
         return self.sigma_max / (1.0 + math.exp(step * (d - centre)))
