@@ -39,7 +39,7 @@ def for_mode(metrics: dict[str, Any], mode: str) -> dict[str, Any]:
 
 
 def compute_metrics(
-    traj: Trajectory, completed: bool, robot: Robot | None = None, mode: str | None = None
+    traj: Trajectory, completed: bool, robot: Robot | None = None, mode: str | None = None, obstacles: bool = False
 ) -> dict[str, Any]:
     """The docs/design.md metrics: for each of ``rcm_angle_deg``, ``ucm_lateral_mm`` (``||d_rcm||``)
     and ``pf_mm`` (``||d_pf||``), median / mean / std / max over the inside phase; plus
@@ -49,6 +49,10 @@ def compute_metrics(
 
     With ``mode`` ("rcm" | "ucm", the scenario's), only that mode's summaries (:data:`MODE_METRICS`):
     an RCM run has no ``ucm_lateral_mm``. Without it, every summary.
+
+    With ``obstacles``, over the whole run: ``clearance_mm`` (``min``, ``median``: the distance from the
+    tool's body, and the robot's, to the closest obstacle), ``collision_steps`` (the steps where it is
+    < 0) and ``closest_obstacle`` (the obstacle at the minimum).
     """
     inside = traj.phase == "inside"
     names = _names(mode) if mode is not None else tuple(SUMMARISED)
@@ -65,4 +69,13 @@ def compute_metrics(
     out["completed"] = bool(completed)
     out["duration_s"] = float(traj.t[-1]) if len(traj) else 0.0
     out["status_counts"] = dict(Counter(str(s) for s in traj.status))
+    if obstacles:
+        c = traj.clearance_mm
+        i = int(np.argmin(c)) if len(c) else -1
+        out["clearance_mm"] = {
+            "min": float(c[i]) if len(c) else float("nan"),
+            "median": float(np.median(c)) if len(c) else float("nan"),
+        }
+        out["collision_steps"] = int(np.count_nonzero(c < 0.0))
+        out["closest_obstacle"] = str(traj.closest_obstacle[i]) if len(c) else ""
     return out

@@ -12,6 +12,7 @@ from typing import TYPE_CHECKING, Any, cast
 import numpy as np
 import pinocchio as pin
 
+from .clearance_log import ClearanceLog
 from .command import Command, StepErrors
 from .controller import BackendName, Controller
 from .errors import InvalidArgumentError
@@ -36,7 +37,9 @@ class Trajectory:
     ``rcm_angle_deg``; ``d_rcm_mm``; ``d_pf_mm`` (NaN outside); ``e_app_mm``
     (NaN inside); ``alpha_obs`` (NaN unless UCM inside); ``progress`` [m];
     ``twist`` (N, 6) in R_e [m/s, rad/s]; with a robot, ``q`` (N, nq) and ``dq`` (N, nv)
-    the joint positions [m or rad] and velocity commands (shape (N, 0) without one).
+    the joint positions [m or rad] and velocity commands (shape (N, 0) without one);
+    ``clearance_mm``, the smallest distance from the tool's body (and the robot's) to an obstacle
+    (NaN without obstacles; < 0: a collision), and ``closest_obstacle``, that obstacle's name.
     """
 
     t: Array
@@ -54,6 +57,8 @@ class Trajectory:
     twist: Array
     q: Array
     dq: Array
+    clearance_mm: Array
+    closest_obstacle: np.ndarray
 
     def __len__(self) -> int:
         return len(self.t)
@@ -71,6 +76,8 @@ class Trajectory:
             "e_app_mm": self.e_app_mm,
             "alpha_obs": self.alpha_obs,
             "progress_mm": 1e3 * self.progress,
+            "clearance_mm": self.clearance_mm,
+            "closest_obstacle": self.closest_obstacle,
         }
         for i, axis in enumerate("xyz"):
             cols[f"tip_{axis}_mm"] = 1e3 * self.tip[:, i]
@@ -115,11 +122,12 @@ def trajectory_row(
     state: pin.SE3 | Array,
     rMo: pin.SE3,
     tip_e: Array,
+    clearance: ClearanceLog,
 ) -> tuple[Any, ...]:
     """One row of :class:`Trajectory`: the step at time ``t`` [s], its command, the pose ``oMe``
     and ``errors`` the row logs (the true ones when the controller saw a measurement), and
-    ``state`` (the joint positions, with a robot); ``rMo`` is the incision frame's inverse and
-    ``tip_e`` the tool tip in R_e."""
+    ``state`` (the joint positions, with a robot); ``rMo`` is the incision frame's inverse,
+    ``tip_e`` the tool tip in R_e and ``clearance`` the run's log of the distance to the obstacles."""
     empty = np.zeros(0)
     return (
         t,
@@ -137,7 +145,12 @@ def trajectory_row(
         cmd.twist,
         empty if ctrl.robot is None else state,
         empty if ctrl.robot is None else cmd.velocity,
+        *_mm(clearance.at(oMe, None if ctrl.robot is None else cast(Array, state))),
     )
+
+
+def _mm(clearance: tuple[float, str]) -> tuple[float, str]:
+    return 1e3 * clearance[0], clearance[1]
 
 
 def run_outcome(traj: Trajectory, completed: bool, notes: Sequence[str] = ()) -> dict[str, Any]:
@@ -189,6 +202,7 @@ def simulate(
     tip_e = scenario.tool.tip
     rows: list[tuple[Any, ...]] = []
     notes: Counter[str] = Counter()
+    log = ClearanceLog(ctrl)
     completed = False
     for k in range(n_max):
         if sensor is None:
@@ -202,7 +216,7 @@ def simulate(
             oMe, seen = measured_kinematics(sensor, k * dt, ctrl.robot, cast(Array, state), data)
             cmd = ctrl.step(seen)
         e = cmd.errors if sensor is None else errors_at(ctrl, oMe)
-        rows.append(trajectory_row(ctrl, k * dt, cmd, oMe, e, state, rMo, tip_e))
+        rows.append(trajectory_row(ctrl, k * dt, cmd, oMe, e, state, rMo, tip_e, log))
         notes.update(note.split(" (")[0] for note in cmd.notes)
         if progress is not None:
             progress(float(e.progress), scenario.path.length)
@@ -217,7 +231,7 @@ def simulate(
             state = pin.integrate(ctrl.robot.model, state, cmd.velocity * dt)
     cols = list(zip(*rows, strict=True))
     traj = Trajectory(*(np.array(c) for c in cols))
-    metrics = compute_metrics(traj, completed, ctrl.robot)
+    metrics = compute_metrics(traj, completed, ctrl.robot, obstacles=bool(scenario.obstacles))
     metrics.update(run_outcome(traj, completed, cmd.notes))
     solver = ctrl.backend.solver
     return Result(scenario, backend, projector, solver, ctrl.robot, traj, metrics, completed, dict(notes))

@@ -23,6 +23,7 @@ import numpy as np
 import pinocchio as pin
 
 from .._validate import positive
+from ..clearance_log import ClearanceLog
 from ..controller import BackendName, Controller
 from ..errors import InvalidArgumentError
 from ..hierarchy import Projector
@@ -306,12 +307,13 @@ class _Recorder:
         self.rows: list[tuple[Any, ...]] = []
         self.notes: Counter[str] = Counter()
         self.last_notes: tuple[str, ...] = ()
+        self.clearance = ClearanceLog(ctrl)
 
     def add(self, t: float, cmd: Any, true: pin.SE3 | np.ndarray, measured: bool) -> None:
         ctrl = self.ctrl
         oMe = cast(pin.SE3, true) if measured else cmd.oMe  # a measured run (no robot) logs the true pose
         e = errors_at(ctrl, oMe) if measured else cmd.errors
-        self.rows.append(trajectory_row(ctrl, t, cmd, oMe, e, true, self.rMo, self.tip_e))
+        self.rows.append(trajectory_row(ctrl, t, cmd, oMe, e, true, self.rMo, self.tip_e, self.clearance))
         self.notes.update(note.split(" (")[0] for note in cmd.notes)
         self.last_notes = cmd.notes
 
@@ -320,7 +322,7 @@ class _Recorder:
         if not self.rows:
             raise LinkError("disconnected", "no state received")
         traj = Trajectory(*(np.array(c) for c in zip(*self.rows, strict=True)))
-        metrics = compute_metrics(traj, completed, ctrl.robot)
+        metrics = compute_metrics(traj, completed, ctrl.robot, obstacles=bool(ctrl.scenario.obstacles))
         metrics.update(run_outcome(traj, completed, self.last_notes))
         solver = ctrl.backend.solver
         return Result(ctrl.scenario, backend, projector, solver, ctrl.robot, traj, metrics, completed, dict(self.notes))
