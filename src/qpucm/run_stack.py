@@ -91,16 +91,16 @@ class RunStack:
                         f"({task.name!r} has inequality rows only; use backend='hqp')",
                         task.name,
                     )
-        for key, tasks in self.hard.items():
-            for task in tasks:
-                if not task.has_inequality_rows:
-                    raise InvalidArgumentError(f"stack.hard[{key!r}]", "inequality tasks", task.name)
         if user_hard and not backend.enforces_hard_constraints:
             raise InvalidArgumentError(
                 "stack.hard",
                 f"no hard task with the {backend.name} backend (it enforces none; use 'hqp')",
                 backend.name,
             )
+        for key, tasks in self.hard.items():
+            for task in tasks:
+                if not task.has_inequality_rows:
+                    raise InvalidArgumentError(f"stack.hard[{key!r}]", "inequality tasks", task.name)
 
 
 def _tasks(

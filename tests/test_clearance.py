@@ -1,0 +1,237 @@
+"""Obstacles, the tool's body and the clearance task: geometry, the damper's bound, the backends' forms,
+and the clearance over whole runs of every hqp solver (the rows' finite differences: ``fd_clearance.py``)."""
+
+from __future__ import annotations
+
+import math
+
+import coal
+import numpy as np
+import pinocchio as pin
+import pytest
+from conftest import INCISION, TOOLS
+from fd_clearance import _distances, placed
+from fd_registry import check, twist_differences
+
+import qpucm
+from qpucm.geometry.tool_body import TOLERANCE, ToolBody
+from qpucm.obstacles import Box, Capsule, Cylinder, Mesh, Sphere, ToolClearance, mesh_file, witness
+from qpucm.obstacles.distance import transform
+
+
+def test_signed_distances_are_the_shapes_own() -> None:
+    p = np.array([0.01, 0.002, -0.003])
+    assert Sphere(2e-3, p).signed_distance([0.0, 0.0, 0.0]) == pytest.approx(np.linalg.norm(p) - 2e-3, abs=1e-12)
+    capsule = Capsule(1e-3, [0.0, 0.01, -0.005], [0.0, 0.01, 0.005])
+    assert capsule.signed_distance([0.003, 0.01, 0.002]) == pytest.approx(2e-3, abs=1e-12)
+    box = Box([0.002, 0.004, 0.006], [0.0, 0.01, 0.0], [0.0, 0.0, math.pi / 2])  # turned: x and y swap
+    assert box.signed_distance([0.005, 0.01, 0.0]) == pytest.approx(0.003, abs=1e-12)
+    assert box.contains([0.0015, 0.01, 0.0]) and not box.contains([0.0025, 0.01, 0.0])
+    cyl = Cylinder(1e-3, [0.0, 0.0, 0.01], [0.0, 0.0, 0.02])
+    assert cyl.signed_distance([0.0, 0.0, 0.0]) == pytest.approx(0.01, abs=1e-9)
+    cube = Mesh(np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)]) * 1e-3, [0.0, 0.01, 0.0])
+    assert cube.signed_distance([0.0, 0.015, 0.0]) == pytest.approx(0.004, abs=1e-12)
+
+
+@pytest.mark.parametrize(
+    ("build", "argument"),
+    [
+        (lambda: Sphere(-1e-3), "radius"),
+        (lambda: Sphere(math.nan), "radius"),
+        (lambda: Sphere(100.0), "radius"),
+        (lambda: Sphere(1e-3, [0.0, math.inf, 0.0]), "center"),
+        (lambda: Capsule(1e-3, [0.0, 0.0, 0.0], [0.0, 0.0, 0.0]), "a, b"),
+        (lambda: Box([1e-3, 0.0, 1e-3]), "size[1]"),
+        (lambda: Mesh(np.zeros((3, 3))), "vertices"),
+        (lambda: Mesh(np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [1, 1, 0]]) * 1e-3), "vertices"),
+        (lambda: Sphere(1e-3, name=""), "name"),
+    ],
+)
+def test_bad_obstacles_name_the_argument(build, argument: str) -> None:  # type: ignore[no-untyped-def]
+    with pytest.raises(qpucm.InvalidArgumentError) as info:
+        build()
+    assert info.value.argument == argument
+
+
+def test_mesh_files_unreadable_or_missing_are_clear_errors(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    bad = tmp_path / "organ.stl"
+    bad.write_text("not a mesh")
+    for path in (bad, tmp_path / "missing.obj"):
+        with pytest.raises(qpucm.InvalidArgumentError, match="readable mesh file") as info:
+            mesh_file(path)
+        assert info.value.argument == "path"
+    obj = tmp_path / "tetra.obj"
+    obj.write_text("v 0 0 0\nv 10 0 0\nv 0 10 0\nv 0 0 10\nf 1 2 3\nf 1 2 4\nf 1 3 4\nf 2 3 4\n")
+    tetra = mesh_file(obj, center=[0.0, 0.02, 0.0])  # millimetres by default
+    assert tetra.name == "tetra"
+    assert tetra.signed_distance([0.0, 0.0, 0.0]) == pytest.approx(0.02, abs=1e-12)
+
+
+def test_a_failed_penetration_query_reads_as_contact() -> None:
+    """coal's EPA returns -DBL_MAX for a point exactly on a polytope's vertex: that is contact, not -1e308."""
+    tetra = Mesh(np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1]], dtype=float) * 1e-3)
+    assert tetra.signed_distance([0.0, 0.0, 0.0]) == 0.0
+    w = witness(coal.Sphere(0.0), transform(pin.SE3.Identity()), tetra.geometry, transform(pin.SE3.Identity()))
+    assert w.distance == 0.0 and np.isfinite(w.normal).all()
+
+
+def test_a_straight_tool_of_one_diameter_is_one_capsule_and_a_taper_is_within_the_tolerance() -> None:
+    straight = qpucm.StraightTool(0.1)
+    assert len(ToolBody(straight, (1e-3, 1e-3))) == 1
+    tapered = ToolBody(straight)  # the paper's 2.4 -> 0.5 mm
+    assert tapered.diameters == (2.4e-3, 0.5e-3)
+    for seg in tapered.segments:  # each capsule holds the tube over its span, by at most the tolerance
+        s0, s1 = (float(np.linalg.norm(x)) for x in (seg.a, seg.b))
+        assert tapered.radius_at(s0) <= seg.radius + 1e-15 <= tapered.radius_at(s0) + TOLERANCE + 1e-12
+        assert seg.radius >= tapered.radius_at(s1)
+
+
+@pytest.mark.parametrize("name", ["curved-16mm", "curved-25mm", "spline"])
+def test_a_curved_body_holds_the_tube_within_the_chord_tolerance(name: str) -> None:
+    tool = TOOLS[name]
+    body = ToolBody(tool)
+    r = 0.5 * qpucm.geometry.tool_body.CURVED_DIAMETER
+    worst = 0.0
+    for s in np.linspace(0.0, tool.length, 400):
+        p = tool.point(s)
+        # the distance from the centre line to the nearest capsule's axis: the chord error there
+        gaps = [_segment_distance(p, seg.a, seg.b) for seg in body.segments]
+        i = int(np.argmin(gaps))
+        worst = max(worst, gaps[i])
+        assert gaps[i] + r <= body.segments[i].radius + 1e-12  # the tube's cross-section fits
+    assert worst <= TOLERANCE
+    if name == "curved-25mm":  # a 50 mm arc of 25 mm radius: sagitta <= 0.05 mm every 3.16 mm of arc
+        assert len(body) == math.ceil(0.05 / (2 * 0.025 * math.acos(1 - TOLERANCE / 0.025)))
+
+
+def _segment_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> float:
+    u = b - a
+    t = min(max(float((p - a) @ u / (u @ u)), 0.0), 1.0)
+    return float(np.linalg.norm(p - a - t * u))
+
+
+def test_the_damper_bound_reaches_zero_at_the_safety_distance() -> None:
+    task = qpucm.ClearanceTask(ToolBody(TOOLS["straight"]), [Sphere(1e-3, [0, 0.05, 0])], INCISION)
+    lower = task.lower_bound(np.array([5e-3, 2.75e-3, 0.5e-3 + qpucm.tasks.clearance.MARGIN, 0.4e-3]))
+    assert lower[0] == pytest.approx(-10e-3 * (4.5e-3 - 2e-7) / 4.5e-3)
+    assert lower[1] == pytest.approx(-5e-3 * (1 - 2e-7 / 2.25e-3))
+    assert lower[2] == pytest.approx(0.0, abs=1e-18) and lower[3] > 0.0
+
+
+def test_only_pairs_within_the_influence_distance_get_rows() -> None:
+    tool = TOOLS["straight"]
+    rng = np.random.default_rng(3)
+    for _ in range(20):
+        wide, oMe = placed(tool, "sphere", rng)
+        d_all = _distances(wide, oMe)
+        task = qpucm.ClearanceTask(wide.clearance.body, wide.obstacles, INCISION, d_influence=2e-3)
+        rec = task.evaluate(qpucm.Kinematics(oMe))
+        assert rec.bounds is not None
+        assert np.allclose(np.sort(rec.error), np.sort(d_all[d_all < 2e-3]))
+        assert rec.rows == 0 and rec.bounds.G.shape == (len(rec.error), 6)
+
+
+def test_finite_differences_catch_a_wrong_row() -> None:
+    """The check is not vacuous: rows without the rotation's part fail it."""
+
+    def wrong(rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+        task, oMe = placed(TOOLS["curved-16mm"], "box", rng)
+        G = task.evaluate(qpucm.Kinematics(oMe)).bounds.G.copy()  # type: ignore[union-attr]
+        G[:, 3:] = 0.0
+        return G, twist_differences(lambda M: _distances(task, M), oMe)
+
+    assert check(wrong, states=5) > 1e-2
+
+
+def test_a_cylinder_rows_match_finite_differences_to_gjk_accuracy() -> None:
+    """GJK converges slowly on a smooth, edged shape: coal's distance to a cylinder is within ~1e-11 m,
+    so its rows match finite differences to 1e-3 (exact pairs and polytopes: 1e-5, test_jacobians)."""
+    rng = np.random.default_rng(11)
+
+    def case(rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+        task, oMe = placed(TOOLS["curved-16mm"], "sphere", rng)
+        at = task.obstacles[0].placement.translation
+        cyl = Cylinder(1.5e-3, at - [0, 0, 3e-3], at + [0, 0, 3e-3])
+        t = qpucm.ClearanceTask(task.clearance.body, [cyl], INCISION, d_influence=0.5)
+        if np.min(_distances(t, oMe)) <= 1e-4:  # keep clear of contact, where GJK's error dominates
+            return np.zeros((1, 6)), np.zeros((1, 6))
+        return t.evaluate(qpucm.Kinematics(oMe)).bounds.G, twist_differences(lambda M: _distances(t, M), oMe, h=1e-5)  # type: ignore[union-attr]
+
+    assert check(case, states=20, seed=int(rng.integers(1000))) <= 1e-3
+
+
+def _vessel(base: str = "paper-ucm-murocs") -> qpucm.Scenario:
+    vessel = Capsule(1e-3, [-0.01, 0.008, 0.004], [0.01, 0.008, 0.004], name="vessel")
+    return qpucm.scenarios.load(base).replace(obstacles=(vessel,), duration=60.0)
+
+
+def test_obstacles_bring_the_clearance_stack_and_a_stack_without_it_is_refused() -> None:
+    sc = _vessel()
+    assert sc.stack is qpucm.CLEARANCE_STACK
+    assert sc.replace(stack=qpucm.PAPER_STACK).stack is qpucm.CLEARANCE_STACK  # the default: with obstacles, this
+    with pytest.raises(qpucm.InvalidArgumentError, match="naming 'clearance'") as info:
+        sc.replace(stack=qpucm.Stack(inside=(("rcm",), ("path_following",))))
+    assert info.value.argument == "stack"
+
+
+def test_each_backend_gets_its_form_of_the_task() -> None:
+    sc = _vessel()
+    assert isinstance(qpucm.Controller(sc, backend="hqp").tasks["clearance"], qpucm.ClearanceTask)
+    projection = qpucm.Controller(sc, backend="projection").tasks["clearance"]
+    assert isinstance(projection, qpucm.tasks.ClearanceRepulsionTask)
+    assert projection.weight(sc.d_influence) == 0.0 and projection.weight(sc.d_safety) == 1.0
+    assert 0.0 < projection.weight(0.5 * (sc.d_influence + sc.d_safety)) < 1.0
+    hard = sc.replace(stack=qpucm.Stack(qpucm.CLEARANCE_STACK, hard={"inside": ("clearance",)}))
+    with pytest.raises(qpucm.InvalidArgumentError, match="no hard task with the projection backend"):
+        qpucm.Controller(hard, backend="projection")
+
+
+def test_the_scenario_refuses_an_obstacle_on_the_incision_or_in_the_tool_at_start() -> None:
+    base = qpucm.scenarios.load("paper-ucm-murocs")
+    with pytest.raises(qpucm.InvalidArgumentError, match="leaves the incision point O_r free") as info:
+        base.replace(obstacles=(Sphere(1e-3, [0.0, 0.0005, 0.0], name="on the incision"),))
+    assert info.value.argument == "obstacles[0] ('on the incision')"
+    with pytest.raises(qpucm.InvalidArgumentError, match="clear of the tool at start") as info:
+        base.replace(obstacles=(Sphere(1e-3, [0.0, 0.02, 0.0]), Sphere(2e-3, [0.0, -0.004, 0.0], name="above")))
+    assert info.value.argument == "obstacles[1] ('above')"
+
+
+@pytest.mark.parametrize("solver", ["daqp-hierarchical", "daqp", "proxqp", "osqp"])
+def test_every_hqp_solver_keeps_the_clearance_and_they_agree(solver: str) -> None:
+    sc = _vessel()
+    result = qpucm.simulate(sc, backend="hqp", solver=solver)
+    clearance = result.trajectory.clearance_mm
+    assert np.nanmin(clearance) >= 1e3 * sc.d_safety - 1e-3
+    assert result.metrics["collision_steps"] == 0 and result.metrics["closest_obstacle"] == "vessel"
+    reference = qpucm.simulate(sc, backend="hqp")  # the default solver
+    assert result.metrics["outcome"] == reference.metrics["outcome"] == "completed"
+    assert result.metrics["clearance_mm"]["min"] == pytest.approx(reference.metrics["clearance_mm"]["min"], abs=0.02)
+    assert result.metrics["pf_mm"]["median"] == pytest.approx(reference.metrics["pf_mm"]["median"], abs=0.01)
+
+
+def test_projection_reports_its_clearance_beside_hqp() -> None:
+    sc = _vessel()
+    hqp, projection = (qpucm.simulate(sc, backend=b) for b in ("hqp", "projection"))
+    for r in (hqp, projection):
+        assert set(r.metrics["clearance_mm"]) == {"min", "median"} and "collision_steps" in r.metrics
+    assert hqp.metrics["clearance_mm"]["min"] >= 1e3 * sc.d_safety - 1e-3
+    # the soft repulsion keeps this vessel clear too, but closer (it holds the distance, it bounds nothing)
+    assert 0.0 < projection.metrics["clearance_mm"]["min"] < hqp.metrics["clearance_mm"]["min"]
+
+
+def test_a_clearance_that_binds_is_reported_and_not_a_degraded_step() -> None:
+    base = qpucm.scenarios.load("paper-ucm-murocs")
+    tip = qpucm.simulate(base, backend="hqp").trajectory.tip
+    blocking = Sphere(1.5e-3, tip[len(tip) // 2] + [0.003, 0.0, 0.0], name="ball")
+    result = qpucm.simulate(base.replace(obstacles=(blocking,), duration=40.0), backend="hqp")
+    assert result.metrics["outcome"] == "stalled"
+    assert result.notes.get("clearance: close to an obstacle", 0) > 0
+    near = result.trajectory.clearance_mm < 1e3 * base.d_safety + 0.05
+    assert set(result.trajectory.status[near]) <= {"ok", "damped", "stalled"}
+    assert np.min(result.trajectory.clearance_mm) >= 1e3 * base.d_safety - 1e-3
+
+
+def test_no_obstacles_no_clearance_metrics() -> None:
+    result = qpucm.simulate(qpucm.scenarios.load("paper-ucm-murocs").replace(duration=1.0), backend="hqp")
+    assert "clearance_mm" not in result.metrics and np.isnan(result.trajectory.clearance_mm).all()
+    assert ToolClearance(ToolBody(TOOLS["straight"]), [], INCISION).closest(pin.SE3.Identity()) is None
