@@ -235,3 +235,19 @@ def test_no_obstacles_no_clearance_metrics() -> None:
     result = qpucm.simulate(qpucm.scenarios.load("paper-ucm-murocs").replace(duration=1.0), backend="hqp")
     assert "clearance_mm" not in result.metrics and np.isnan(result.trajectory.clearance_mm).all()
     assert ToolClearance(ToolBody(TOOLS["straight"]), [], INCISION).closest(pin.SE3.Identity()) is None
+
+
+def test_a_pair_query_made_once_answers_afresh_each_step() -> None:
+    """coal's distance functor keeps its last result unless cleared: in penetration it then returned the
+    first depth for every later pose. Each query must equal a fresh one, in and out of contact."""
+    from qpucm.obstacles.distance import PairDistance
+
+    capsule, box = coal.Capsule(0.5e-3, 0.01), Box([4e-3, 4e-3, 4e-3]).geometry
+    query = PairDistance(capsule, box)
+    at_box = transform(pin.SE3.Identity())
+    for x in (2.3e-3, 2.2e-3, 2.1e-3, 5e-3, 2.2e-3, 1e-3):  # depths 0.2, 0.3, 0.4 mm; clear; again
+        M = transform(pin.SE3(pin.exp3(np.array([0.0, 0.3, 0.0])), np.array([x, 0.0, 0.0])))
+        fresh = witness(capsule, M, box, at_box)
+        d = query.distance(M, at_box)
+        assert d == pytest.approx(fresh.distance, abs=1e-12)
+        assert np.allclose(query.witness(d, M, at_box).normal, fresh.normal)

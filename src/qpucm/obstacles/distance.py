@@ -10,6 +10,7 @@ docs/design.md, "Clearance".
 
 from __future__ import annotations
 
+import math
 from typing import NamedTuple
 
 import coal
@@ -56,21 +57,43 @@ def transform(M: pin.SE3) -> coal.Transform3s:
 def witness(
     a: coal.CollisionGeometry, Ma: coal.Transform3s, b: coal.CollisionGeometry, Mb: coal.Transform3s
 ) -> Witness:
-    """coal's distance between ``a`` placed at ``Ma`` and ``b`` at ``Mb`` (both in the world)."""
+    """coal's distance between ``a`` placed at ``Ma`` and ``b`` at ``Mb`` (both in the same frame)."""
     res = coal.DistanceResult()
-    d = float(coal.distance(a, Ma, b, Mb, _REQUEST, res))
+    return read(float(coal.distance(a, Ma, b, Mb, _REQUEST, res)), res, Ma, Mb)
+
+
+class PairDistance:
+    """:func:`witness` for one fixed pair of shapes, called every step: coal's functor for the pair
+    and one result, made once (a third of the cost of :func:`witness`)."""
+
+    def __init__(self, a: coal.CollisionGeometry, b: coal.CollisionGeometry) -> None:
+        self._compute = coal.ComputeDistance(a, b)
+        self._res = coal.DistanceResult()
+
+    def distance(self, Ma: coal.Transform3s, Mb: coal.Transform3s) -> float:
+        """The distance alone [m] (:meth:`witness` then reads the rest of this query)."""
+        self._res.clear()  # else coal answers a penetration with the first depth it found, at every pose
+        return float(self._compute(Ma, Mb, _REQUEST, self._res))
+
+    def witness(self, d: float, Ma: coal.Transform3s, Mb: coal.Transform3s) -> Witness:
+        """The witness of the last :meth:`distance` call (``d`` its value, at ``Ma``, ``Mb``)."""
+        return read(d, self._res, Ma, Mb)
+
+
+def read(d: float, res: coal.DistanceResult, Ma: coal.Transform3s, Mb: coal.Transform3s) -> Witness:
+    """The :class:`Witness` of coal's result ``res`` of distance ``d`` between shapes placed at ``Ma``, ``Mb``."""
     if not -MAX_DEPTH <= d:  # EPA failed (coal returns -DBL_MAX on a contact at a vertex): say contact
         pa = pb = np.array(Ma.getTranslation())
         towards = pa - np.array(Mb.getTranslation())
         size = float(np.linalg.norm(towards))
         return Witness(0.0, pa, pb, towards / size if size > 0.0 else np.array([0.0, 0.0, 1.0]))
-    pa, pb = np.array(res.getNearestPoint1()), np.array(res.getNearestPoint2())
+    pa, pb = res.getNearestPoint1(), res.getNearestPoint2()
     gap = pa - pb
-    size = float(np.linalg.norm(gap))
+    size = math.sqrt(float(gap @ gap))
     if d > 0.0 and size > 1e-12:
         normal = gap / size
     else:  # in contact or penetration: coal's normal points from a to b
-        normal = -np.array(res.normal)
-        size = float(np.linalg.norm(normal))
+        normal = -res.normal
+        size = math.sqrt(float(normal @ normal))
         normal = normal / size if size > 0.0 else np.array([0.0, 0.0, 1.0])
     return Witness(d, pa, pb, normal)
