@@ -61,7 +61,7 @@ import os
 import pathlib
 import re
 import sys
-from collections.abc import Iterator
+from collections.abc import Iterator, Mapping
 from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path as FilePath
@@ -76,10 +76,13 @@ from .errors import InvalidArgumentError
 from .geometry import CurvedTool, SplineTool, StraightTool, Tool
 from .hierarchy import BACKENDS, PROJECTORS
 from .hierarchy.hqp import solver_names
+from .obstacles import Box, Capsule, Cylinder, Mesh, Obstacle, Sphere, mesh_file, shapes
+from .obstacles.mesh_file import MAX_FILE_BYTES
+from .obstacles.shapes import MAX_SIZE, MAX_VERTICES
 from .paths import Helix, Line, Path, Polyline, Spiral, concat, text
 from .robots import ROBOTS, UrdfArm
-from .scenario import LIMITS, Scenario, aligned_start, check_field, check_relations
-from .stack import PHASE_KEYS, Stack
+from .scenario import LIMITS, MAX_OBSTACLES, Scenario, aligned_start, check_field, check_relations
+from .stack import CLEARANCE_STACK, PAPER_STACK, PHASE_KEYS, Stack
 from .tasks.registry import BUILTIN_TASKS
 
 if sys.version_info >= (3, 11):
@@ -112,9 +115,22 @@ _NUMERIC = {
     "max_angular_speed": "_deg_s",
 }
 _TOP = (
-    "name", "description", "mode", "base", "tool", "incision", "start", "path", "gains", "ucm", "stack", "run", "robot"
+    "name", "description", "mode", "base",
+    "tool", "incision", "start", "path", "obstacle", "gains", "ucm", "stack", "run", "robot",
 )  # fmt: skip
 _TOOL_KEYS = {"straight": ("length_mm",), "curved": ("radius_mm", "arc_length_mm"), "spline": ("points_mm",)}
+_DIAMETER_KEYS = ("diameter_mm", "base_diameter_mm", "tip_diameter_mm")
+_OBSTACLE_KEYS = {
+    "sphere": ("radius_mm", "center_mm"),
+    "capsule": ("radius_mm", "a_mm", "b_mm"),
+    "cylinder": ("radius_mm", "a_mm", "b_mm"),
+    "box": ("size_mm", "center_mm", "rpy_deg"),
+    "mesh": ("vertices_mm", "center_mm", "rpy_deg"),
+    "file": ("file", "scale", "center_mm", "rpy_deg"),
+}
+# the obstacle constructors' argument names that are not a key (nor a key less its unit suffix)
+_OBSTACLE_ARGUMENTS = {"a, b": "b_mm", "size": "size_mm", "size[0]": "size_mm", "size[1]": "size_mm",
+                       "size[2]": "size_mm", "path": "file"}  # fmt: skip
 _PATH_KEYS = {
     "line": ("end_mm", "start_mm"),
     "helix": ("radius_mm", "pitch_mm", "turns", "radius_end_mm", "axis", "phase_deg", "center_mm"),
@@ -129,6 +145,10 @@ _UNIT = {"_mm": "mm", "_mm_s": "mm/s", "_deg": "deg", "_deg_s": "deg/s"}
 MAX_NESTING = 32
 #: Smallest tool dimension [mm]: a smaller one is most likely a value in metres.
 MIN_TOOL_MM = 1.0
+#: Range of a tool diameter [mm] (the paper's tip is 0.5 mm; :class:`~qpucm.geometry.ToolBody` takes <= 50).
+MIN_DIAMETER_MM, MAX_DIAMETER_MM = 0.05, 50.0
+#: Range of an obstacle dimension (a radius, a side) [mm]; the largest is :data:`qpucm.obstacles.shapes.MAX_SIZE`.
+MIN_OBSTACLE_MM, MAX_OBSTACLE_MM = 0.01, MAX_SIZE / MM
 # strings and comments, whose brackets do not nest (a multi-line one keeps its newlines)
 _NOT_NESTING = re.compile(r'"""(?:\\.|[^\\])*?"""|\'\'\'.*?\'\'\'|"(?:\\.|[^"\\\n])*"|\'[^\'\n]*\'|#[^\n]*', re.S)
 # what a computation on a file's values may raise beyond InvalidArgumentError (a number too large,
@@ -230,8 +250,9 @@ class _Table:
         return np.array(v, dtype=float) * MM
 
     @contextmanager
-    def blame(self) -> Iterator[None]:
-        """Re-raise a constructor's InvalidArgumentError as the key of this table it came from."""
+    def blame(self, rename: Mapping[str, str] | None = None) -> Iterator[None]:
+        """Re-raise a constructor's InvalidArgumentError as the key of this table it came from
+        (the argument's name, with a unit suffix, or its key in ``rename``)."""
         try:
             yield
         except ScenarioFileError:
@@ -240,9 +261,10 @@ class _Table:
             expected = f"values small enough to compute with ({type(e).__name__}: {e})"
             raise ScenarioFileError(self.file, self.field, expected, self.data) from None
         except InvalidArgumentError as e:
-            for key in (e.argument, *(e.argument + suffix for suffix in _SCALE)):
+            argument = (rename or {}).get(e.argument, e.argument)
+            for key in (argument, *(argument + suffix for suffix in _SCALE)):
                 if key in self.data:
-                    si = key != e.argument and re.search(r"\d", e.expected)
+                    si = key != argument and re.search(r"\d", e.expected)
                     expected = e.expected + (" (limits in SI: m, rad)" if si else "")
                     raise ScenarioFileError(self.file, self.at(key), expected, self.data[key]) from None
             raise ScenarioFileError(self.file, self.field or e.argument, e.expected, e.value) from None
@@ -258,9 +280,11 @@ def _is_number(x: object) -> bool:
         return False
 
 
-def _tool(t: _Table) -> Tool:
+def _tool(t: _Table) -> tuple[Tool, tuple[float, float] | None]:
+    """The ``[tool]`` table: the tool and its body's ``(base, tip)`` diameters [m] (None: the paper's)."""
     kind = t.choice("kind", tuple(_TOOL_KEYS))
-    t.check(("kind", *_TOOL_KEYS[kind]), f"a key of a {kind} [tool]")
+    t.check(("kind", *_TOOL_KEYS[kind], *_DIAMETER_KEYS), f"a key of a {kind} [tool]")
+    diameters = _diameters(t)
     for key in _TOOL_KEYS[kind][:2] if kind != "spline" else ():
         mm = t.number(key, sign=">0")
         if mm < MIN_TOOL_MM:
@@ -268,10 +292,131 @@ def _tool(t: _Table) -> Tool:
             raise t.fail(key, f"a tool dimension >= {MIN_TOOL_MM:g} mm{hint}")
     with t.blame():
         if kind == "straight":
-            return StraightTool(t.number("length_mm") * MM)
+            return StraightTool(t.number("length_mm") * MM), diameters
         if kind == "curved":
-            return CurvedTool(t.number("radius_mm") * MM, t.number("arc_length_mm") * MM)
-        return SplineTool(t.points("points_mm"))
+            return CurvedTool(t.number("radius_mm") * MM, t.number("arc_length_mm") * MM), diameters
+        return SplineTool(t.points("points_mm")), diameters
+
+
+def _diameters(t: _Table) -> tuple[float, float] | None:
+    """``diameter_mm``, or ``base_diameter_mm`` and ``tip_diameter_mm``, in m (None if neither)."""
+    given = [k for k in _DIAMETER_KEYS if k in t.data]
+    if not given:
+        return None
+    if "diameter_mm" in given:
+        if len(given) > 1:
+            raise t.fail(given[1], "either diameter_mm or base_diameter_mm and tip_diameter_mm, not both")
+        d = _dimension(t, "diameter_mm", MIN_DIAMETER_MM, MAX_DIAMETER_MM, "a tool diameter")
+        return d, d
+    base, tip = (_dimension(t, k, MIN_DIAMETER_MM, MAX_DIAMETER_MM, "a tool diameter") for k in _DIAMETER_KEYS[1:])
+    return base, tip
+
+
+def _dimension(t: _Table, key: str, low: float, high: float, what: str) -> float:
+    """A number of mm in ``[low, high]``, in m; below ``low`` with a hint if it reads as metres."""
+    mm = t.number(key, sign=">0")
+    if not low <= mm <= high:
+        hint = f" (is {mm:g} in m? that is {mm * 1e3:g} mm)" if low <= mm * 1e3 <= high else ""
+        raise t.fail(key, f"{what} in [{low:g}, {high:g}] mm{hint}")
+    return mm * MM
+
+
+def _position(t: _Table, key: str, default: Any = _MISSING) -> np.ndarray:
+    """A point [m] (``key`` in mm) within :data:`MAX_OBSTACLE_MM` of the origin of its frame."""
+    p = t.vector(key, default)
+    if np.max(np.abs(p)) > MAX_SIZE:
+        raise t.fail(key, f"a point within {MAX_OBSTACLE_MM:g} mm of O_r, in R_r [mm]")
+    return p
+
+
+def _obstacles(file: str, data: object, folder: FilePath) -> tuple[Obstacle, ...]:
+    """The ``[[obstacle]]`` tables (``obstacle = []``: none), counted before any is built."""
+    if not (isinstance(data, list) and all(isinstance(d, dict) for d in data)):
+        raise ScenarioFileError(file, "obstacle", "[[obstacle]] tables (an array of tables)", data)
+    if len(data) > MAX_OBSTACLES:
+        raise ScenarioFileError(file, "obstacle", f"at most {MAX_OBSTACLES} [[obstacle]] tables", f"{len(data)} tables")
+    return tuple(_obstacle(_Table(file, f"obstacle[{i}]", d), i, folder) for i, d in enumerate(data))
+
+
+def _obstacle(t: _Table, index: int, folder: FilePath) -> Obstacle:
+    """One ``[[obstacle]]``: a shape in mm and degrees, placed in R_r."""
+    kind = t.choice("kind", tuple(_OBSTACLE_KEYS))
+    t.check(("kind", "name", *_OBSTACLE_KEYS[kind]), f"a key of a {kind} [[obstacle]]")
+    name = t.string("name") if "name" in t.data else None
+    if name is not None and not name.strip():
+        raise t.fail("name", "a non-empty name")
+    label = name or f"{kind} {index}"
+    rpy = t.vector("rpy_deg", np.zeros(3), DEG)
+    with t.blame(_OBSTACLE_ARGUMENTS):
+        if kind == "sphere":
+            return Sphere(_size(t, "radius_mm", "a radius"), _position(t, "center_mm"), label)
+        if kind in ("capsule", "cylinder"):
+            shape = Capsule if kind == "capsule" else Cylinder
+            radius, a, b = _size(t, "radius_mm", "a radius"), _position(t, "a_mm"), _position(t, "b_mm")
+            if np.linalg.norm(b - a) <= 1e-9:
+                raise t.fail("b_mm", "an axis end point distinct from a_mm")
+            return shape(radius, a, b, label)
+        if kind == "box":
+            return Box(_sides(t), _position(t, "center_mm"), rpy, label)
+        if kind == "mesh":
+            return Mesh(_vertices(t), _position(t, "center_mm", np.zeros(3)), rpy, label)
+        return _mesh(t, folder, _position(t, "center_mm", np.zeros(3)), rpy, name)
+
+
+def _size(t: _Table, key: str, what: str) -> float:
+    return _dimension(t, key, MIN_OBSTACLE_MM, MAX_OBSTACLE_MM, what)
+
+
+def _sides(t: _Table) -> np.ndarray:
+    """``size_mm``: three side lengths [m]."""
+    v = t.get("size_mm")
+    if not (isinstance(v, list) and len(v) == 3 and all(_is_number(x) for x in v)):
+        raise t.fail("size_mm", "an array of 3 numbers")
+    low, high = MIN_OBSTACLE_MM, MAX_OBSTACLE_MM
+    if not all(low <= x <= high for x in v):
+        raise t.fail("size_mm", f"3 side lengths in [{low:g}, {high:g}] mm")
+    return np.array(v, dtype=float) * MM
+
+
+def _vertices(t: _Table) -> np.ndarray:
+    """``vertices_mm``: at least 4 and at most :data:`~qpucm.obstacles.shapes.MAX_VERTICES` points [m]
+    (counted before they are read)."""
+    v = t.get("vertices_mm")
+    if isinstance(v, list) and len(v) > MAX_VERTICES:
+        raise t.fail("vertices_mm", f"at most {power_text(MAX_VERTICES)} vertices (got {len(v)} points)")
+    if not (isinstance(v, list) and len(v) >= 4):
+        raise t.fail("vertices_mm", f"an array of 4 to {power_text(MAX_VERTICES)} points [x, y, z]")
+    if not all(isinstance(p, list) and len(p) == 3 and all(map(_is_number, p)) for p in v):
+        raise t.fail("vertices_mm", "an array of points [x, y, z] (3 numbers each)")
+    pts = np.array(v, dtype=float)
+    if np.max(np.abs(pts)) > MAX_OBSTACLE_MM:
+        raise t.fail("vertices_mm", f"points within {MAX_OBSTACLE_MM:g} mm of the mesh's origin")
+    return pts * MM
+
+
+def _mesh(t: _Table, folder: FilePath, center: np.ndarray, rpy: np.ndarray, name: str | None) -> Mesh:
+    """A mesh file's convex hull; its size is checked before it is read."""
+    written = t.string("file")
+    scale = t.number("scale", 1.0, ">0")
+    path = folder / written
+    if not path.is_file():
+        raise t.fail("file", f"an existing mesh file, STL or OBJ (looked for {path})")
+    size = path.stat().st_size
+    if size > MAX_FILE_BYTES:
+        raise t.fail("file", f"a mesh file of at most {MAX_FILE_BYTES // 2**20} MiB ({written} is {size} bytes)")
+    try:
+        return mesh_file(path, scale * MM, center, rpy, name)
+    except InvalidArgumentError as e:
+        if e.argument == "path":  # its value: "<path> (<the loader's reason>)"
+            reason = str(e.value).removeprefix(f"{path} (").removesuffix(")")
+            raise t.fail("file", f"a mesh file coal can read, STL or OBJ ({written}: {reason})") from None
+        if e.argument == "vertices":  # too many, too few (the value is their shape), too far or flat
+            counted = isinstance(e.value, str) and e.value.startswith("shape")
+            got = f"{written}: {e.value}" if counted else written
+            what = f"a mesh of 4 to {power_text(shapes.MAX_VERTICES)} vertices" if counted else e.expected
+            expected = f"{what} (at scale = {scale:g} mm per file unit)"
+            raise ScenarioFileError(t.file, t.at("file"), expected, got) from None
+        raise
 
 
 def _pose(t: _Table) -> pin.SE3:
@@ -473,8 +618,12 @@ def _scenario(file: str, doc: dict[str, Any], folder: FilePath) -> tuple[Scenari
     base = scenarios.load(top.choice("base", tuple(scenarios.names()))) if "base" in doc else None
     if base is None:
         top.get("tool"), top.get("path")
-    tool = _tool(_Table(file, "tool", doc["tool"])) if "tool" in doc or base is None else base.tool
+    if "tool" in doc or base is None:
+        tool, diameters = _tool(_Table(file, "tool", doc["tool"]))
+    else:
+        tool, diameters = base.tool, base.tool_diameter
     path = _path(file, doc["path"], folder) if "path" in doc or base is None else base.path
+    obstacles = _obstacles(file, doc["obstacle"], folder) if "obstacle" in doc else base.obstacles if base else ()
     if "incision" in doc or base is None:
         incision = _pose(_Table(file, "incision", doc.get("incision", {}), ("position_mm", "rpy_deg")))
     else:
@@ -503,21 +652,38 @@ def _scenario(file: str, doc: dict[str, Any], folder: FilePath) -> tuple[Scenari
         "name": top.string("name", stem),
         "description": top.string("description", defaults.description),
         "stack": _stack(_Table(file, "stack", doc["stack"])) if "stack" in doc else defaults.stack,
+        "obstacles": obstacles,
+        "tool_diameter": diameters,
         **values,
     }
+    if not obstacles and "stack" not in doc and defaults.stack is CLEARANCE_STACK:
+        fields["stack"] = PAPER_STACK  # a base's anatomy removed (obstacle = []): its stack goes with it
     if base is None or set(doc) - {"name", "description", "run", "robot", "base"}:
         fields |= {"paper": None, "variants": {}}
     try:
         sc = dataclasses.replace(defaults, **fields)
     except InvalidArgumentError as e:
-        field = given[e.argument][1] if e.argument in given else e.argument
-        raise ScenarioFileError(file, field, e.expected, e.value) from None
+        raise ScenarioFileError(file, _field_of(e.argument, doc, given), e.expected, e.value) from None
     run = _run(_Table(file, "run", doc.get("run", {}), ("robot", "backend", "solver", "projector")))
     if "robot" in doc:
         if "robot" in doc.get("run", {}):
             raise ScenarioFileError(file, "run.robot", "no robot in [run] beside a [robot] table", doc["run"]["robot"])
         run = dataclasses.replace(run, robot=_robot(_Table(file, "robot", doc["robot"]), folder, sc.tool))
     return sc, run
+
+
+def _field_of(argument: str, doc: dict[str, Any], given: dict[str, tuple[float, str]]) -> str:
+    """The file's field for a Scenario argument: a gain's key, ``obstacle[i]`` for ``obstacles[i] ('name')``,
+    the ``[tool]`` key of a diameter; else the argument itself (a base's obstacle, say)."""
+    if argument in given:
+        return given[argument][1]
+    obstacle = re.match(r"obstacles\[(\d+)\]", argument)
+    if obstacle and "obstacle" in doc:
+        return f"obstacle[{obstacle[1]}]"
+    if argument.startswith("tool_diameter") and isinstance(doc.get("tool"), dict):
+        keys = [k for k in _DIAMETER_KEYS if k in doc["tool"]]
+        return f"tool.{keys[0]}" if keys else "tool"
+    return argument
 
 
 _ROBOT_KEYS = ("name", "urdf", "mount_frame", "mount_offset_mm", "mount_rpy_deg", "locked_joints")
