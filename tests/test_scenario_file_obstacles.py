@@ -305,7 +305,7 @@ def test_mesh_vertex_budget(tmp_path: pathlib.Path, monkeypatch: pytest.MonkeyPa
     import qpucm.scenario_file
 
     monkeypatch.setattr(qpucm.scenario_file, "MAX_VERTICES", 4)
-    inline = r"obstacle\[0\]\.vertices_mm: expected at most 4 vertices \(got 6 points\)"
+    inline = r"obstacle\[0\]\.vertices_mm: expected at most 4 vertices, got '6 points'$"
     with pytest.raises(ScenarioFileError, match=inline):
         loads(BASE + MESH.replace("[1, 1, 1]", "[1, 1, 1], [1, 1, 1e400]"))  # 6 points, one not even finite
     (tmp_path / "organ.stl").write_text((EXAMPLES / "meshes" / "organ.stl").read_text())
@@ -333,6 +333,15 @@ def test_anatomy_example_loads_with_its_mesh() -> None:
     for ob in sc.obstacles:  # near the path (within d_influence of it somewhere), not on it
         d = [ob.signed_distance(sc.path.point(s)) for s in np.linspace(0, sc.path.length, 200)]
         assert 0.5e-3 < min(d) < 5e-3, (ob.name, min(d))
+
+
+def test_readme_obstacle_block() -> None:
+    """The README's [[obstacle]] example: three obstacles, the file found next to the README."""
+    blocks = [b.split("```")[0] for b in (EXAMPLES / "README.md").read_text().split("```toml\n")[1:]]
+    (block,) = [b for b in blocks if "[[obstacle]]" in b]
+    sc = loads(block, source=str(EXAMPLES / "README.md"))
+    assert [o.name for o in sc.obstacles] == ["tumour", "vessel", "organ"]
+    assert sc.stack is qpucm.CLEARANCE_STACK and sc.paper is None
 
 
 def test_anatomy_example_runs_briefly() -> None:

@@ -10,6 +10,7 @@ as in :class:`~qpucm.Scenario` (``lam`` [1/s], ``dt`` [s]) or plain numbers (``t
     [tool]                       # required without base
     kind = "straight"            # length_mm | "curved": radius_mm, arc_length_mm | "spline": points_mm
     length_mm = 100
+    diameter_mm = 1.0            # optional, the body kept clear; or base_diameter_mm, tip_diameter_mm
     [incision]                   # R_r in the world; default the identity
     position_mm = [0, 0, 0]
     rpy_deg = [-90, 0, 0]        # pin.rpy.rpyToMatrix(roll, pitch, yaw); r_y down, as the built-ins
@@ -18,8 +19,12 @@ as in :class:`~qpucm.Scenario` (``lam`` [1/s], ``dt`` [s]) or plain numbers (``t
     [[path]]                     # required without base; segments in R_r, in order
     kind = "line"
     end_mm = [0, 13, 0]
+    [[obstacle]]                 # optional, any number up to Scenario.MAX_OBSTACLES; shapes in R_r
+    kind = "sphere"
+    radius_mm = 3
+    center_mm = [5, 21, 0]
     [gains]                      # any numeric Scenario field, SI or with its unit suffix
-    lam = 1.0                    # e.g. v_tis_mm_s, d_min_mm, path_window_mm, max_angular_speed_deg_s
+    lam = 1.0                    # e.g. v_tis_mm_s, d_min_mm, path_window_mm, d_safety_mm, d_influence_mm
     [ucm]                        # d_min_mm, d_max_mm, d_cri_mm (or SI), weight, damping
     [stack]                      # optional: levels per phase key, built-in task names (default: the paper's)
     inside = [["rcm"], ["path_following"], ["posture"]]   # a level: a name or an array of names
@@ -43,8 +48,24 @@ there is joined to it by straight travel (:func:`~qpucm.paths.concat`).
 - ``csv``: ``file`` (relative to the TOML file) with a header row naming ``x_mm, y_mm, z_mm``
   (other columns are ignored), one point per row, as a polyline; optional ``corner_radius_mm``.
 
-With ``base`` every table is optional and replaces the base's: ``[tool]``, ``[incision]`` and
-``[[path]]`` as a whole, gains key by key. The start is the base's unless ``[tool]``,
+Obstacles (``obstacle[0]`` is the first ``[[obstacle]]``), placed in R_r, each with an optional
+``name`` (default "<kind> <index>", a file's stem):
+
+- ``sphere``: ``radius_mm``, ``center_mm``.
+- ``capsule`` (the points within ``radius_mm`` of the segment ``a_mm`` -> ``b_mm``: a vessel) and
+  ``cylinder`` (flat ends): ``radius_mm``, ``a_mm``, ``b_mm``.
+- ``box``: ``size_mm`` (3 sides), ``center_mm``; optional ``rpy_deg``.
+- ``mesh``: ``vertices_mm`` (its convex hull, in its own frame); optional ``center_mm``, ``rpy_deg``.
+- ``file``: ``file`` (STL or OBJ relative to the TOML file, its convex hull); optional ``scale``
+  (mm per file unit, default 1: the file is in mm), ``center_mm``, ``rpy_deg``.
+
+Dimensions are in [0.01, 10000] mm, points within 10000 mm of O_r; an obstacle holding O_r, or one the
+tool's body is inside at the start, is refused as ``obstacle[i]``. With obstacles the default stack
+is :data:`~qpucm.CLEARANCE_STACK` (a ``[stack]`` must name ``clearance``).
+
+With ``base`` every table is optional and replaces the base's: ``[tool]`` (with its diameter),
+``[incision]``, ``[[path]]`` and ``[[obstacle]]`` as a whole (``obstacle = []``, before the
+first table: none), gains key by key. The start is the base's unless ``[tool]``,
 ``[incision]`` or ``[start]`` is given. The base's paper figures and sweep are kept only when the
 file changes nothing but ``name``, ``description`` and ``[run]``.
 
@@ -383,7 +404,8 @@ def _vertices(t: _Table) -> np.ndarray:
     (counted before they are read)."""
     v = t.get("vertices_mm")
     if isinstance(v, list) and len(v) > MAX_VERTICES:
-        raise t.fail("vertices_mm", f"at most {power_text(MAX_VERTICES)} vertices (got {len(v)} points)")
+        expected = f"at most {power_text(MAX_VERTICES)} vertices"
+        raise ScenarioFileError(t.file, t.at("vertices_mm"), expected, f"{len(v)} points")  # not their repr
     if not (isinstance(v, list) and len(v) >= 4):
         raise t.fail("vertices_mm", f"an array of 4 to {power_text(MAX_VERTICES)} points [x, y, z]")
     if not all(isinstance(p, list) and len(p) == 3 and all(map(_is_number, p)) for p in v):
