@@ -2,7 +2,8 @@
 
 Everything is drawn on :class:`matplotlib.figure.Figure` objects with an Agg canvas, never
 through pyplot, so the backend a user has chosen is left alone. Lengths are shown in mm,
-angles in deg, time in s; the 3D plot is in the incision frame R_r.
+angles in deg, time in s; the 3D plot is in the incision frame R_r. A run with obstacles also
+shows them (semi-transparent surfaces in the 3D plot) and its clearance against time.
 """
 
 from __future__ import annotations
@@ -19,7 +20,9 @@ from matplotlib.figure import Figure
 from matplotlib.patches import Patch
 from matplotlib.ticker import MaxNLocator
 from mpl_toolkits.mplot3d import Axes3D
+from mpl_toolkits.mplot3d.art3d import Poly3DCollection
 
+from .obstacles import Obstacle
 from .sim import Result
 
 MM = 1e3  # metres -> millimetres
@@ -32,6 +35,10 @@ _OUTSIDE: dict[str, Any] = {"loc": "upper left", "bbox_to_anchor": (1.01, 1.0), 
 _LINE_STYLES = ("-", "--", "-.", ":")
 _MARKERS = ("o", "s", "^", "D", "v", "P")
 _MARKS_PER_CURVE = 12
+# obstacles: each its own colour (the same in the 3D plot and the clearance panel), drawn see-through
+OBSTACLE_COLOURS = ("tab:purple", "tab:brown", "tab:pink", "tab:olive", "tab:cyan")
+_OBSTACLE_ALPHA = 0.3
+_LABELLED_OBSTACLES = 8  # the legend names this many obstacles; the others are drawn unnamed
 
 
 def backend_label(result: Result) -> str:
@@ -81,6 +88,80 @@ def _clip_to_box(pts: np.ndarray, lo: np.ndarray, hi: np.ndarray, refine: int = 
     return dense
 
 
+def _clip_polygon(poly: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """The part of the planar convex polygon ``poly`` (n, 3) inside the box [lo, hi] (Sutherland-Hodgman,
+    keeping the winding); (0, 3) if none of it is."""
+    for axis in range(3):
+        for bound, sign in ((lo[axis], 1.0), (hi[axis], -1.0)):
+            if len(poly) == 0:
+                return poly
+            d = sign * (poly[:, axis] - bound)  # >= 0 inside this face of the box
+            kept = []
+            for i in range(len(poly)):
+                j = (i + 1) % len(poly)
+                if d[i] >= 0.0:
+                    kept.append(poly[i])
+                if (d[i] >= 0.0) != (d[j] >= 0.0):
+                    kept.append(poly[i] + (poly[j] - poly[i]) * (d[i] / (d[i] - d[j])))
+            poly = np.array(kept).reshape(-1, 3)
+    return poly
+
+
+def outward(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """``faces`` (m, 3) of the convex surface through ``vertices`` (n, 3), each wound counter-clockwise
+    seen from outside (a convex hull's are in any order), so that a renderer shades the outside."""
+    tris = vertices[faces]
+    normal = np.cross(tris[:, 1] - tris[:, 0], tris[:, 2] - tris[:, 0])
+    inward = np.einsum("ij,ij->i", normal, tris.mean(axis=1) - vertices.mean(axis=0)) < 0.0
+    return np.where(inward[:, None], faces[:, ::-1], faces)
+
+
+def obstacle_polygons(obstacle: Obstacle, lo: np.ndarray, hi: np.ndarray) -> list[np.ndarray]:
+    """The surface of ``obstacle`` in R_r [mm] as polygons clipped to the box [lo, hi] [mm], each wound
+    counter-clockwise seen from outside (see :func:`outward`)."""
+    vertices, faces = obstacle.surface()
+    tris = vertices[outward(vertices, faces)] * MM  # (m, 3, 3)
+    inside = np.all((tris >= lo) & (tris <= hi), axis=(1, 2))
+    outside = np.any(np.all(tris < lo, axis=1) | np.all(tris > hi, axis=1), axis=1)  # beyond one face of the box
+    polygons = [t for t in tris[inside]]
+    for t in tris[~inside & ~outside]:
+        clipped = _clip_polygon(t, lo, hi)
+        if len(clipped) >= 3:
+            polygons.append(clipped)
+    return polygons
+
+
+def obstacle_colour(i: int) -> str:
+    """The colour of the scenario's obstacle ``i`` in every plot."""
+    return OBSTACLE_COLOURS[i % len(OBSTACLE_COLOURS)]
+
+
+def _draw_obstacles(ax: Axes3D, obstacles: Sequence[Obstacle], lo: np.ndarray, hi: np.ndarray) -> None:
+    """One see-through, shaded :class:`Poly3DCollection` per obstacle (its surface clipped to the view
+    [lo, hi] [mm]), the first :data:`_LABELLED_OBSTACLES` named in the legend."""
+    for i, ob in enumerate(obstacles):
+        polygons = obstacle_polygons(ob, lo, hi)
+        label = f"{ob.name} ({ob.kind})" + ("" if polygons else ", out of view")
+        if i >= _LABELLED_OBSTACLES:
+            label = "_" + label  # matplotlib leaves labels starting with "_" out of the legend
+        colour = obstacle_colour(i)
+        shaded = {"facecolors": colour, "shade": True} if polygons else {"facecolor": colour}
+        surface = Poly3DCollection(polygons, linewidths=0.0, alpha=_OBSTACLE_ALPHA, label=label, **shaded)
+        surface.set_gid(ob.name)
+        ax.add_collection3d(surface)
+    if len(obstacles) > _LABELLED_OBSTACLES:
+        more = f"{len(obstacles) - _LABELLED_OBSTACLES} more obstacles, not named here"
+        ax.text2D(0.99, 0.01, more, transform=ax.transAxes, ha="right", fontsize=7, color="0.3")
+
+
+def _obstacle_extent(obstacles: Sequence[Obstacle], lo: np.ndarray, hi: np.ndarray) -> list[np.ndarray]:
+    """The points (n, 3) [mm] of each obstacle's surface within the box [lo, hi] grown by its largest
+    side on every side: an obstacle near the scene widens the view, a large or far one cannot shrink it."""
+    reach = float(np.max(hi - lo))
+    near_lo, near_hi = lo - reach, hi + reach
+    return [np.vstack(polygons) for ob in obstacles if (polygons := obstacle_polygons(ob, near_lo, near_hi))]
+
+
 def _runs(phase: np.ndarray) -> list[tuple[str, int, int]]:
     """Contiguous runs of equal phase as (phase, first, last) indices; "done" extends its predecessor."""
     runs: list[tuple[str, int, int]] = []
@@ -97,8 +178,11 @@ def plot_path_3d(result: Result, ax: Axes3D | None = None) -> Figure:
     """The tip trajectory (inside solid, outside dashed) and the reference path, in R_r [mm].
 
     Also drawn: the incision point ``O_r``, the tool at its first and last logged pose (clipped
-    to the view), and for UCM the wall circle ``d_cri`` with dashed ``d_min``/``d_max`` circles
-    in the plane through ``O_r`` normal to ``r_y``. ``ax`` must be a 3D axes if given.
+    to the view), for UCM the wall circle ``d_cri`` with dashed ``d_min``/``d_max`` circles
+    in the plane through ``O_r`` normal to ``r_y``, and the scenario's obstacles: one see-through
+    :class:`~mpl_toolkits.mplot3d.art3d.Poly3DCollection` each (its ``gid`` the obstacle's name),
+    named in the legend and clipped to the view, which widens to hold the obstacles near the
+    scene. ``ax`` must be a 3D axes if given.
     """
     sc, tr = result.scenario, result.trajectory
     if ax is None:
@@ -127,6 +211,8 @@ def plot_path_3d(result: Result, ax: Axes3D | None = None) -> Figure:
             circle = np.column_stack([r * np.cos(th), np.zeros_like(th), r * np.sin(th)])
             ax.plot(*circle.T, color="tab:red", ls=ls, lw=lw, label=f"${name}$ = {r:.2f} mm")
             data = np.vstack([data, circle])
+    if sc.obstacles:
+        data = np.vstack([data, *_obstacle_extent(sc.obstacles, data.min(axis=0), data.max(axis=0))])
     lo, hi = data.min(axis=0), data.max(axis=0)
     half = np.maximum((hi - lo) / 2.0, max(0.15 * float(np.max(hi - lo)), 1.0)) * 1.1
     mid = (hi + lo) / 2.0
@@ -134,6 +220,7 @@ def plot_path_3d(result: Result, ax: Axes3D | None = None) -> Figure:
     for k, colour, label in ((0, "0.55", "tool, first pose"), (len(tr) - 1, "0.1", "tool, last pose")):
         tool = _clip_to_box(_tool_in_rr(result, k) * MM, lo, hi)
         ax.plot(*tool.T, color=colour, lw=3.0, alpha=0.6, label=label)
+    _draw_obstacles(ax, sc.obstacles, lo, hi)
     ax.set_xlim(lo[0], hi[0])
     ax.set_ylim(hi[1], lo[1])  # r_y points into the body: depth grows downward ...
     ax.set_zlim(hi[2], lo[2])  # ... and z flips too, so that the view stays right-handed (not mirrored)
@@ -220,30 +307,75 @@ def _bottom_axis(ax: Axes, results: dict[str, Result], single: bool) -> None:
     _auto_scale(ax, curves)
 
 
+def _clearance_axis(ax: Axes, results: dict[str, Result], single: bool) -> None:
+    """Clearance [mm] of every run with obstacles, lines at d_safety and at 0 (contact), collisions filled.
+
+    One run: its curve in the colour of the obstacle nearest at each step (that of the 3D plot); several:
+    each run in its own colour and style.
+    """
+    first = next(r for r in results.values() if r.scenario.obstacles)
+    collided = False
+    for i, (label, r) in enumerate(results.items()):
+        tr, obstacles = r.trajectory, r.scenario.obstacles
+        if not obstacles:
+            continue
+        y = np.asarray(tr.clearance_mm, dtype=float)
+        if single:
+            names = [str(n) for n in tr.closest_obstacle]
+            for j, name in enumerate(dict.fromkeys(names)):
+                index = next((k for k, ob in enumerate(obstacles) if ob.name == name), None)
+                near = np.array([n == name for n in names])
+                joined = near.copy()
+                joined[1:] |= near[:-1]  # each stretch runs on to the next step, so that the curve is unbroken
+                colour = "0.4" if index is None else obstacle_colour(index)
+                who = f"clearance, nearest: {name}" if name else "clearance, no obstacle in reach"
+                hidden = "_" if j >= _LABELLED_OBSTACLES else ""  # the legend names the first few
+                ax.plot(tr.t, np.where(joined, y, np.nan), color=colour, lw=1.4, label=hidden + who)
+        else:
+            ax.plot(tr.t, y, color=f"C{i}", label=label, **_style(i, len(results), len(y)))
+        hit = np.isfinite(y) & (y < 0.0)
+        if hit.any():
+            fill = None if collided else "collision (clearance < 0)"
+            ax.fill_between(tr.t, y, 0.0, where=hit, color="tab:red", alpha=0.4, lw=0, label=fill)
+            collided = True
+    d = first.scenario.d_safety * MM
+    ax.axhline(d, color="tab:red", ls="--", lw=1.0, label=f"$d_{{safety}}$ = {d:.2f} mm")
+    ax.axhline(0.0, color="k", lw=1.0, label="contact (0 mm)")
+    ax.set_ylabel("clearance [mm]")
+
+
 def _errors_figure(results: dict[str, Result], title: str, single: bool) -> Figure:
     ucm = all(r.scenario.mode == "ucm" for r in results.values())
-    fig = _figure((10.0, 6.0))
-    top, bottom = fig.subplots(2, 1, sharex=True)
+    clearance = any(r.scenario.obstacles for r in results.values())
+    fig = _figure((10.0, 8.0) if clearance else (10.0, 6.0))
+    axes = list(fig.subplots(3 if clearance else 2, 1, sharex=True))
+    top, bottom = axes[0], axes[1]
     _top_axis(top, results, ucm, single)
     _bottom_axis(bottom, results, single)
+    if clearance:
+        bottom.set_xlabel("")
+        _clearance_axis(axes[2], results, single)
+        axes[2].set_xlabel("time [s]")
     if single:
         r = next(iter(results.values()))
-        for ax in (top, bottom):
+        for ax in axes:
             _shade_phases(ax, r)
             _phase_legend(ax)
     else:
-        top.legend(**_OUTSIDE)
-        bottom.legend(**_OUTSIDE)
-    for ax in (top, bottom):
+        for ax in axes:
+            ax.legend(**_OUTSIDE)
+    for ax in axes:
         ax.grid(True, which="major", alpha=0.4)
-    bottom.set_xlim(left=0.0)
+    axes[-1].set_xlim(left=0.0)
     fig.suptitle(title)
     return fig
 
 
 def plot_errors(result: Result) -> Figure:
     """Errors against time [s]: top the RCM angle [deg] (RCM) or lateral error [mm] (UCM),
-    bottom the path error d_pf and the approach error e_app [mm]; phases shaded."""
+    below the path error d_pf and the approach error e_app [mm]; phases shaded. A run with obstacles
+    has a third axis: the clearance [mm] (coloured by the nearest obstacle), with lines at the
+    scenario's ``d_safety`` and at 0 (contact) and any collision filled red."""
     return _errors_figure({result.scenario.name: result}, f"errors: {run_title(result)}", True)
 
 
@@ -251,8 +383,9 @@ def compare_errors(results: dict[str, Result]) -> Figure:
     """Overlay several runs' error curves (as :func:`plot_errors`), labelled by the dict keys.
 
     The top axis shows the lateral error [mm] if every run is UCM (d lines of the first run),
-    otherwise the RCM angle [deg] of every run. Each run has its own colour, line style, marker
-    and width (the first widest), so that curves which coincide stay visible.
+    otherwise the RCM angle [deg] of every run. If any run has obstacles, a third axis shows the
+    clearance [mm] of those runs (``d_safety`` of the first of them). Each run has its own colour,
+    line style, marker and width (the first widest), so that curves which coincide stay visible.
     """
     if not results:
         raise ValueError("compare_errors needs at least one result")

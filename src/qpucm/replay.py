@@ -2,10 +2,13 @@
 
 A run folder written by ``qpucm run`` holds ``run.json`` (what was run) and ``timeseries.csv``
 (the logged poses and joint positions); :func:`replay` rebuilds the scene from them: the robot
-(Panda meshes from example-robot-data, the hexapod's platform as a plate), the tool, the
-incision point (and the UCM wall), the reference path and the tip's trace, and animates it.
-The camera is framed on the incision scene (path, tip trace, incision and wall), whose size is
-millimetres, not on the robot.
+(Panda meshes from example-robot-data, the hexapod's platform as a plate), the tool (its centre
+line and its body, the capsules of :attr:`Scenario.tool_body <qpucm.Scenario.tool_body>` at their
+diameters), the incision point (and the UCM wall), the scenario's obstacles (see-through meshes
+under ``scene/obstacles/<name>``, coloured as in the plots), the reference path and the tip's
+trace, and animates it. :func:`replay_result` replays a :class:`~qpucm.sim.Result` directly (a
+scenario built in Python, which a run folder cannot name). The camera is framed on the incision
+scene (path, tip trace, incision and wall), whose size is millimetres, not on the robot.
 """
 
 from __future__ import annotations
@@ -22,14 +25,18 @@ import numpy as np
 import pinocchio as pin
 
 from .errors import InvalidArgumentError
+from .obstacles import Capsule
 from .robots import Robot, place_for
 from .scenario import Scenario
 from .scenario_file import load_any
+from .sim import Result
 
 FPS = 25  # animation frames per second of simulated time
 FOV_DEG = 75.0  # the vertical field of view of Meshcat's default camera [deg]
 _MARGIN = 1.2  # the camera stands this much farther than the distance at which the scene fills the view
 _MIN_RADIUS = 5e-3  # [m] the smallest scene radius framed
+OBSTACLE_OPACITY = 0.45
+_BODY_RESOLUTION = 16  # points around each capsule of the tool's body
 
 
 def run_record(scenario: str, overrides: dict[str, float], backend: str, robot: str | None) -> dict[str, Any]:
@@ -111,18 +118,64 @@ def camera_view(sc: Scenario, points: np.ndarray) -> tuple[np.ndarray, np.ndarra
     return target, target + distance * direction / np.linalg.norm(direction)
 
 
+def obstacle_nodes(sc: Scenario) -> list[str]:
+    """The Meshcat node name of each of ``sc``'s obstacles (under ``scene/obstacles``): its name, with
+    ``/`` (a path separator there) as ``_`` and a ``-i`` suffix where two would coincide."""
+    nodes: list[str] = []
+    for i, ob in enumerate(sc.obstacles):
+        node = ob.name.replace("/", "_")
+        nodes.append(f"{node}-{i}" if node in nodes else node)
+    return nodes
+
+
+def tool_body_mesh(sc: Scenario, resolution: int = _BODY_RESOLUTION) -> tuple[np.ndarray, np.ndarray]:
+    """The surface of the tool's body (the capsules of ``sc.tool_body``) in R_e [m]: vertices (n, 3)
+    and triangles (m, 3) wound outward, the capsules' surfaces one after another."""
+    from .plots import outward
+
+    vertices, faces, offset = [], [], 0
+    for seg in sc.tool_body.segments:
+        v, f = Capsule(seg.radius, seg.a, seg.b, name="tool").surface(resolution)
+        vertices.append(v)
+        faces.append(outward(v, f) + offset)
+        offset += len(v)
+    return np.vstack(vertices), np.vstack(faces)
+
+
 def replay(run_dir: str | pathlib.Path, html: str | pathlib.Path | None = None, open_browser: bool = False) -> Any:
     """Replay the run in ``run_dir`` in Meshcat; with ``html``, write a self-contained HTML file.
 
     Returns the ``meshcat.Visualizer``: its local server (on 127.0.0.1, at ``.url()``) lives as long
     as this process does.
     """
+    sc, robot, t, oMe, q = _read_run(pathlib.Path(run_dir))
+    return _replay(sc, robot, t, oMe, q, html, open_browser)
+
+
+def replay_result(result: Result, html: str | pathlib.Path | None = None, open_browser: bool = False) -> Any:
+    """Replay ``result`` as :func:`replay` does a run folder (the same scene, from the run itself)."""
+    tr = result.trajectory
+    q = np.asarray(tr.q).reshape(len(tr), -1) if result.robot is not None else np.zeros((len(tr), 0))
+    return _replay(result.scenario, result.robot, tr.t, tr.oMe, q, html, open_browser)
+
+
+def _replay(
+    sc: Scenario,
+    robot: Robot | None,
+    t: np.ndarray,
+    oMe: np.ndarray,
+    q: np.ndarray,
+    html: str | pathlib.Path | None,
+    open_browser: bool,
+) -> Any:
     import meshcat
     import meshcat.animation as mc_anim
     import meshcat.geometry as mg
+    from matplotlib.colors import to_hex
     from pinocchio.visualize import MeshcatVisualizer
 
-    sc, robot, t, oMe, q = _read_run(pathlib.Path(run_dir))
+    from .plots import obstacle_colour, outward
+
     with contextlib.redirect_stdout(io.StringIO()):  # meshcat prints its URL, which may not outlive us
         vis = meshcat.Visualizer()
     # Everything is drawn under "scene", shifted so that the framed target sits at the world origin:
@@ -143,8 +196,19 @@ def replay(run_dir: str | pathlib.Path, html: str | pathlib.Path | None = None, 
         a = np.linspace(0.0, 2 * np.pi, 73)
         ring = np.array([sc.incision.act(sc.d_cri * np.array([np.cos(x), 0.0, np.sin(x)])) for x in a]).T
         scene["wall"].set_object(mg.Line(mg.PointsGeometry(ring), mg.LineBasicMaterial(color=0xD62728)))
+    if sc.obstacles:
+        obstacles = scene["obstacles"]
+        obstacles.set_transform(sc.incision.homogeneous)  # the obstacles' surfaces are in R_r
+        for i, (ob, node) in enumerate(zip(sc.obstacles, obstacle_nodes(sc), strict=True)):
+            vertices, faces = ob.surface()
+            faces = outward(vertices, faces)
+            colour = int(to_hex(obstacle_colour(i))[1:], 16)
+            material = mg.MeshLambertMaterial(color=colour, opacity=OBSTACLE_OPACITY, transparent=True)
+            obstacles[node].set_object(mg.TriangularMeshGeometry(vertices, faces), material)
     tool = sc.tool.sample(60).T
     scene["tool"].set_object(mg.Line(mg.PointsGeometry(tool), mg.LineBasicMaterial(color=0x1F77B4, linewidth=4)))
+    body = mg.TriangularMeshGeometry(*tool_body_mesh(sc))
+    scene["tool"]["body"].set_object(body, mg.MeshLambertMaterial(color=0x9DB9D5, opacity=0.6, transparent=True))
     tip_trace = np.array([pin.XYZQUATToSE3(x).act(sc.tool.tip) for x in oMe]).T
     scene["tip_trace"].set_object(mg.Line(mg.PointsGeometry(tip_trace), mg.LineBasicMaterial(color=0x2CA02C)))
 
