@@ -208,7 +208,7 @@ def _replay(
     tool = sc.tool.sample(60).T
     scene["tool"].set_object(mg.Line(mg.PointsGeometry(tool), mg.LineBasicMaterial(color=0x1F77B4, linewidth=4)))
     body = mg.TriangularMeshGeometry(*tool_body_mesh(sc))
-    scene["tool"]["body"].set_object(body, mg.MeshLambertMaterial(color=0x9DB9D5, opacity=0.6, transparent=True))
+    scene["tool"]["body"].set_object(body, mg.MeshLambertMaterial(color=0x9DB9D5))  # opaque: overlapping capsules
     tip_trace = np.array([pin.XYZQUATToSE3(x).act(sc.tool.tip) for x in oMe]).T
     scene["tip_trace"].set_object(mg.Line(mg.PointsGeometry(tip_trace), mg.LineBasicMaterial(color=0x2CA02C)))
 
