@@ -79,6 +79,14 @@ class PairDistance:
         """The witness of the last :meth:`distance` call (``d`` its value, at ``Ma``, ``Mb``)."""
         return read(d, self._res, Ma, Mb)
 
+    def first_side(self, d: float, Ma: coal.Transform3s, Mb: coal.Transform3s) -> tuple[float, Array, Array]:
+        """``(distance, point_a, normal)`` of the last :meth:`distance` call: the part of :meth:`witness`
+        a rate needs, read at two thirds of its cost."""
+        if not -MAX_DEPTH <= d:
+            w = read(d, self._res, Ma, Mb)
+            return w.distance, w.point_a, w.normal
+        return d, self._res.getNearestPoint1(), _normal(self._res)
+
 
 def read(d: float, res: coal.DistanceResult, Ma: coal.Transform3s, Mb: coal.Transform3s) -> Witness:
     """The :class:`Witness` of coal's result ``res`` of distance ``d`` between shapes placed at ``Ma``, ``Mb``."""
@@ -87,13 +95,12 @@ def read(d: float, res: coal.DistanceResult, Ma: coal.Transform3s, Mb: coal.Tran
         towards = pa - np.array(Mb.getTranslation())
         size = float(np.linalg.norm(towards))
         return Witness(0.0, pa, pb, towards / size if size > 0.0 else np.array([0.0, 0.0, 1.0]))
-    pa, pb = res.getNearestPoint1(), res.getNearestPoint2()
-    gap = pa - pb
-    size = math.sqrt(float(gap @ gap))
-    if d > 0.0 and size > 1e-12:
-        normal = gap / size
-    else:  # in contact or penetration: coal's normal points from a to b
-        normal = -res.normal
-        size = math.sqrt(float(normal @ normal))
-        normal = normal / size if size > 0.0 else np.array([0.0, 0.0, 1.0])
-    return Witness(d, pa, pb, normal)
+    return Witness(d, res.getNearestPoint1(), res.getNearestPoint2(), _normal(res))
+
+
+def _normal(res: coal.DistanceResult) -> Array:
+    """The unit normal from shape b toward shape a: coal's (it points from a to b, apart or in penetration;
+    apart, it is the closest points' difference normalised to 1e-15)."""
+    normal = -res.normal
+    size = math.sqrt(float(normal @ normal))
+    return normal / size if size > 0.0 else np.array([0.0, 0.0, 1.0])

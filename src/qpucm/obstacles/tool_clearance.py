@@ -17,6 +17,7 @@ import numpy as np
 import pinocchio as pin
 
 from .._array import Array
+from .._jit import kernel
 from ..geometry.tool_body import ToolBody
 from .distance import PairDistance, transform
 from .shapes import Obstacle
@@ -40,12 +41,27 @@ class Pair(NamedTuple):
     segment: int
 
     def row(self) -> Array:
-        """``d distance / dt = row @ v_e`` (6,): the witness point's velocity ``v + omega x p`` along
-        the normal, for the twist ``v_e = [v, omega]`` in R_e."""
-        n, p = self.normal, self.point
-        return np.array(
-            [n[0], n[1], n[2], p[1] * n[2] - p[2] * n[1], p[2] * n[0] - p[0] * n[2], p[0] * n[1] - p[1] * n[0]]
-        )
+        """``d distance / dt = row @ v_e`` (6,) for the twist ``v_e = [v, omega]`` in R_e (see :func:`twist_rows`)."""
+        return twist_rows(self.point[None, :], self.normal[None, :])[0]
+
+
+class Near(NamedTuple):
+    """The pairs closer than a reach, as arrays (m pairs): what the clearance task reads every step.
+
+    Attributes:
+        distance: (m,) [m]; points, normals: (m, 3), the tool's closest points and the unit normals, in R_e;
+        obstacle, segment: (m,) the obstacle's and the capsule's indices.
+    """
+
+    distance: Array
+    points: Array
+    normals: Array
+    obstacle: np.ndarray
+    segment: np.ndarray
+
+    def rows(self) -> Array:
+        """The distances' rates per unit twist in R_e (m, 6) (see :func:`twist_rows`)."""
+        return twist_rows(self.points, self.normals)
 
 
 class ToolClearance:
@@ -73,34 +89,103 @@ class ToolClearance:
         self._ab2 = np.einsum("ij,ij->i", self._ab, self._ab)
         self._r = np.array([s.radius for s in segs])
 
-    def pairs(self, oMe: pin.SE3, reach: float = math.inf) -> list[Pair]:
-        """The pairs whose distance may be below ``reach`` [m] at the pose ``oMe`` (all with ``inf``)."""
+    def near(self, oMe: pin.SE3, reach: float = math.inf) -> Near:
+        """The pairs closer than ``reach`` [m] at the pose ``oMe`` (all with ``inf``)."""
         if not self.obstacles:
-            return []
-        R, t = oMe.rotation, oMe.translation
-        eRo = np.einsum("ji,kjl->kil", R, self._obstacle_R)  # R^T R_k
-        eto = (self._obstacle_t - t) @ R  # R^T (t_k - t)
-        c = eto + np.einsum("kij,kj->ki", eRo, self._centre)  # bounding-sphere centres in R_e
-        # distance from each capsule's axis to each centre, less both radii: a lower bound of the distance
-        w = c[None, :, :] - self._a[:, None, :]
-        u = np.clip(np.einsum("nkj,nj->nk", w, self._ab) / self._ab2[:, None], 0.0, 1.0)
-        gap = np.linalg.norm(w - u[:, :, None] * self._ab[:, None, :], axis=2)
-        near = np.argwhere(gap - self._r[:, None] - self._radius[None, :] < reach).tolist()
-        placed: set[int] = set()
-        out = []
-        for i, j in near:
+            return Near(np.zeros(0), np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0, int), np.zeros(0, int))
+        eRo, eto, candidate = candidates(
+            oMe.rotation, oMe.translation, self._obstacle_R, self._obstacle_t, self._centre, self._radius,
+            self._a, self._ab, self._ab2, self._r, reach,
+        )  # fmt: skip
+        d, points, normals, keep = [], [], [], []
+        last = -1
+        for m, (i, j) in enumerate(candidate.tolist()):  # by obstacle: each placed once
             Mo = self._obstacle_M[j]
-            if j not in placed:
+            if j != last:
                 Mo.setTransform(eRo[j], eto[j])
-                placed.add(j)
+                last = j
             query, Mc = self._queries[i][j], self._capsule_M[i]
-            d = query.distance(Mc, Mo)
-            if d < reach:
-                w_ = query.witness(d, Mc, Mo)
-                out.append(Pair(w_.distance, w_.point_a, w_.normal, j, i))
-        return out
+            dm = query.distance(Mc, Mo)
+            if dm < reach:
+                dm, point, normal = query.first_side(dm, Mc, Mo)
+                d.append(dm)
+                points.append(point)
+                normals.append(normal)
+                keep.append(m)
+        if not keep:
+            return Near(np.zeros(0), np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0, int), np.zeros(0, int))
+        kept = candidate[keep]
+        return Near(np.array(d), np.array(points), np.array(normals), kept[:, 1], kept[:, 0])
+
+    def pairs(self, oMe: pin.SE3, reach: float = math.inf) -> list[Pair]:
+        """:meth:`near` as one :class:`Pair` per pair."""
+        n = self.near(oMe, reach)
+        return [
+            Pair(float(d), p, u, int(j), int(i))
+            for d, p, u, j, i in zip(n.distance, n.points, n.normals, n.obstacle, n.segment, strict=True)
+        ]
 
     def closest(self, oMe: pin.SE3) -> Pair | None:
         """The closest pair at ``oMe`` (None without obstacles)."""
         pairs = self.pairs(oMe)
         return min(pairs, key=lambda p: p.distance) if pairs else None
+
+
+@kernel
+def candidates(
+    R: Array,
+    t: Array,
+    obstacle_R: Array,
+    obstacle_t: Array,
+    centre: Array,
+    radius: Array,
+    a: Array,
+    ab: Array,
+    ab2: Array,
+    r: Array,
+    reach: float,
+) -> tuple[Array, Array, np.ndarray]:
+    """The obstacles' poses in R_e (``R^T R_k``, ``R^T (t_k - t)`` for the end effector at ``(R, t)``) and
+    the (capsule, obstacle) pairs that may be closer than ``reach`` [m]: the distance from a capsule's
+    axis (``a + u ab``, ``u`` in [0, 1]) to an obstacle's bounding-sphere centre, less both radii, is a
+    lower bound of the pair's distance."""
+    k, n = obstacle_t.shape[0], a.shape[0]
+    eRo = np.empty((k, 3, 3))
+    eto = np.empty((k, 3))
+    near = np.empty((n * k, 2), dtype=np.int64)
+    m = 0
+    for j in range(k):
+        for p in range(3):
+            eto[j, p] = (
+                (obstacle_t[j, 0] - t[0]) * R[0, p]
+                + (obstacle_t[j, 1] - t[1]) * R[1, p]
+                + (obstacle_t[j, 2] - t[2]) * R[2, p]
+            )
+            for q in range(3):
+                eRo[j, p, q] = (
+                    R[0, p] * obstacle_R[j, 0, q] + R[1, p] * obstacle_R[j, 1, q] + R[2, p] * obstacle_R[j, 2, q]
+                )
+        c = eto[j] + eRo[j] @ centre[j]
+        for i in range(n):
+            w = c - a[i]
+            u = min(max((w[0] * ab[i, 0] + w[1] * ab[i, 1] + w[2] * ab[i, 2]) / ab2[i], 0.0), 1.0)
+            g = w - u * ab[i]
+            if math.sqrt(g[0] * g[0] + g[1] * g[1] + g[2] * g[2]) - r[i] - radius[j] < reach:
+                near[m, 0], near[m, 1] = i, j
+                m += 1
+    return eRo, eto, near[:m]
+
+
+@kernel
+def twist_rows(points: Array, normals: Array) -> Array:
+    """The rates of distances per unit twist ``v_e = [v, omega]`` (R_e): row ``i`` is ``[n_i, p_i x n_i]``,
+    the velocity ``v + omega x p_i`` of the tool's closest point ``p_i`` along the unit normal ``n_i``
+    (the derivative of the distance between two convex shapes under a rigid motion of one)."""
+    out = np.empty((points.shape[0], 6))
+    for i in range(points.shape[0]):
+        p, n = points[i], normals[i]
+        out[i, 0], out[i, 1], out[i, 2] = n[0], n[1], n[2]
+        out[i, 3] = p[1] * n[2] - p[2] * n[1]
+        out[i, 4] = p[2] * n[0] - p[0] * n[2]
+        out[i, 5] = p[0] * n[1] - p[1] * n[0]
+    return out

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from typing import TYPE_CHECKING, Protocol
 
 import numpy as np
@@ -87,32 +87,37 @@ class ClearanceTask(Task):
         """The damper's least rate [m/s] for distances ``d`` [m]."""
         return -self._gain * (d - self.d_safety - MARGIN)
 
-    def distances(self, k: Kinematics) -> tuple[Array, Array, list[str]]:
+    def distances(self, k: Kinematics) -> tuple[Array, Array, Callable[[int], str]]:
         """Distances (m,) [m] closer than ``d_influence``, their rates per unit command (m, n) (over the
-        twist without a robot, else over the joint velocities) and what each pair is."""
-        pairs = self.clearance.pairs(k.oMe, self.d_influence)
-        names = [f"tool capsule {p.segment} to {self.obstacles[p.obstacle].name!r}" for p in pairs]
-        d = np.array([p.distance for p in pairs])
-        rows = np.array([p.row() for p in pairs]).reshape(-1, 6)
-        if k.J_e is None:
-            return d, rows, names
-        rows = chained(rows, k.J_e)
-        if self.robot is not None and k.q is not None:
-            extra = self.robot.pairs(k.q, self.d_influence)
-            if extra:
-                d = np.concatenate((d, [e[0] for e in extra]))
-                rows = np.vstack((rows, np.array([e[1] for e in extra])))
-                names += [f"link {e[3]!r} to {self.obstacles[e[2]].name!r}" for e in extra]
-        return d, rows, names
+        twist without a robot, else over the joint velocities) and what pair ``i`` is, as text."""
+        near = self.clearance.near(k.oMe, self.d_influence)
+        d, rows = near.distance, near.rows()
+        extra: list[tuple[float, Array, int, str]] = []
+        if k.J_e is not None:
+            rows = chained(rows, k.J_e)
+            if self.robot is not None and k.q is not None:
+                extra = self.robot.pairs(k.q, self.d_influence)
+                if extra:
+                    d = np.concatenate((d, [e[0] for e in extra]))
+                    rows = np.vstack((rows, np.array([e[1] for e in extra])))
+        obstacles, tool = self.obstacles, len(near.distance)
+
+        def describe(i: int) -> str:
+            if i < tool:
+                return f"tool capsule {near.segment[i]} to {obstacles[near.obstacle[i]].name!r}"
+            e = extra[i - tool]
+            return f"link {e[3]!r} to {obstacles[e[2]].name!r}"
+
+        return d, rows, describe
 
     def evaluate(self, k: Kinematics) -> TaskRecord:
-        d, G, names = self.distances(k)
+        d, G, describe = self.distances(k)
         space: Space = "twist" if k.J_e is None else "joint"
         note = ""
         if len(d):
             i = int(np.argmin(d))
             if d[i] < self.d_safety + 0.1 * (self.d_influence - self.d_safety):
-                note = f"close to an obstacle ({1e3 * d[i]:.3f} mm, {names[i]}; safety {1e3 * self.d_safety:g} mm)"
+                note = f"close to an obstacle ({1e3 * d[i]:.3f} mm, {describe(i)}; safety {1e3 * self.d_safety:g} mm)"
         bounds = Bounds(G, self.lower_bound(d), np.full(len(d), np.inf))
         return TaskRecord(self.name, d, np.zeros((0, G.shape[1])), np.zeros(0), bounds=bounds, space=space, note=note)
 

@@ -47,13 +47,13 @@ class ClearanceRepulsionTask(Task):
 
     def evaluate(self, k: Kinematics) -> TaskRecord:
         c = self.clearance
-        d, G, names = c.distances(k)
+        d, G, describe = c.distances(k)
         space: Space = "twist" if k.J_e is None else "joint"
         if not len(d):
             return TaskRecord(self.name, np.zeros(0), G, np.zeros(0), self.damping, 0.0, space=space)
         i = int(np.argmin(d))
         target = c.speed * max(0.0, c.d_safety - d[i]) / (c.d_influence - c.d_safety)
-        note = f"within the safety distance ({1e3 * d[i]:.3f} mm, {names[i]})" if d[i] < c.d_safety else ""
+        note = f"within the safety distance ({1e3 * d[i]:.3f} mm, {describe(i)})" if d[i] < c.d_safety else ""
         return TaskRecord(
             self.name,
             d[i : i + 1],
