@@ -15,6 +15,7 @@ import numpy as np
 import pinocchio as pin
 
 from .._array import Array
+from .robot import Robot
 
 #: R_e in the flange frame, per flange axis that becomes R_e's +y (a pure rotation).
 _TURNS: dict[str, Array] = {
@@ -119,11 +120,11 @@ def robots_dir() -> str:
 
 
 @cache
-def _arm(name: str) -> tuple[pin.Model, Array]:
+def _arm(name: str) -> Robot:
     from .urdf import from_urdf
 
     arm, root = ARMS[name], robots_dir()
-    r = from_urdf(
+    return from_urdf(
         os.path.join(root, arm.urdf),
         arm.flange,
         arm.mount,
@@ -132,11 +133,17 @@ def _arm(name: str) -> tuple[pin.Model, Array]:
         reference=arm.reference,
         q_nominal=arm.q_nominal,
         name=name,
+        package_dirs=[os.path.normpath(os.path.join(root, "..", ".."))],  # "package://example-robot-data/robots/..."
     )
-    return r.model, r.q_nominal
 
 
 def arm_model(name: str) -> tuple[pin.Model, Array]:
     """A new copy of the model (with R_e) of the arm ``name`` and its nominal configuration."""
-    model, q_nominal = _arm(name)
-    return pin.Model(model), q_nominal.copy()
+    r = _arm(name)
+    return pin.Model(r.model), r.q_nominal.copy()
+
+
+def arm_urdf(name: str) -> tuple[str, tuple[str, ...]]:
+    """The URDF text the model of the arm ``name`` is built from and where its meshes are."""
+    r = _arm(name)
+    return r.urdf, r.package_dirs

@@ -62,6 +62,9 @@ class Robot:
         base: the base placement in the world (identity unless :meth:`placed`).
         tool: the tool, if one was given to :func:`load`.
         tip_frame_id: index of the frame "tool_tip" (at ``tool.tip`` in R_e), if a tool was given.
+        urdf: the URDF text ``model`` was built from (its locked joints made fixed), "" if none:
+            where its collision geometry comes from (:class:`~qpucm.robots.RobotClearance`).
+        package_dirs: the directories its meshes' ``package://`` and relative paths resolve in.
     """
 
     name: str
@@ -74,6 +77,8 @@ class Robot:
     base: pin.SE3 = field(default_factory=pin.SE3.Identity)
     tool: Tool | None = None
     tip_frame_id: int | None = None
+    urdf: str = field(default="", repr=False)
+    package_dirs: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
         for key in ("q_min", "q_max", "v_max", "q_nominal"):
@@ -144,9 +149,9 @@ class Robot:
         return self.limit_violation(q) <= non_negative("tol", tol)
 
 
-def _hexapod() -> tuple[pin.Model, Array]:
+def _hexapod() -> tuple[pin.Model, Array, str, tuple[str, ...]]:
     xml = resources.files("qpucm.robots").joinpath("hexapod.urdf").read_text(encoding="utf-8")
-    return pin.buildModelFromXML(xml), np.zeros(6)
+    return pin.buildModelFromXML(xml), np.zeros(6), xml, ()
 
 
 def with_tool(robot: Robot, tool: Tool | None) -> Robot:
@@ -176,11 +181,12 @@ def load(name: str, tool: Tool | None = None, base: pin.SE3 | None = None) -> Ro
     if tool is not None and not isinstance(tool, Tool):
         raise InvalidArgumentError("tool", "a qpucm Tool or None", tool)
     if name == "hexapod":
-        model, q_nominal = _hexapod()
+        model, q_nominal, urdf, package_dirs = _hexapod()
     else:
-        from .catalog import arm_model
+        from .catalog import arm_model, arm_urdf
 
         model, q_nominal = arm_model(name)
+        urdf, package_dirs = arm_urdf(name)
     robot = Robot(
         name=name,
         model=model,
@@ -189,6 +195,8 @@ def load(name: str, tool: Tool | None = None, base: pin.SE3 | None = None) -> Ro
         q_max=model.upperPositionLimit,
         v_max=model.velocityLimit,
         q_nominal=q_nominal,
+        urdf=urdf,
+        package_dirs=package_dirs,
     )
     robot = with_tool(robot, tool)
     return robot if base is None else robot.placed(base)

@@ -4,6 +4,8 @@ The arm's frame ``mount_frame`` composed with ``mount`` becomes R_e ("tool_mount
 carries the tool. Only the kinematic tree is read (no meshes). Continuous joints become revolute
 joints on their URDF range, else on [-2 pi, 2 pi] (two turns), so that every joint is one
 coordinate with a position range (nq = nv, as the joint-limit bounds need).
+The kinematic tree is read at once; the collision geometry only when a clearance task asks for it
+(:class:`~qpucm.robots.RobotClearance`, from the URDF text the robot keeps).
 
 The nominal configuration is the SRDF's reference configuration if one is given, else the middle
 of the joint ranges; either is then nudged toward good manipulability (:func:`nominal_configuration`).
@@ -214,8 +216,9 @@ def from_urdf(
             is its shaft axis: turn ``mount`` so that it points along the arm's last link.
         locked_joints: joints held fixed (e.g. a gripper's), at their reference value (SRDF) or
             else at 0 clipped into their range.
-        package_dirs: directories holding ``package://`` resources; qpucm reads the kinematics
-            only (no meshes), so they are only checked to be directories.
+        package_dirs: directories holding ``package://`` resources (and relative mesh paths; the
+            URDF's own directory is searched last): the collision meshes, read only by a
+            clearance task (:class:`~qpucm.robots.RobotClearance`).
         srdf: an SRDF whose reference configuration is the nominal one (``reference``, default
             its first ``group_state``); without it, the middle of the joint ranges.
         q_nominal: the nominal configuration as is (no SRDF, no nudge), (nq,) [rad or m].
@@ -283,6 +286,8 @@ def from_urdf(
         q_max=hi,
         v_max=model.velocityLimit,
         q_nominal=nominal,
+        urdf=ET.tostring(root, encoding="unicode"),
+        package_dirs=(*(str(d) for d in package_dirs), str(Path(path).resolve().parent)),
     )
     robot = with_tool(robot, tool)
     return robot if base is None else robot.placed(base)

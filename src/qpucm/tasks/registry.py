@@ -12,6 +12,7 @@ from typing import TYPE_CHECKING
 
 from .._array import Array
 from ..errors import InvalidArgumentError
+from ..robots.body_clearance import robot_body
 from .approach import ApproachTask
 from .clearance import ClearanceTask
 from .no_spin import NoSpinTask
@@ -52,7 +53,7 @@ BUILTIN_TASKS: dict[str, Factory] = {
         sc.tool, sc.incision, sc.path, sc.v_tis, sc.beta, sc.path_window
     ),
     "clearance": lambda sc, robot, q: ClearanceTask(
-        sc.tool_body, sc.obstacles, sc.incision, sc.d_influence, sc.d_safety, sc.clearance_speed
+        sc.tool_body, sc.obstacles, sc.incision, sc.d_influence, sc.d_safety, sc.clearance_speed, robot_body(robot, sc)
     ),
     "no_spin": lambda sc, robot, q: NoSpinTask(),
     "posture": _posture,
