@@ -119,18 +119,21 @@ def test_rows_are_the_rates_of_the_distances(panda, kind):
     assert worst > 0.0
 
 
-def test_reach_keeps_the_closer_pairs(panda):
-    body = RobotClearance(panda, world_obstacles("sphere"), INCISION)
+@pytest.mark.parametrize("kind", ["box", "sphere"])
+def test_reach_keeps_the_closer_pairs(panda, kind):
+    """The bounding-sphere and box prefilter drops no pair closer than ``reach``."""
+    body = RobotClearance(panda, world_obstacles(kind), INCISION)
     rng = np.random.default_rng(5)
     for _ in range(20):
         q = rng.uniform(panda.q_min, panda.q_max)
         every = body.pairs(q)
-        reach = float(np.median([p[0] for p in every]))
-        near = body.pairs(q, reach)
-        assert [p[3] for p in near] == [p[3] for p in every if p[0] < reach]
-        for p in near:
-            match = next(e for e in every if e[3] == p[3])
-            assert p[0] == match[0] and np.array_equal(p[1], match[1])
+        d = sorted(p[0] for p in every)
+        for reach in (d[len(d) // 2], d[0] + 1 * MM, d[1] + 1e-9):
+            near = body.pairs(q, reach)
+            assert [p[3] for p in near] == [p[3] for p in every if p[0] < reach]
+            for p in near:
+                match = next(e for e in every if e[3] == p[3])
+                assert p[0] == match[0] and np.array_equal(p[1], match[1])
 
 
 def test_clearance_task_rows_on_a_robot_are_the_tool_rows_chained_then_the_links(panda):

@@ -133,6 +133,15 @@ def _geometry_model(robot: Robot) -> pin.GeometryModel:
     return geom
 
 
+def _world_box(obstacle: Obstacle, wMo: pin.SE3) -> tuple[Array, Array]:
+    """The corners ``(lo, hi)`` [m] of an axis-aligned box in the world holding ``obstacle`` at ``wMo``."""
+    g = obstacle.geometry
+    lo, hi = np.asarray(g.aabb_local.min_), np.asarray(g.aabb_local.max_)
+    corners = np.array([[(lo, hi)[k >> i & 1][i] for i in range(3)] for k in range(8)])
+    world = corners @ wMo.rotation.T + wMo.translation
+    return world.min(axis=0), world.max(axis=0)
+
+
 def _shaft(body: ToolBody, gap: float = MOUNT_GAP) -> list[tuple[coal.Capsule, pin.SE3]]:
     """The capsules of ``body`` (R_e) without its first ``gap`` [m] of chord length from ``O_e``."""
     out, s = [], 0.0
@@ -230,6 +239,9 @@ class RobotClearance:
         self._obstacle_M = [transform(M) for M in world]
         self._obstacle_c = np.array([M.translation for M in world]).reshape(-1, 3)
         self._obstacle_r = np.array([ob.bounding_radius for ob in self.obstacles])
+        boxes = [_world_box(ob, M) for ob, M in zip(self.obstacles, world, strict=True)]
+        self._obstacle_lo = np.array([b[0] for b in boxes]).reshape(-1, 3)
+        self._obstacle_hi = np.array([b[1] for b in boxes]).reshape(-1, 3)
 
     def _default(self, link: str, objs: list[pin.GeometryObject], shaft: list[tuple[coal.Capsule, pin.SE3]]) -> bool:
         """Whether the default rule keeps ``link`` (recording why not in :attr:`excluded`)."""
@@ -269,7 +281,9 @@ class RobotClearance:
     def pairs(self, q: Array, reach: float = math.inf) -> list[tuple[float, Array, int, str]]:
         """``(distance [m], row (nv,), obstacle index, link name)`` for each kept geometry and obstacle
         whose distance at ``q`` (nq,) is below ``reach`` [m] (all with ``inf``); ``row @ q_dot`` is
-        the distance's rate [m/s]. One ``computeJointJacobians`` and ``updateGeometryPlacements``."""
+        the distance's rate [m/s]. One ``computeJointJacobians`` and ``updateGeometryPlacements``;
+        coal only for the pairs whose bounding spheres (the geometry's, and the obstacle's sphere
+        and world-aligned box) come closer than ``reach``."""
         if not self._shapes or not self.obstacles:
             return []
         model, data = self.model, self._data
@@ -277,8 +291,11 @@ class RobotClearance:
         pin.updateGeometryPlacements(model, data, self._geom, self._geom_data)
         oMg = self._geom_data.oMg
         centres = np.array([oMg[i].act(c) for i, c in enumerate(self._centre)])
-        gap = np.linalg.norm(centres[:, None, :] - self._obstacle_c[None, :, :], axis=2)
-        near = np.argwhere(gap - self._radius[:, None] - self._obstacle_r[None, :] < reach)
+        c = centres[:, None, :]
+        spheres = np.linalg.norm(c - self._obstacle_c[None, :, :], axis=2) - self._obstacle_r[None, :]
+        outside = np.maximum(np.maximum(self._obstacle_lo[None, :, :] - c, c - self._obstacle_hi[None, :, :]), 0.0)
+        boxes = np.linalg.norm(outside, axis=2)  # to the obstacle's world AABB
+        near = np.argwhere(np.maximum(spheres, boxes) - self._radius[:, None] < reach)
         out: list[tuple[float, Array, int, str]] = []
         jacobians: dict[int, Array] = {}
         for i, j in near.tolist():
