@@ -1,11 +1,10 @@
 """Any fixed-base arm from a URDF: :func:`from_urdf`.
 
 The arm's frame ``mount_frame`` composed with ``mount`` becomes R_e ("tool_mount"), the frame that
-carries the tool. Only the kinematic tree is read (no meshes). Continuous joints become revolute
-joints on their URDF range, else on [-2 pi, 2 pi] (two turns), so that every joint is one
-coordinate with a position range (nq = nv, as the joint-limit bounds need).
-The kinematic tree is read at once; the collision geometry only when a clearance task asks for it
-(:class:`~qpucm.robots.RobotClearance`, from the URDF text the robot keeps).
+carries the tool. The kinematic tree is read at once, the collision meshes only when a clearance
+task asks for them (:class:`~qpucm.robots.RobotClearance`, from the URDF text the robot keeps).
+Continuous joints become revolute joints on their URDF range, else on [-2 pi, 2 pi] (two turns),
+so that every joint is one coordinate with a position range (nq = nv, as the joint-limit bounds need).
 
 The nominal configuration is the SRDF's reference configuration if one is given, else the middle
 of the joint ranges; either is then nudged toward good manipulability (:func:`nominal_configuration`).
