@@ -26,6 +26,8 @@ def test_scenarios_listing_and_overrides() -> None:
         "bench-rcm-spiral",
         "bench-ucm-spiral-straight",
         "bench-ucm-spiral-curved",
+        "fig3-behind-obstacle",
+        "ucm-vessel",
     ]
     sc = qpucm.scenarios.load("paper-rcm-helix", lam=0.1)
     assert isinstance(sc, qpucm.Scenario) and sc.lam == 0.1
