@@ -42,11 +42,13 @@ from .scenario_file import RunOptions, ScenarioFileError, load_any
 from .sensor import PoseSensor
 from .sim import Result, simulate
 from .tables import (
+    FIG3_BLOCK,
     MATRIX_BLOCK,
     MATRIX_PAGE,
     MATRIX_ROBOTS,
     REPRODUCTION_PAGE,
     check_pages,
+    fig3_block,
     format_number,
     metric,
     rows_for,
@@ -677,6 +679,9 @@ def _reproduction(names: Sequence[str], projectors: Sequence[Projector]) -> Iter
     for name in names:
         sc = scenarios.load(name)
         if sc.paper is None:
+            continue
+        if name == FIG3_BLOCK:  # its own table: both tools and backends (and ucm-vessel), not ours / paper
+            yield name, fig3_block()
             continue
         variants = sc.variants.get(sc.paper.parameter, ()) if sc.paper.parameter else ()
         runs = [

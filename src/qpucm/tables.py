@@ -20,8 +20,11 @@ import tempfile
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
+from . import scenarios
 from .errors import InvalidArgumentError
-from .sim import Result
+from .geometry import CurvedTool
+from .hierarchy.backend import BackendName
+from .sim import Result, simulate
 
 #: The docs page (relative to the docs folder) holding each kind of generated block:
 #: one block per paper scenario (named after it), and the backend/robot matrix ("matrix").
@@ -120,6 +123,89 @@ def table(rows: Sequence[Row], markdown: bool = False) -> str:
     widths = [max(len(r[i]) for r in [header, *body]) for i in range(len(header))]
     line = "  ".join(f"{{:<{w}}}" for w in widths)
     return "\n".join(line.format(*r) for r in [header, *body])
+
+
+#: The Fig. 3 table's block in REPRODUCTION_PAGE, named after its scenario (the one whose paper source
+#: is Fig. 3): the curved and the straight tool behind the organ, then ``ucm-vessel``, on both backends.
+FIG3_BLOCK = "fig3-behind-obstacle"
+#: The Fig. 3 table's backends, side by side: the guarantee (the damper), then the soft repulsion.
+ANATOMY_BACKENDS: tuple[BackendName, ...] = ("hqp", "projection")
+#: Per backend, the Fig. 3 table's columns: their headings.
+ANATOMY_COLUMNS = ("outcome", "clearance min [mm]", "collision steps", "path error median [mm]", "UCM lateral max [mm]")
+
+
+def anatomy_runs(robot: str | None = None) -> list[dict[str, Result]]:
+    """The Fig. 3 table's runs, each scenario's by backend: ``fig3-behind-obstacle`` with the curved
+    tool, then with the straight one, then ``ucm-vessel`` (on ``robot``, default none)."""
+    cases = [
+        scenarios.fig3_behind_obstacle("curved"),
+        scenarios.fig3_behind_obstacle("straight"),
+        scenarios.load("ucm-vessel"),
+    ]
+    return [{b: simulate(sc, backend=b, robot=robot) for b in ANATOMY_BACKENDS} for sc in cases]
+
+
+def outcome_cell(result: Result) -> str:
+    """How a run ended: "completed", or its outcome and where on the path, e.g. "stalled at 16.3 of 28 mm"."""
+    if result.completed:
+        return "completed"
+    reached = 1e3 * float(result.trajectory.progress[-1]) if len(result.trajectory) else 0.0
+    length = 1e3 * result.scenario.path.length
+    return f"{result.metrics['outcome']} at {reached:.1f} of {length:.0f} mm"
+
+
+def anatomy_cells(result: Result) -> list[str]:
+    """The :data:`ANATOMY_COLUMNS` of one run (the incision error: the lateral error's max in UCM mode,
+    the RCM angle's max [deg] in RCM mode)."""
+    m = result.metrics
+    incision = "ucm_lateral_mm.max" if result.scenario.mode == "ucm" else "rcm_angle_deg.max"
+    return [
+        outcome_cell(result),
+        format_number(float(m["clearance_mm"]["min"])),
+        str(int(m["collision_steps"])),
+        format_number(metric(result, "pf_mm.median")),
+        format_number(metric(result, incision)) + ("" if result.scenario.mode == "ucm" else " deg"),
+    ]
+
+
+def _tool_text(result: Result) -> str:
+    tool, (base, tip) = result.scenario.tool, result.scenario.tool_body.diameters
+    body = f"{1e3 * base:g} mm" if base == tip else f"{1e3 * base:g} -> {1e3 * tip:g} mm"
+    if isinstance(tool, CurvedTool):
+        return f"curved r {1e3 * tool.radius:g} mm, {1e3 * tool.length:g} mm, {body}"
+    return f"{type(tool).__name__.removesuffix('Tool').lower()} {1e3 * tool.length:g} mm, {body}"
+
+
+def anatomy_table(runs: Sequence[Mapping[str, Result]], markdown: bool = True) -> str:
+    """One row per scenario (its runs by backend), :data:`ANATOMY_COLUMNS` per backend side by side."""
+    if not runs:
+        return ""
+    backends = list(runs[0])
+    header = ["scenario", "tool"]
+    header += [f"{b}: {c}" if i == 0 else c for b in backends for i, c in enumerate(ANATOMY_COLUMNS)]
+    body = []
+    for by_backend in runs:
+        first = next(iter(by_backend.values()))
+        cells = [first.scenario.name, _tool_text(first)]
+        for b in backends:
+            cells += anatomy_cells(by_backend[b])
+        body.append(cells)
+    if markdown:
+        lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+        return "\n".join(lines + ["| " + " | ".join(cells) + " |" for cells in body])
+    widths = [max(len(r[i]) for r in [header, *body]) for i in range(len(header))]
+    line = "  ".join(f"{{:<{w}}}" for w in widths)
+    return "\n".join(line.format(*r) for r in [header, *body])
+
+
+def fig3_block(runs: Sequence[Mapping[str, Result]] | None = None) -> str:
+    """The Fig. 3 block of REPRODUCTION_PAGE: a heading and :func:`anatomy_table` (of :func:`anatomy_runs`)."""
+    runs = anatomy_runs() if runs is None else runs
+    heading = f"**{FIG3_BLOCK}** — Fig. 3 (a drawing: the comparison, no figures), and `ucm-vessel`"
+    if runs:
+        sc = next(iter(runs[0].values())).scenario
+        heading += f"; kinematic simulation, UCM, d_cri {1e3 * sc.d_cri:g} mm, d_safety {1e3 * sc.d_safety:g} mm"
+    return heading + "\n\n" + anatomy_table(runs, markdown=True)
 
 
 def _markers(name: str) -> tuple[str, str]:
