@@ -4,6 +4,7 @@ and the clearance over whole runs of every hqp solver (the rows' finite differen
 from __future__ import annotations
 
 import math
+import pathlib
 
 import coal
 import numpy as np
@@ -17,6 +18,8 @@ import qpucm
 from qpucm.geometry.tool_body import TOLERANCE, ToolBody
 from qpucm.obstacles import Box, Capsule, Cylinder, Mesh, Sphere, ToolClearance, mesh_file, witness
 from qpucm.obstacles.distance import transform
+
+DATA = pathlib.Path(__file__).parent / "data"
 
 
 def test_signed_distances_are_the_shapes_own() -> None:
@@ -113,8 +116,8 @@ def _segment_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> float:
 def test_the_damper_bound_reaches_zero_at_the_safety_distance() -> None:
     task = qpucm.ClearanceTask(ToolBody(TOOLS["straight"]), [Sphere(1e-3, [0, 0.05, 0])], INCISION)
     lower = task.lower_bound(np.array([5e-3, 2.75e-3, 0.5e-3 + qpucm.tasks.clearance.MARGIN, 0.4e-3]))
-    assert lower[0] == pytest.approx(-10e-3 * (4.5e-3 - 2e-7) / 4.5e-3)
-    assert lower[1] == pytest.approx(-5e-3 * (1 - 2e-7 / 2.25e-3))
+    assert lower[0] == pytest.approx(-50e-3 * (4.5e-3 - 1e-6) / 4.5e-3)  # the default speed, 50 mm/s
+    assert lower[1] == pytest.approx(-25e-3 * (1 - 1e-6 / 2.25e-3))
     assert lower[2] == pytest.approx(0.0, abs=1e-18) and lower[3] > 0.0
 
 
@@ -251,3 +254,32 @@ def test_a_pair_query_made_once_answers_afresh_each_step() -> None:
         d = query.distance(M, at_box)
         assert d == pytest.approx(fresh.distance, abs=1e-12)
         assert np.allclose(query.witness(d, M, at_box).normal, fresh.normal)
+
+
+def test_a_false_contact_of_the_tight_request_is_checked() -> None:
+    """With the duality gap asked below 1e-15 m, GJK stopped at a false contact (distance 0) between a
+    Kinova finger's hull (277 points) and a 1.5 mm sphere 129 mm away, at the pose of a run; a claimed
+    contact is now checked with coal's default request."""
+    from qpucm.obstacles.distance import PairDistance
+
+    finger = Mesh(np.load(DATA / "kinova_finger_hull.npy"))
+    pose = np.array(KINOVA_FINGER_POSE)
+    at_finger = coal.Transform3s(pose[:, :3], pose[:, 3])
+    ball, at_ball = (
+        coal.Sphere(0.0015),
+        transform(pin.SE3(pin.rpy.rpyToMatrix(-np.pi / 2, 0, 0), np.array([0.0, 0.0, -0.01]))),
+    )
+    res = coal.DistanceResult()
+    reference = coal.distance(finger.geometry, at_finger, ball, at_ball, coal.DistanceRequest(), res)
+    assert reference > 0.1  # the hull and the ball are 0.12 m apart
+    assert witness(finger.geometry, at_finger, ball, at_ball).distance == pytest.approx(reference, rel=1e-4)
+    query = PairDistance(finger.geometry, ball)
+    assert query.distance(at_finger, at_ball) == pytest.approx(reference, rel=1e-4)
+
+
+#: The finger hull's pose (R | p) where the tight request claimed the contact.
+KINOVA_FINGER_POSE = [
+    [-0.8954885936933384, 0.42547164643298774, 0.1306677337628898, -0.04473692189196418],
+    [-0.09818097332055956, 0.09751687103888412, -0.9903791982572197, -0.009056929905541041],
+    [-0.4341205766177807, -0.8997023607529263, -0.045552025340893434, 0.11839528442205176],
+]

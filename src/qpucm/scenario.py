@@ -186,7 +186,7 @@ class Scenario:
     tool_diameter: tuple[float, float] | None = None
     d_influence: float = 5e-3
     d_safety: float = 0.5e-3
-    clearance_speed: float = 10e-3
+    clearance_speed: float = 50e-3
     name: str = "custom"
     description: str = ""
     paper: PaperFigures | None = None

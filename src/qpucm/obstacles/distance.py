@@ -5,7 +5,8 @@ GJK's default tolerance (1e-6, relative) leaves the distance a few nanometres of
 rate that is differentiated; the request here asks coal for the duality gap below 1e-15 m
 (absolute), which its exact pairs (sphere, capsule) meet at once and GJK meets on polytopes (boxes,
 meshes) within its iteration cap. A smooth, edged shape (a cylinder) converges slower: see
-docs/design.md, "Clearance".
+docs/design.md, "Clearance". That tight request can end GJK at a false contact on a large hull, so a
+contact it claims is checked with coal's default request.
 """
 
 from __future__ import annotations
@@ -45,6 +46,13 @@ def _request() -> coal.DistanceRequest:
 
 
 _REQUEST = _request()
+#: coal's default request, which checks a contact the tight one claims: on a convex hull of a few hundred
+#: points the tight request can stop GJK at a false contact (distance 0 with two equal points for a
+#: pair 129 mm apart: a Kinova finger's hull and a 1.5 mm sphere, tests/test_clearance.py).
+_CHECK = coal.DistanceRequest()
+#: A distance [m] coal's default request must find for a claimed contact to be overruled: well beyond its
+#: tolerance (1e-6, relative) at the sizes of anatomy.
+CONTACT_CHECK = 1e-6
 #: A penetration deeper than this [m] is coal's failure value, not a depth.
 MAX_DEPTH = 1e3
 
@@ -59,7 +67,13 @@ def witness(
 ) -> Witness:
     """coal's distance between ``a`` placed at ``Ma`` and ``b`` at ``Mb`` (both in the same frame)."""
     res = coal.DistanceResult()
-    return read(float(coal.distance(a, Ma, b, Mb, _REQUEST, res)), res, Ma, Mb)
+    d = float(coal.distance(a, Ma, b, Mb, _REQUEST, res))
+    if not d > 0.0:  # contact claimed: the tight request can stop GJK early on a large hull; ask again
+        again = coal.DistanceResult()
+        d_again = float(coal.distance(a, Ma, b, Mb, _CHECK, again))
+        if d_again > CONTACT_CHECK:
+            d, res = d_again, again
+    return read(d, res, Ma, Mb)
 
 
 class PairDistance:
@@ -69,11 +83,20 @@ class PairDistance:
     def __init__(self, a: coal.CollisionGeometry, b: coal.CollisionGeometry) -> None:
         self._compute = coal.ComputeDistance(a, b)
         self._res = coal.DistanceResult()
+        self._first = self._res
+        self._again = coal.DistanceResult()
 
     def distance(self, Ma: coal.Transform3s, Mb: coal.Transform3s) -> float:
         """The distance alone [m] (:meth:`witness` then reads the rest of this query)."""
+        self._res = self._first
         self._res.clear()  # else coal answers a penetration with the first depth it found, at every pose
-        return float(self._compute(Ma, Mb, _REQUEST, self._res))
+        d = float(self._compute(Ma, Mb, _REQUEST, self._res))
+        if not d > 0.0:  # contact claimed: check it with coal's own settings (see :func:`witness`)
+            self._again.clear()
+            d_again = float(self._compute(Ma, Mb, _CHECK, self._again))
+            if d_again > CONTACT_CHECK:
+                self._res, d = self._again, d_again
+        return d
 
     def witness(self, d: float, Ma: coal.Transform3s, Mb: coal.Transform3s) -> Witness:
         """The witness of the last :meth:`distance` call (``d`` its value, at ``Ma``, ``Mb``)."""

@@ -21,7 +21,7 @@ if TYPE_CHECKING:
 
 #: [m] the damper keeps beyond ``d_safety``: its bound is first order, this absorbs a step's
 #: second-order approach (a tool turning as it slides along an obstacle).
-MARGIN = 2e-7
+MARGIN = 1e-6
 
 
 class BodyPairs(Protocol):
@@ -67,7 +67,7 @@ class ClearanceTask(Task):
         incision: pin.SE3,
         d_influence: float = 5e-3,
         d_safety: float = 0.5e-3,
-        speed: float = 10e-3,
+        speed: float = 50e-3,
         robot: BodyPairs | None = None,
     ) -> None:
         self.clearance = ToolClearance(body, obstacles, incision)

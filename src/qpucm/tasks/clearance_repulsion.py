@@ -16,7 +16,7 @@ if TYPE_CHECKING:
 
 
 class ClearanceRepulsionTask(Task):
-    """One equality row, the closest pair's: ``d_dot = speed max(0, d_safety - d) / (d_influence - d_safety)``
+    """One equality row, the closest pair's: ``d_dot = push max(0, d_safety - d) / (d_influence - d_safety)``
     (hold the distance; push out from within ``d_safety``), weighted by
     ``w = smoothstep((d_influence - d) / (d_influence - d_safety))`` (0 at ``d_influence``, 1 at ``d_safety``
     and closer) and solved with a fixed ``damping``, as the UCM level (eq 42) is.
@@ -32,13 +32,16 @@ class ClearanceRepulsionTask(Task):
     Args:
         clearance: the damper whose pairs, distances and parameters it uses.
         damping: the level's fixed damping (dimensionless, > 0).
+        push: [m/s] the push's speed scale (its own: the damper's ``speed`` bounds an approach, this one
+            drives a level, and a stronger push makes the levels below it oscillate).
     """
 
     name = "clearance"
 
-    def __init__(self, clearance: ClearanceTask, damping: float = 0.1) -> None:
+    def __init__(self, clearance: ClearanceTask, damping: float = 0.1, push: float = 10e-3) -> None:
         self.clearance = clearance
         self.damping = positive("damping", damping)
+        self.push = positive("push", push)
 
     def weight(self, d: float) -> float:
         """The repulsion's weight at the distance ``d`` [m]."""
@@ -52,7 +55,7 @@ class ClearanceRepulsionTask(Task):
         if not len(d):
             return TaskRecord(self.name, np.zeros(0), G, np.zeros(0), self.damping, 0.0, space=space)
         i = int(np.argmin(d))
-        target = c.speed * max(0.0, c.d_safety - d[i]) / (c.d_influence - c.d_safety)
+        target = self.push * max(0.0, c.d_safety - d[i]) / (c.d_influence - c.d_safety)
         note = f"within the safety distance ({1e3 * d[i]:.3f} mm, {describe(i)})" if d[i] < c.d_safety else ""
         return TaskRecord(
             self.name,
