@@ -8,7 +8,8 @@ median as a ratio to the fastest of Pink's solvers measured in the same run.
 
 - **whole runs**: the mean of ``Controller.step`` over whole closed-loop runs (outside and
   inside phases together: total time over steps) of ``paper-rcm-helix`` and ``paper-ucm-murocs``,
-  a user stack of four levels (rcm, an inequality, path following, posture) on the Panda, and
+  a user stack of four levels (rcm, an inequality, path following, posture) on the Panda,
+  ``paper-ucm-murocs`` with three obstacles and an 8-capsule curved tool (:func:`anatomy`), and
   ``simulate()``'s overhead per step over ``Controller.step``;
 - **controller step**: ``Controller.step(state)`` in the inside phase (task evaluation,
   hierarchy solve, limits and checks: what a control loop calls once per period), and
@@ -201,12 +202,31 @@ def user_stack(sc: qpucm.Scenario) -> tuple[qpucm.Scenario, dict[str, qpucm.Task
     return sc.replace(stack=stack), {"above_plane": AbovePlane(sc, depth=40e-3)}
 
 
+def anatomy() -> qpucm.Scenario:
+    """``paper-ucm-murocs`` with three obstacles beside the path (a vessel, a nodule, a membrane under it) and a
+    curved tool of radius 25 mm and arc 25 mm, whose 1 mm body is 8 capsules (issue 12's speed case)."""
+    base = scenarios.load("paper-ucm-murocs")
+    tool = qpucm.CurvedTool(0.025, 0.025)
+    obstacles = (
+        qpucm.obstacles.Capsule(1e-3, (-0.01, 0.008, 0.004), (0.01, 0.008, 0.004), name="vessel"),
+        qpucm.obstacles.Sphere(2e-3, (0.006, 0.012, -0.004), name="nodule"),
+        qpucm.obstacles.Box((0.012, 0.002, 0.012), (0.0, 0.018, 0.0), name="membrane"),
+    )
+    sc = base.replace(tool=tool, start=qpucm.aligned_start(tool, base.incision), obstacles=obstacles)
+    return sc.replace(name="paper-ucm-murocs + 3 obstacles, 8-capsule curved tool")
+
+
 def time_whole_runs(
-    scenario: str, backend: str, solver: str | None, robot: str | None, steps: int, user: bool = False
+    scenario: str | qpucm.Scenario,
+    backend: str,
+    solver: str | None,
+    robot: str | None,
+    steps: int,
+    user: bool = False,
 ) -> tuple[float, int, float]:
     """``(mean us per Controller.step, steps timed, simulate() overhead us per step)`` over whole
     closed-loop runs (repeated until at least ``steps`` steps), after one untimed run."""
-    sc = scenarios.load(scenario)
+    sc = scenario if isinstance(scenario, qpucm.Scenario) else scenarios.load(scenario)
     tasks: dict[str, qpucm.Task] | None = None
     if user:
         sc, tasks = user_stack(sc)
@@ -422,9 +442,13 @@ def main(argv: list[str] | None = None) -> int:
         (MODES["rcm"], "hqp", "daqp-hierarchical", None, False),
         ("paper-ucm-murocs", "hqp", "daqp-hierarchical", None, False),
         (MODES["rcm"], "hqp", "daqp-hierarchical", "panda", True),
+        (anatomy(), "hqp", "daqp-hierarchical", "panda", False),
+        (anatomy(), "hqp", "daqp-hierarchical", None, False),
+        (anatomy(), "projection", None, None, False),
     ):
         mean, count, overhead = time_whole_runs(scenario, backend, solver, robot, whole_steps, user)
-        label = f"{scenario}" + (" (user stack: rcm, plane, path, posture)" if user else "")
+        name_of = scenario.name if isinstance(scenario, qpucm.Scenario) else scenario
+        label = f"{name_of}" + (" (user stack: rcm, plane, path, posture)" if user else "")
         name = f"{backend} {solver or ''}".strip()
         print(
             f"| {label} | {name} | {robot or 'none'} | {count} | {mean:.1f} | {_ratio(mean, ref_mean)} | "

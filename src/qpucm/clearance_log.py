@@ -37,8 +37,8 @@ class ClearanceLog:
         pair = self.tool.closest(oMe)
         if pair is not None:
             best, which = pair.distance, self.obstacles[pair.obstacle].name
-        if self.robot is not None and q is not None:
-            for d, _, j, _ in self.robot.pairs(q, math.inf):
+        if self.robot is not None and q is not None:  # only a link closer than the tool matters
+            for d, _, j, _ in self.robot.pairs(q, best, rows=False):
                 if d < best:
                     best, which = d, self.obstacles[j].name
         return best, which

@@ -22,6 +22,9 @@ from ..geometry.tool_body import ToolBody
 from .distance import PairDistance, transform
 from .shapes import Obstacle
 
+#: The reaches :meth:`ToolClearance.closest` tries in turn [m].
+CLOSEST_REACHES = (5e-3, 50e-3, math.inf)
+
 
 class Pair(NamedTuple):
     """One capsule of the tool and one obstacle, and the distance between them.
@@ -126,9 +129,13 @@ class ToolClearance:
         ]
 
     def closest(self, oMe: pin.SE3) -> Pair | None:
-        """The closest pair at ``oMe`` (None without obstacles)."""
-        pairs = self.pairs(oMe)
-        return min(pairs, key=lambda p: p.distance) if pairs else None
+        """The closest pair at ``oMe`` (None without obstacles): among the pairs closer than 5 mm, else
+        50 mm, else all (a pair left out is farther than one kept, so the minimum is exact)."""
+        for reach in CLOSEST_REACHES:
+            pairs = self.pairs(oMe, reach)
+            if pairs:
+                return min(pairs, key=lambda p: p.distance)
+        return None
 
 
 @kernel

@@ -278,16 +278,16 @@ class RobotClearance:
         pin.updateGeometryPlacements(self.model, self._data, self._geom, self._geom_data)
         return [M.copy() for M in self._geom_data.oMg]
 
-    def pairs(self, q: Array, reach: float = math.inf) -> list[tuple[float, Array, int, str]]:
+    def pairs(self, q: Array, reach: float = math.inf, rows: bool = True) -> list[tuple[float, Array, int, str]]:
         """``(distance [m], row (nv,), obstacle index, link name)`` for each kept geometry and obstacle
         whose distance at ``q`` (nq,) is below ``reach`` [m] (all with ``inf``); ``row @ q_dot`` is
-        the distance's rate [m/s]. One ``computeJointJacobians`` and ``updateGeometryPlacements``;
-        coal only for the pairs whose bounding spheres (the geometry's, and the obstacle's sphere
-        and world-aligned box) come closer than ``reach``."""
+        the distance's rate [m/s] (an empty array with ``rows=False``). One ``updateGeometryPlacements``,
+        and ``computeJointJacobians`` if a pair is close; coal only for the pairs whose bounding spheres
+        (the geometry's, and the obstacle's sphere and world-aligned box) come closer than ``reach``."""
         if not self._shapes or not self.obstacles:
             return []
         model, data = self.model, self._data
-        pin.computeJointJacobians(model, data, q)
+        pin.forwardKinematics(model, data, q)
         pin.updateGeometryPlacements(model, data, self._geom, self._geom_data)
         oMg = self._geom_data.oMg
         centres = np.array([oMg[i].act(c) for i, c in enumerate(self._centre)])
@@ -298,9 +298,14 @@ class RobotClearance:
         near = np.argwhere(np.maximum(spheres, boxes) - self._radius[:, None] < reach)
         out: list[tuple[float, Array, int, str]] = []
         jacobians: dict[int, Array] = {}
+        if len(near) and rows:  # the joints' Jacobians only when a pair may be close
+            pin.computeJointJacobians(model, data, q)
         for i, j in near.tolist():
             w = witness(self._shapes[i], transform(oMg[i]), self.obstacles[j].geometry, self._obstacle_M[j])
             if w.distance >= reach:
+                continue
+            if not rows:
+                out.append((w.distance, _NO_ROW, j, self._link[i]))
                 continue
             joint = self._joints[i]
             J = jacobians.get(joint)
@@ -311,6 +316,9 @@ class RobotClearance:
             row = n @ J[:3] + rxn @ J[3:]  # n . (omega x r) = omega . (r x n)
             out.append((w.distance, row, j, self._link[i]))
         return out
+
+
+_NO_ROW = np.zeros(0)
 
 
 def robot_body(robot: Robot | None, scenario: Scenario) -> RobotClearance | None:

@@ -27,9 +27,10 @@ MARGIN = 1e-6
 class BodyPairs(Protocol):
     """A robot's own body against the obstacles (see :class:`qpucm.robots.RobotClearance`)."""
 
-    def pairs(self, q: Array, reach: float) -> list[tuple[float, Array, int, str]]:
+    def pairs(self, q: Array, reach: float, rows: bool = True) -> list[tuple[float, Array, int, str]]:
         """``(distance [m], row over the joint velocities (nv,), obstacle index, link name)`` per
-        link and obstacle closer than ``reach`` [m] at the configuration ``q``."""
+        link and obstacle closer than ``reach`` [m] at the configuration ``q`` (``rows=False``: the
+        distances alone, the rows empty)."""
         ...
 
 
