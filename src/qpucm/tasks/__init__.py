@@ -4,11 +4,13 @@
 from .approach import ApproachTask
 from .clearance import ClearanceTask
 from .clearance_repulsion import ClearanceRepulsionTask
+from .depth_limit import DepthLimitTask
 from .no_spin import NoSpinTask
 from .path_following import PathFollowingTask
 from .posture import PostureTask
 from .rcm import RCMTask
 from .task import Bounds, Space, Task, TaskRecord
+from .tilt_limit import TiltLimitTask
 from .ucm import UCMTask
 from .ucm_wall import UCMWallTask
 from .ucm_weight import UCMWeight
@@ -18,6 +20,7 @@ __all__ = [
     "ClearanceRepulsionTask",
     "ClearanceTask",
     "Bounds",
+    "DepthLimitTask",
     "NoSpinTask",
     "PathFollowingTask",
     "PostureTask",
@@ -25,6 +28,7 @@ __all__ = [
     "Space",
     "Task",
     "TaskRecord",
+    "TiltLimitTask",
     "UCMTask",
     "UCMWallTask",
     "UCMWeight",
