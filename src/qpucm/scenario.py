@@ -53,6 +53,8 @@ LIMITS: dict[str, tuple[float | None, float | None, str, str]] = {
     "d_influence": (None, 0.1, "m", "an influence distance"),
     "d_safety": (None, 0.05, "m", "a safety distance"),
     "clearance_speed": (None, 1.0, "m/s", "an approach speed"),
+    "max_tilt": (None, math.pi, "rad", "a tilt angle"),
+    "max_depth": (None, 1.0, "m", "an insertion depth"),
 }
 
 
@@ -152,6 +154,11 @@ class Scenario:
         d_influence: obstacles farther than this from the body are not constrained [m].
         d_safety: the clearance the ``clearance`` task keeps [m].
         clearance_speed: the fastest approach to an obstacle the damper allows (at ``d_influence``) [m/s].
+        max_tilt: the ``tilt`` task's limit [rad], in (0, pi]: the tool's axis where it crosses the
+            incision stays within this angle of ``r_y`` (:class:`~qpucm.TiltLimitTask`). The default,
+            pi/2, is no limit in practice: a tool crossing the incision into the body is within it.
+        max_depth: the ``depth`` task's limit [m], in (0, 1]: the arc length of tool beyond the
+            incision (:class:`~qpucm.DepthLimitTask`). The default, 1 m, is longer than any tool: no limit.
         name, description: for listings.
         paper: the paper's figures for this scenario, if any.
         variants: the paper's sweep, e.g. ``{"lam": (0.1, 1.0, 10.0)}``.
@@ -187,6 +194,8 @@ class Scenario:
     d_influence: float = 5e-3
     d_safety: float = 0.5e-3
     clearance_speed: float = 10e-3
+    max_tilt: float = math.pi / 2
+    max_depth: float = 1.0
     name: str = "custom"
     description: str = ""
     paper: PaperFigures | None = None

@@ -134,6 +134,8 @@ _NUMERIC = {
     **dict.fromkeys(("v_tis", "max_linear_speed", "clearance_speed"), "_mm_s"),
     **dict.fromkeys(("angle_tolerance", "lost_angle"), "_deg"),
     "max_angular_speed": "_deg_s",
+    "max_tilt": "_deg",  # the tilt task's limit
+    "max_depth": "_mm",  # the depth task's limit
 }
 _TOP = (
     "name", "description", "mode", "base",

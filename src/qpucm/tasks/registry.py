@@ -15,11 +15,13 @@ from ..errors import InvalidArgumentError
 from ..robots.body_clearance import robot_body
 from .approach import ApproachTask
 from .clearance import ClearanceTask
+from .depth_limit import DepthLimitTask
 from .no_spin import NoSpinTask
 from .path_following import PathFollowingTask
 from .posture import PostureTask
 from .rcm import RCMTask
 from .task import Task
+from .tilt_limit import TiltLimitTask, tilt_margin
 from .ucm import UCMTask
 from .ucm_wall import UCMWallTask
 
@@ -55,6 +57,14 @@ BUILTIN_TASKS: dict[str, Factory] = {
     "clearance": lambda sc, robot, q: ClearanceTask(
         sc.tool_body, sc.obstacles, sc.incision, sc.d_influence, sc.d_safety, sc.clearance_speed, robot_body(robot, sc)
     ),
+    "tilt": lambda sc, robot, q: TiltLimitTask(
+        sc.tool,
+        sc.incision,
+        sc.max_tilt,
+        WALL_GAIN / sc.dt,
+        tilt_margin(sc.max_tilt, sc.max_angular_speed * sc.dt, WALL_GAIN),
+    ),
+    "depth": lambda sc, robot, q: DepthLimitTask(sc.tool, sc.incision, sc.max_depth, WALL_GAIN / sc.dt),
     "no_spin": lambda sc, robot, q: NoSpinTask(),
     "posture": _posture,
 }
