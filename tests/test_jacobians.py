@@ -7,6 +7,7 @@ Every concrete Task subclass must register a case in :mod:`fd_registry`, or the 
 from __future__ import annotations
 
 import fd_clearance  # noqa: F401  (registers the clearance rows' cases)
+import fd_tilt_depth  # noqa: F401  (registers the tilt and depth rows' cases)
 import numpy as np
 import pinocchio as pin
 import pytest
