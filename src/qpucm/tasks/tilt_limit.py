@@ -96,32 +96,31 @@ class TiltLimitTask(Task):
 
     def cosine(self, oMe: pin.SE3) -> float:
         """``c = k_t . r_y`` at ``oMe``."""
-        return float(self._r_y @ (oMe.rotation @ self.geometry(oMe).proj.tangent))
+        return self.row(self.geometry(oMe), oMe)[0]
 
     def tilt(self, oMe: pin.SE3) -> float:
         """The angle [rad] between the tool's axis at the incision and ``r_y``, at ``oMe``."""
-        return math.acos(min(1.0, max(-1.0, self.cosine(oMe))))
+        return self.row(self.geometry(oMe), oMe)[1]
 
-    def row(self, g: IncisionGeometry, oMe: pin.SE3) -> tuple[float, Array]:
-        """``(c, d c/dt per unit twist (6,))`` for the geometry ``g`` at ``oMe``."""
+    def row(self, g: IncisionGeometry, oMe: pin.SE3) -> tuple[float, float, Array]:
+        """``(c, the tilt [rad], d c/dt per unit twist (6,))`` for the geometry ``g`` at ``oMe``."""
         r = vec3.of(self._r_y @ oMe.rotation)  # r_y in R_e
         k = vec3.of(g.proj.tangent)
         kappa = vec3.of(g.proj.curvature)
         c = k[0] * r[0] + k[1] * r[1] + k[2] * r[2]
         bend = kappa[0] * r[0] + kappa[1] * r[1] + kappa[2] * r[2]
         row = bend * projection_rate(g) if bend != 0.0 else np.zeros(6)
-        turn = vec3.cross(k, r)
+        turn = vec3.cross(k, r)  # its norm is the tilt's sine
         row[3] += turn[0]
         row[4] += turn[1]
         row[5] += turn[2]
-        return c, row
+        return c, math.atan2(math.sqrt(turn[0] ** 2 + turn[1] ** 2 + turn[2] ** 2), c), row
 
     def evaluate(self, k: Kinematics) -> TaskRecord:
         g = self.geometry(k.oMe)
-        c, row = self.row(g, k.oMe)
+        c, tilt, row = self.row(g, k.oMe)
         lower = np.array([-self.gain * (c - self.least_cosine)])
         note = ""
-        tilt = math.acos(min(1.0, max(-1.0, c)))
         if tilt > self.max_tilt - NEAR_TILT:
             limit = math.degrees(self.max_tilt)
             note = f"close to the tilt limit ({math.degrees(tilt):.3f} deg; limit {limit:g} deg)"
