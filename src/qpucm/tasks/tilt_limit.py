@@ -63,7 +63,8 @@ class TiltLimitTask(Task):
             limit one control period may cover (the registry uses ``0.5 / dt``).
         margin: [rad] kept from ``max_tilt``, in ``[0, max_tilt)``, for a step's second-order error
             (the bound is first order: see :func:`tilt_margin`, which the registry uses with the
-            scenario's ``max_angular_speed * dt``).
+            scenario's ``max_angular_speed * dt``; a curved tool's axis also turns as the projection
+            slides along it).
     """
 
     name = "tilt"
