@@ -32,7 +32,7 @@ def test_bench_step_quick_run_prints_every_table() -> None:
     assert "Pink solve_ik (daqp)" in out.stdout
     section = out.stdout.split("## Whole closed-loop runs")[1].split("\n## ")[0]
     whole = [line for line in section.splitlines() if line.startswith(("| paper-rcm-helix", "| paper-ucm-murocs"))]
-    assert len(whole) == 7 and all("nan" not in row for row in whole)
+    assert len(whole) == 10 and all("nan" not in row for row in whole)  # 3 of them the anatomy case
     rows = [line for line in out.stdout.splitlines() if line.startswith(("| rcm |", "| ucm |"))]
     assert len(rows) == 2 * (3 * 6 + 1)  # 2 modes x 3 robots x 6 hqp/projection, + the paper projector
     assert all("nan" not in row for row in rows)

@@ -283,3 +283,14 @@ KINOVA_FINGER_POSE = [
     [-0.09818097332055956, 0.09751687103888412, -0.9903791982572197, -0.009056929905541041],
     [-0.4341205766177807, -0.8997023607529263, -0.045552025340893434, 0.11839528442205176],
 ]
+
+
+def test_a_failed_lower_level_leaves_no_free_motion_that_cuts_into_the_clearance() -> None:
+    """On the Panda, DAQP fails the last level (no_spin) a few steps in 20 as the tool slides along a sphere;
+    the point before that level left the robot's freedom below it at the speed bounds, and the second-order
+    motion of those steps took the tool 4.5 um inside d_safety. The levels above alone now give the command."""
+    vessel = Capsule(1e-3, a=(-0.01, 0.008, 0.004), b=(0.01, 0.008, 0.004), name="vessel")
+    sc = qpucm.scenarios.load("paper-ucm-murocs").replace(obstacles=(vessel, Sphere(2e-3, (0.006, 0.012, -0.004))))
+    result = qpucm.simulate(sc, backend="hqp", robot="panda")
+    assert result.metrics["outcome"] == "completed"
+    assert result.metrics["clearance_mm"]["min"] >= 1e3 * sc.d_safety - 1e-3

@@ -139,6 +139,12 @@ class HQPBackend:
                 return BackendSolution(x, damped)
         res = self.qp.solve(taking, hard)  # the full path: retries, and says what failed
         x = res.x if math.isfinite(float(res.x.sum())) else np.zeros(n)
+        if not res.ok and 0 < res.levels_solved < len(taking):
+            # the point before the failed level leaves the freedom below it to chance (a robot's self-motion
+            # at the speed bounds); the levels above it alone end in the least-norm point
+            above = self.qp.solve(taking[: res.levels_solved], hard)
+            if above.ok:
+                x = above.x
         return BackendSolution(x, damped, "" if res.ok else f"{res.status}: {res.message}")
 
 
