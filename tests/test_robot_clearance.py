@@ -136,6 +136,25 @@ def test_reach_keeps_the_closer_pairs(panda, kind):
                 assert p[0] == match[0] and np.array_equal(p[1], match[1])
 
 
+@pytest.mark.parametrize("kind", ["box", "sphere"])
+def test_a_check_skipped_for_a_small_motion_misses_no_pair(panda, kind):
+    """After a full check, a call whose joint motion cannot close the least gap found by more than the reach
+    returns no pair without any kinematics; along small random walks the pairs are those of a fresh check."""
+    walker = RobotClearance(panda, world_obstacles(kind), INCISION)
+    rng = np.random.default_rng(9)
+    skipped = 0
+    for _ in range(10):
+        q = rng.uniform(panda.q_min, panda.q_max)
+        for _ in range(30):
+            q = np.clip(q + rng.normal(size=panda.nv) * 0.01, panda.q_min, panda.q_max)
+            last = walker._last_q
+            got = walker.pairs(q, 20 * MM)
+            skipped += walker._last_q is last
+            fresh = RobotClearance(panda, world_obstacles(kind), INCISION).pairs(q, 20 * MM)
+            assert [(p[0], p[3]) for p in got] == [(p[0], p[3]) for p in fresh]
+    assert skipped > 0  # the walks start far from the obstacle: most checks are skipped
+
+
 def test_clearance_task_rows_on_a_robot_are_the_tool_rows_chained_then_the_links(panda):
     """ClearanceTask.evaluate(Kinematics(oMe, q, J_e)): the tool's rows chained with J_e, then the
     robot's; together the rates of the record's distances (finite differences over the joint

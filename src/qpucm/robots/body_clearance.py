@@ -242,6 +242,9 @@ class RobotClearance:
         boxes = [_world_box(ob, M) for ob, M in zip(self.obstacles, world, strict=True)]
         self._obstacle_lo = np.array([b[0] for b in boxes]).reshape(-1, 3)
         self._obstacle_hi = np.array([b[1] for b in boxes]).reshape(-1, 3)
+        self._lever = _levers(self.model, objs)
+        self._last_q: Array | None = None  # where the last full check ran ...
+        self._last_gap = -math.inf  # ... and the least lower bound of a pair's distance it found
 
     def _default(self, link: str, objs: list[pin.GeometryObject], shaft: list[tuple[coal.Capsule, pin.SE3]]) -> bool:
         """Whether the default rule keeps ``link`` (recording why not in :attr:`excluded`)."""
@@ -287,6 +290,11 @@ class RobotClearance:
         if not self._shapes or not self.obstacles:
             return []
         model, data = self.model, self._data
+        if self._last_q is not None and math.isfinite(reach):
+            # no point of a kept geometry has moved farther than this since the last check [m]
+            moved = float(self._lever @ np.abs(pin.difference(model, self._last_q, q)))
+            if moved < self._last_gap - reach:
+                return []
         pin.forwardKinematics(model, data, q)
         pin.updateGeometryPlacements(model, data, self._geom, self._geom_data)
         oMg = self._geom_data.oMg
@@ -295,7 +303,9 @@ class RobotClearance:
         spheres = np.linalg.norm(c - self._obstacle_c[None, :, :], axis=2) - self._obstacle_r[None, :]
         outside = np.maximum(np.maximum(self._obstacle_lo[None, :, :] - c, c - self._obstacle_hi[None, :, :]), 0.0)
         boxes = np.linalg.norm(outside, axis=2)  # to the obstacle's world AABB
-        near = np.argwhere(np.maximum(spheres, boxes) - self._radius[:, None] < reach)
+        gaps = np.maximum(spheres, boxes) - self._radius[:, None]  # lower bounds of the pairs' distances
+        self._last_q, self._last_gap = np.array(q, dtype=float), float(np.min(gaps))
+        near = np.argwhere(gaps < reach)
         out: list[tuple[float, Array, int, str]] = []
         jacobians: dict[int, Array] = {}
         if len(near) and rows:  # the joints' Jacobians only when a pair may be close
@@ -319,6 +329,23 @@ class RobotClearance:
 
 
 _NO_ROW = np.zeros(0)
+
+
+def _levers(model: pin.Model, objs: Sequence[pin.GeometryObject]) -> Array:
+    """Per joint velocity, a bound [m per unit] on how far a point of a kept geometry moves per unit of it,
+    whatever the configuration: the joint's distance to the geometry's bounding sphere along the chain (the
+    links' offsets, their lengths, added up) plus the sphere's radius, and at least 1 (a prismatic joint's)."""
+    lever = np.ones(model.nv)
+    for g in objs:
+        reach = float(np.linalg.norm(g.placement.act(np.asarray(g.geometry.aabb_center)))) + g.geometry.aabb_radius
+        joint = int(g.parentJoint)
+        while joint > 0:
+            j = model.joints[joint]
+            span = slice(j.idx_v, j.idx_v + j.nv)
+            lever[span] = np.maximum(lever[span], reach)
+            reach += float(np.linalg.norm(model.jointPlacements[joint].translation))
+            joint = int(model.parents[joint])
+    return lever
 
 
 def robot_body(robot: Robot | None, scenario: Scenario) -> RobotClearance | None:
