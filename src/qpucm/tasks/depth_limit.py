@@ -11,11 +11,11 @@ from numpy.typing import ArrayLike
 from .._array import Array
 from .._validate import finite_float, non_negative
 from ..errors import InvalidArgumentError
-from ..geometry import vec3
 from ..geometry.incision import IncisionGeometry, incision_geometry
 from ..geometry.tool import Tool
 from ..kinematics import Kinematics
 from .incision_point import as_incision_frame
+from .incision_rows import projection_rate_row
 from .task import Bounds, Task, TaskRecord
 
 #: Within this much [m] of the limit the record's note says the depth limit is close to binding.
@@ -24,19 +24,9 @@ NEAR_DEPTH = 0.5e-3
 
 def projection_rate(g: IncisionGeometry) -> Array:
     """``ds/dt`` per unit twist in R_e (6,): the rate of the arc length ``s`` of the incision's projection
-    on the tool's (extended) centre line.
-
-    The projection ``p(s)`` keeps ``(V_er - p(s)) . k_t(s) = 0``; its time derivative, with
-    ``d V_er/dt = A v_e`` (``A = -(I, -[V_er]x)``, erratum 1) and ``dk_t/ds = kappa``, gives
-    ``s_dot = k_t^T A v_e / (1 - d_rcm . kappa)`` (eqs 17/39 with errata 1 and 2; the denominator is
-    :attr:`IncisionGeometry.denominator`, clamped near the curvature singularity, erratum 7)::
-
-        ds/dt = (-k_t, k_t x V_er) . v_e / (1 - d_rcm . kappa)
-    """
-    k = vec3.of(g.proj.tangent)
-    kr = vec3.cross(k, vec3.of(g.r))
-    inv = 1.0 / g.denominator
-    return np.array((-k[0] * inv, -k[1] * inv, -k[2] * inv, kr[0] * inv, kr[1] * inv, kr[2] * inv))
+    on the tool's (extended) centre line (:func:`~qpucm.tasks.incision_rows.projection_rate_row`, the
+    alignment's own)."""
+    return projection_rate_row(np.asarray(g.proj.tangent, dtype=float), np.asarray(g.r, dtype=float), g.denominator)
 
 
 def checked_range(name: str, value: object, high: float | None, unit: str, what: str) -> float:

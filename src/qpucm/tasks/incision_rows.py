@@ -23,7 +23,8 @@ def _alignment_rows(
     """Rows ``b^T L_ercm`` in closed form.
 
     With ``A = -(I, -[V_er]x)`` and ``V_er = ||V_er|| u_er``, ``L_uer = (-(I - u_er u_er^T) / ||V_er||, [u_er]x)``
-    and ``k_t^T A = (-k_t, k_t x V_er)``; writing ``L_uet' = w (k_t^T A) / (1 - d . kappa)``
+    and ``k_t^T A = (-k_t, k_t x V_er)``; writing ``L_uet' = w (k_t^T A) / (1 - d . kappa)`` (``w`` times the
+    projection's rate, :func:`projection_rate_row`)
     (``w = (k_t - (u_et'.k_t) u_et') / ||V_et'||``, or ``kappa / 2`` at ``O_e``), row ``b`` of
     ``[u_et']x L_uer - [u_er]x L_uet'`` is, with ``c = b x u_et'`` and ``g = b . (u_er x w) / (1 - d . kappa)``::
 
@@ -33,16 +34,30 @@ def _alignment_rows(
         w = 0.5 * kappa
     else:
         w = (k - np.dot(up, k) * up) / p_norm
-    m = _cross(u, w) / den
-    kr = _cross(k, r)
+    uw = _cross(u, w)
+    s_rate = projection_rate_row(k, r, den)  # g k_t and -g k_t x V_er are -(b . u_er x w) s_rate
     rows = np.zeros((basis.shape[0], 6))
     for i in range(basis.shape[0]):
         b = basis[i]
         c = _cross(b, up)
-        gb = np.dot(b, m)
-        rows[i, :3] = gb * k - (c - np.dot(c, u) * u) / r_norm
-        rows[i, 3:] = _cross(c, u) - gb * kr
+        gb = np.dot(b, uw)
+        rows[i, :3] = -(c - np.dot(c, u) * u) / r_norm - gb * s_rate[:3]
+        rows[i, 3:] = _cross(c, u) - gb * s_rate[3:]
     return rows
+
+
+@kernel
+def projection_rate_row(k: Array, r: Array, den: float) -> Array:
+    """``ds/dt`` per unit twist in R_e (6,): the rate of the arc length ``s`` of the incision's projection on the
+    tool's centre line, ``(-k_t, k_t x V_er) / (1 - d_rcm . kappa)`` (``k_t`` the tangent there, ``r`` = ``V_er``,
+    ``den`` the clamped ``1 - d_rcm . kappa``). The projection keeps ``(V_er - p(s)) . k_t(s) = 0``; its
+    derivative with ``d V_er/dt = A v_e`` (``A = -(I, -[V_er]x)``, erratum 1) and ``dk_t/ds = kappa`` gives
+    ``s_dot = k_t^T A v_e / (1 - d_rcm . kappa)`` (eqs 17/39, errata 1, 2 and 7)."""
+    kr = _cross(k, r)
+    out = np.empty(6)
+    out[0], out[1], out[2] = -k[0] / den, -k[1] / den, -k[2] / den
+    out[3], out[4], out[5] = kr[0] / den, kr[1] / den, kr[2] / den
+    return out
 
 
 @kernel
