@@ -22,8 +22,8 @@ def _run(block: str) -> dict[str, object]:
     return namespace
 
 
-def test_the_readme_has_its_two_python_examples() -> None:
-    assert len(BLOCKS) == 2, "the README has the library example and the stack example"
+def test_the_readme_has_its_three_python_examples() -> None:
+    assert len(BLOCKS) == 3, "the README has the library example, the stack example and the anatomy example"
 
 
 def test_the_library_example_runs() -> None:
@@ -42,6 +42,14 @@ def test_the_stack_example_runs() -> None:
     cmd = _run(BLOCKS[1])["cmd"]
     assert cmd.velocity.shape == (6,) and np.all(np.isfinite(cmd.velocity))  # type: ignore[attr-defined]
     assert cmd.status != "failed"  # type: ignore[attr-defined]
+
+
+def test_the_anatomy_example_runs() -> None:
+    ns = _run(BLOCKS[2])
+    sc, r = ns["sc"], ns["r"]
+    assert sc.stack is qpucm.CLEARANCE_STACK  # type: ignore[attr-defined]
+    assert r.metrics["outcome"] == "completed" and r.metrics["collision_steps"] == 0  # type: ignore[attr-defined]
+    assert r.metrics["clearance_mm"]["min"] >= 0.5 - 1e-3  # type: ignore[attr-defined]
 
 
 def test_the_readme_gives_the_test_count_and_the_tests_that_need_chromium() -> None:
