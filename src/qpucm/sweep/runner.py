@@ -5,6 +5,11 @@ interrupted or crashed sweep keeps what it finished, and running it again skips 
 workers only compute: they need qpucm installed, not access to the output folder. On Dask, a
 worker lost mid-case has its cases rescheduled by the scheduler on another worker. A local
 worker ends with the sweep's process, even when that is killed with SIGKILL (no cleanup runs).
+
+:func:`run_sweep` runs a :class:`~qpucm.sweep.SweepSpec`'s simulations; :func:`run_cases` is the
+engine under it, for any kind of case: a case is any picklable object with a ``key`` (its record's
+file name), run on a worker by a module-level ``job(case, payload) -> record`` (a reach map's
+points, :mod:`qpucm.reach`, are such cases).
 """
 
 from __future__ import annotations
@@ -17,7 +22,7 @@ import signal
 import sys
 import threading
 import time
-from collections.abc import Callable, Generator
+from collections.abc import Callable, Generator, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass, field
@@ -26,13 +31,12 @@ from typing import Any
 from tqdm import tqdm
 
 from ..errors import InvalidArgumentError, QpucmError
-from ..scenario import Scenario
 from . import store
 from .cases import Case, expand, load_base
 from .spec import SweepSpec
 from .worker import failed_record, run_case
 
-__all__ = ["SweepInterrupted", "SweepOutcome", "dask_client", "run_sweep"]
+__all__ = ["Job", "SweepInterrupted", "SweepOutcome", "dask_client", "run_cases", "run_sweep"]
 
 DASK_HINT = "pip install 'qpucm[dask]'"
 #: How often a local worker checks that the sweep's process still lives, where Linux's
@@ -82,12 +86,17 @@ def _manifest(spec: SweepSpec, cases: list[Case]) -> dict[str, Any]:
 
 # -- local process pool -------------------------------------------------------------------------
 
-_BASE: Scenario | None = None
+#: A worker's job: ``job(case, payload) -> record``; module-level (it is pickled by reference),
+#: and it returns a record for a case's own error rather than raising.
+Job = Callable[[Any, Any], dict[str, Any]]
+
+_BASE: Any = None
+_JOB: Job | None = None
 
 
-def _init_worker(base: Scenario, parent: int) -> None:
-    global _BASE
-    _BASE = base
+def _init_worker(job: Job, base: Any, parent: int) -> None:
+    global _BASE, _JOB
+    _BASE, _JOB = base, job
     _die_with(parent)
 
 
@@ -115,16 +124,23 @@ def _die_with(parent: int) -> None:
     threading.Thread(target=watch, name="qpucm-parent-watchdog", daemon=True).start()
 
 
-def _run_local(case: Case) -> dict[str, Any]:
-    assert _BASE is not None, "the pool's initializer sets the base scenario"
-    return run_case(case, _BASE)
+def _run_local(case: Any) -> dict[str, Any]:
+    assert _JOB is not None, "the pool's initializer sets the job and its payload"
+    return _JOB(case, _BASE)
 
 
-def _local(base: Scenario, todo: list[Case], workers: int) -> Generator[tuple[Case, dict[str, Any]], None, None]:
+def _inline(job: Job, base: Any, todo: list[Any]) -> Generator[tuple[Any, dict[str, Any]], None, None]:
+    """Records computed one by one in this process (``workers=0`` of :func:`run_cases`)."""
+    for case in todo:
+        yield case, job(case, base)
+
+
+def _local(job: Job, base: Any, todo: list[Any], workers: int) -> Generator[tuple[Any, dict[str, Any]], None, None]:
     """Records as the pool finishes them; at most ``2 * workers`` cases queued at a time."""
     context = multiprocessing.get_context("spawn")  # no fork of a process with threads (tqdm's monitor)
-    pool = ProcessPoolExecutor(workers, mp_context=context, initializer=_init_worker, initargs=(base, os.getpid()))
-    pending: dict[Future[dict[str, Any]], Case] = {}
+    initargs = (job, base, os.getpid())
+    pool = ProcessPoolExecutor(workers, mp_context=context, initializer=_init_worker, initargs=initargs)
+    pending: dict[Future[dict[str, Any]], Any] = {}
     queue = iter(todo)
     try:
         while True:
@@ -161,7 +177,7 @@ def dask_client(address: str, timeout: float = 10.0) -> Any:
         raise InvalidArgumentError("--dask", expected, address) from None
 
 
-def _dask(base: Scenario, todo: list[Case], client: Any) -> Generator[tuple[Case, dict[str, Any]], None, None]:
+def _dask(job: Job, base: Any, todo: list[Any], client: Any) -> Generator[tuple[Any, dict[str, Any]], None, None]:
     """Records as the cluster finishes them; a case whose task failed on the cluster
     (e.g. ``KilledWorker``: it killed its workers again and again) is recorded as failed."""
     from distributed import as_completed
@@ -169,7 +185,7 @@ def _dask(base: Scenario, todo: list[Case], client: Any) -> Generator[tuple[Case
     address = client.scheduler.address
     try:
         scattered = client.scatter(base, broadcast=True, hash=False)
-        futures = {client.submit(run_case, c, scattered, key=f"qpucm-case-{c.key}", pure=False): c for c in todo}
+        futures = {client.submit(job, c, scattered, key=f"qpucm-case-{c.key}", pure=False): c for c in todo}
         for fut in as_completed(futures, loop=client.loop):
             case = futures[fut]
             try:
@@ -207,14 +223,64 @@ def run_sweep(
     workers end with this process. ``out`` must be a folder (or not exist yet) that no other sweep
     is running in; temp files a crash left there are removed.
     """
-    if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int) or workers < 1):
-        raise InvalidArgumentError("--workers", "an integer >= 1", workers)
-    if workers is not None and dask is not None:
-        raise InvalidArgumentError("--workers", "no --workers with --dask (the cluster has its own)", workers)
+    _check_workers(workers, dask, least=1)
+    cases = expand(spec)
+    return run_cases(
+        cases,
+        out,
+        run_case,
+        lambda: load_base(spec),
+        _manifest(spec, cases),
+        workers=workers,
+        dask=dask,
+        retry_failed=retry_failed,
+        progress=progress,
+        on_record=on_record,
+    )
+
+
+def run_cases(
+    cases: Sequence[Any],
+    out: str | os.PathLike[str],
+    job: Job,
+    payload: Callable[[], Any],
+    manifest: dict[str, Any],
+    table: Callable[[pathlib.Path, list[dict[str, Any]]], pathlib.Path | None] = store.write_table,
+    workers: int | None = None,
+    dask: str | None = None,
+    retry_failed: bool = False,
+    progress: bool = True,
+    on_record: Callable[[dict[str, Any]], None] | None = None,
+    unit: str = "case",
+) -> SweepOutcome:
+    """The engine of :func:`run_sweep`, for any cases: run those of ``cases`` that ``out`` has no
+    record of, each as ``job(case, payload())`` on a worker, and write each record as it returns.
+
+    ``cases``: picklable objects with a distinct ``key`` each (the record's file name; a record
+    holds its ``key`` and a ``status``, "ok" or not). ``job``: a module-level function (pickled by
+    reference) that returns a case's record, also for the case's own error. ``payload``: called
+    once, only if a case is to run, for what every worker shares (sent to each worker once).
+    ``manifest``: written to ``out/sweep.json`` (the engine adds nothing; ``cases`` should list
+    the keys). ``table(out, records)``: called at the end with every case's record in the order of
+    ``cases`` (default: ``out/results.csv``). ``workers=0`` runs the cases in this process, one by
+    one (no pool); else as :func:`run_sweep`. ``unit`` names a case on the progress bar.
+    """
+    _check_workers(workers, dask, least=0)
+    keys = [c.key for c in cases]
+    if len(set(keys)) != len(keys):
+        raise InvalidArgumentError("cases", "cases with distinct keys", f"{len(keys) - len(set(keys))} repeated keys")
     folder = _out_folder(out)
     with store.locked(folder):
         store.remove_temp_files(folder)  # what a crash left: no other sweep writes here
-        return _run(spec, folder, workers, dask, retry_failed, progress, on_record)
+        options = (workers, dask, retry_failed, progress, on_record, unit)
+        return _run(list(cases), folder, job, payload, manifest, table, *options)
+
+
+def _check_workers(workers: int | None, dask: str | None, least: int) -> None:
+    if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int) or workers < least):
+        raise InvalidArgumentError("--workers", f"an integer >= {least}", workers)
+    if workers is not None and dask is not None:
+        raise InvalidArgumentError("--workers", "no --workers with --dask (the cluster has its own)", workers)
 
 
 def _out_folder(out: str | os.PathLike[str]) -> pathlib.Path:
@@ -232,17 +298,21 @@ def _out_folder(out: str | os.PathLike[str]) -> pathlib.Path:
 
 
 def _run(
-    spec: SweepSpec,
+    cases: list[Any],
     folder: pathlib.Path,
+    job: Job,
+    payload: Callable[[], Any],
+    manifest: dict[str, Any],
+    table: Callable[[pathlib.Path, list[dict[str, Any]]], pathlib.Path | None],
     workers: int | None,
     dask: str | None,
     retry_failed: bool,
     progress: bool,
     on_record: Callable[[dict[str, Any]], None] | None,
+    unit: str,
 ) -> SweepOutcome:
-    """:func:`run_sweep` in its prepared, locked folder."""
-    cases = expand(spec)
-    store.write_manifest(folder, _manifest(spec, cases))
+    """:func:`run_cases` in its prepared, locked folder."""
+    store.write_manifest(folder, manifest)
     done = store.read_records(folder, [c.key for c in cases])
     if retry_failed:
         done = {k: r for k, r in done.items() if r.get("status") == "ok"}
@@ -250,17 +320,19 @@ def _run(
     outcome = SweepOutcome(total=len(cases), skipped=len(cases) - len(todo))
     t0 = time.perf_counter()
     if todo:
-        base = load_base(spec)
-        n = workers or os.cpu_count() or 1
+        base = payload()
+        n = workers if workers is not None else os.cpu_count() or 1
         if dask is not None:  # connect before anything starts: a wrong address is bad input
-            records = _dask(base, todo, dask_client(dask))
+            records = _dask(job, base, todo, dask_client(dask))
+        elif n == 0:
+            records = _inline(job, base, todo)
         else:
-            records = _local(base, todo, min(n, len(todo)))
+            records = _local(job, base, todo, min(n, len(todo)))
         bar = tqdm(
             total=len(cases),
             initial=outcome.skipped,
-            unit="case",
-            desc="sweep",
+            unit=unit,
+            desc=manifest.get("kind", "sweep"),
             file=sys.stderr,
             disable=not progress,
             mininterval=0.5,
@@ -278,7 +350,7 @@ def _run(
                     on_record(record)
         except KeyboardInterrupt:
             raise SweepInterrupted(
-                f"interrupted: {outcome.skipped + outcome.ran} of {len(cases)} cases recorded in {folder}; "
+                f"interrupted: {outcome.skipped + outcome.ran} of {len(cases)} {unit}s recorded in {folder}; "
                 "run the same command again to resume"
             ) from None
         finally:
@@ -288,5 +360,5 @@ def _run(
     gathered = store.read_records(folder, [c.key for c in cases])
     outcome.failed_keys = [c.key for c in cases if gathered.get(c.key, {}).get("status", "ok") != "ok"]
     outcome.failed = len(outcome.failed_keys)
-    outcome.table = store.write_table(folder, [gathered[c.key] for c in cases if c.key in gathered])
+    outcome.table = table(folder, [gathered[c.key] for c in cases if c.key in gathered])
     return outcome
