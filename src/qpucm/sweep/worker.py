@@ -11,13 +11,13 @@ import platform
 import socket
 import time
 import traceback
-from typing import Any
+from typing import Any, Protocol
 
 from ..scenario import Scenario
 from ..sim import simulate
 from .cases import Case
 
-__all__ = ["failed_record", "run_case", "versions"]
+__all__ = ["Recorded", "failed_record", "run_case", "versions"]
 
 #: Distributions whose versions every record carries (qpucm, Pinocchio, the solvers, numpy).
 PACKAGES = ("qpucm", "pin", "numpy", "scipy", "daqp", "proxsuite", "osqp", "quadprog", "qpsolvers")
@@ -35,6 +35,19 @@ def versions() -> dict[str, str]:
     return out
 
 
+class Recorded(Protocol):
+    """What a record is made for: a :class:`~qpucm.sweep.Case`, or another engine's case (a reach
+    map's point, :class:`~qpucm.reach.ReachCase`)."""
+
+    @property
+    def key(self) -> str: ...
+
+    @property
+    def seed(self) -> int: ...
+
+    def identity(self) -> dict[str, Any]: ...
+
+
 def _seeded(scenario: Scenario, seed: int) -> tuple[Scenario, dict[str, Any]]:
     """Hand the case's seed to whatever randomness the run has: a Scenario field ``seed``, or a
     ``seed`` argument of :func:`qpucm.simulate`. Today the scenarios are deterministic and neither exists."""
@@ -45,7 +58,7 @@ def _seeded(scenario: Scenario, seed: int) -> tuple[Scenario, dict[str, Any]]:
     return scenario, {}
 
 
-def _record(case: Case, **fields: Any) -> dict[str, Any]:
+def _record(case: Recorded, **fields: Any) -> dict[str, Any]:
     return {
         "key": case.key,
         "seed": case.seed,
@@ -55,7 +68,7 @@ def _record(case: Case, **fields: Any) -> dict[str, Any]:
     }
 
 
-def failed_record(case: Case, error: BaseException, seconds: float = 0.0, where: str = "") -> dict[str, Any]:
+def failed_record(case: Recorded, error: BaseException, seconds: float = 0.0, where: str = "") -> dict[str, Any]:
     """The record of a case that raised: ``status`` "failed", ``error`` ``"Type: message"``."""
     lines = traceback.format_exception(type(error), error, error.__traceback__)
     return _record(
