@@ -1,4 +1,4 @@
-"""Command line: ``qpucm list | solvers | run | compare | view | tables | sweep | serve-sim | drive``.
+"""Command line: ``qpucm list | solvers | run | compare | view | tables | sweep | reach | serve-sim | drive``.
 
 Exit codes: 0 success, 2 bad usage or bad input, 1 a run that failed (did not reach
 the end of its path, or raised; for a sweep: a case raised), 130 an interrupted sweep.
@@ -35,6 +35,7 @@ from .hierarchy import BACKENDS, PROJECTORS, Projector
 from .hierarchy.hqp import QPSOLVERS_PREFIX, SOLVER_TEXT, check_solver, solver_names
 from .hierarchy.qpsolvers_level import describe as describe_qpsolvers
 from .metrics import for_mode
+from .reach import cli as reach_cli
 from .replay import run_record
 from .robots import ROBOTS, Robot, UrdfArm, place_for
 from .scenario import Scenario
@@ -334,6 +335,8 @@ def _parser() -> _Parser:
     sweep.add_argument("--retry-failed", action="store_true", help="also rerun the cases recorded as failed")
     sweep.add_argument("--report", type=pathlib.Path, metavar="DIR", help="summarise the sweep folder DIR instead")
     sweep.add_argument("--max-cases", type=int, metavar="N", help="refuse a spec of more than N cases (default 10^6)")
+
+    reach_cli.add_parser(sub)
 
     tables = sub.add_parser(
         "tables",
@@ -729,6 +732,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         "view": _view,
         "tables": _tables,
         "sweep": _sweep,
+        "reach": reach_cli.main,
         "serve-sim": _serve_sim,
         "drive": _drive,
         "solvers": _solvers,
