@@ -258,6 +258,21 @@ def test_cli_writes_the_records_the_table_and_the_heat_map(tmp_path: pathlib.Pat
     assert len(list((tmp_path / "out" / "cases").glob("*.json"))) == 25
     assert main(["reach", str(spec), "--out", str(tmp_path / "out"), "--workers", "0"]) == 0
     assert "0 run now, 25 already recorded (skipped)" in capsys.readouterr().out
+    # a reach folder is no sweep's; bad options and specs are one line, exit code 2, before any work
+    assert main(["sweep", "--report", str(tmp_path / "out")]) == 2
+    assert "not by 'qpucm reach'" in capsys.readouterr().err
+    assert main(["reach", str(spec), "--out", str(tmp_path / "o2"), "--workers", "1", "--dask", "tcp://x:1"]) == 2
+    assert "--workers: expected no --workers with --dask" in capsys.readouterr().err
+    spec.write_text(spec.read_text().replace("cells = [5, 5]", "resolution_mm = 0.001"))
+    assert main(["reach", str(spec), "--out", str(tmp_path / "o3")]) == 2
+    err = capsys.readouterr().err
+    assert (
+        err.startswith(f"qpucm: error: {spec}: region.resolution_mm: expected at most 10^6 cells")
+        and err.count("\n") == 1
+    )
+    assert main(["reach", str(spec), "--out", str(tmp_path / "o3"), "--max-cases", "0"]) == 2
+    assert "--max-cases: expected an integer >= 1" in capsys.readouterr().err
+    assert not (tmp_path / "o2").exists() and not (tmp_path / "o3").exists()
 
 
 # -- bad specs: refused before any work, naming the field ---------------------------------------------

@@ -27,8 +27,10 @@ def add_parser(sub: Any) -> None:
         "recorded in --out (a rerun resumes); write reach.csv and the heat map reach.png (docs/reach.md).",
     )
     p.add_argument("spec", type=pathlib.Path, help="a reach spec (.toml): a setup and a [region]; see docs/reach.md")
-    p.add_argument("--out", type=pathlib.Path, required=True, help="the map's folder: one record per cell, reach.csv")
-    p.add_argument("--workers", type=int, help="processes of the local pool (default: every core; 0: in this one)")
+    folder = "the map's folder: one record per cell, reach.csv, reach.png"
+    p.add_argument("--out", type=pathlib.Path, required=True, metavar="DIR", help=folder)
+    workers = "processes of the local pool (default: every core; 0: in this one)"
+    p.add_argument("--workers", type=int, metavar="N", help=workers)
     p.add_argument("--dask", metavar="ADDRESS", help="run on the Dask scheduler at ADDRESS (tcp://host:8786)")
     p.add_argument("--retry-failed", action="store_true", help="also rerun the cells whose run raised")
     p.add_argument("--max-cases", type=int, metavar="N", help="refuse a map of more than N cells (default 10^6)")

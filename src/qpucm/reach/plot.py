@@ -145,8 +145,9 @@ def heat_map(m: ReachMap) -> Figure:
         if mesh is None
         else Patch(color="#21918c", label="reachable (colour)"),
         Patch(color=_CATEGORIES(1), label="unreachable"),
-        Patch(color=_CATEGORIES(0), label="unreachable (screened)"),
     ]
+    if m.screened.any():
+        handles.append(Patch(color=_CATEGORIES(0), label="unreachable (screened)"))
     if m.failed.any():
         handles.append(Patch(color=_CATEGORIES(2), label="run failed"))
     if m.spec.setup.obstacles:

@@ -116,6 +116,9 @@ def load_sweep(out: str | pathlib.Path) -> Sweep:
         raise InvalidArgumentError(
             "--report", "a folder written by 'qpucm sweep' (with sweep.json)", str(out)
         ) from None
+    if manifest.get("kind", "sweep") != "sweep":  # another engine's folder: a reach map's (qpucm reach)
+        expected = "a folder written by 'qpucm sweep' (with sweep.json)"
+        raise InvalidArgumentError("--report", f"{expected}, not by 'qpucm {manifest['kind']}'", str(out))
     records = store.read_records(folder, manifest["cases"])
     return Sweep(manifest, [records[k] for k in manifest["cases"] if k in records])
 
