@@ -228,7 +228,7 @@ class Scenario:
             object.__setattr__(self, name, check_field(name, getattr(self, name)))
         check_relations({name: getattr(self, name) for name in LIMITS})
         UCMWeight(self.d_min, self.d_max, self.ucm_weight)  # validates the kind
-        object.__setattr__(self, "tool_body", ToolBody(self.tool, self.tool_diameter))  # checks its diameters
+        object.__setattr__(self, "tool_body", ToolBody.of(self.tool, self.tool_diameter))  # checks its diameters
         self._check_obstacles()
         floor = "d_cri" if self.mode == "ucm" else "approach_tolerance"
         if self.lost_distance <= getattr(self, floor):
@@ -255,7 +255,7 @@ class Scenario:
     @functools.cached_property
     def tool_body(self) -> ToolBody:
         """The tool's capsules (from ``tool`` and ``tool_diameter``), in R_e."""
-        return ToolBody(self.tool, self.tool_diameter)
+        return ToolBody.of(self.tool, self.tool_diameter)
 
     def replace(self, **overrides: Any) -> Scenario:
         """A copy with some fields changed; an unknown field name is an error naming it.

@@ -47,6 +47,11 @@ class Segment(NamedTuple):
     radius: float
 
 
+_CACHE: dict[tuple[int, tuple[float, float] | None], tuple[Tool, ToolBody]] = {}
+#: Most bodies kept by :meth:`ToolBody.of`.
+MAX_CACHED = 64
+
+
 class ToolBody:
     """The capsules of ``tool``'s body (in R_e).
 
@@ -83,6 +88,20 @@ class ToolBody:
         self.centres = np.array([0.5 * (s.a + s.b) for s in self.segments])
         self.radii = np.array([0.5 * float(np.linalg.norm(s.b - s.a)) + s.radius for s in self.segments])
 
+    @classmethod
+    def of(cls, tool: Tool, diameters: tuple[float, float] | None = None) -> ToolBody:
+        """The body of ``tool`` at the default tolerance, built once per tool object and diameters (a
+        scenario's ``replace`` keeps its tool: its body is not split again)."""
+        key = (id(tool), None if diameters is None else (float(diameters[0]), float(diameters[1])))
+        hit = _CACHE.get(key)
+        if hit is not None and hit[0] is tool:
+            return hit[1]
+        body = cls(tool, diameters)
+        if len(_CACHE) >= MAX_CACHED:
+            _CACHE.pop(next(iter(_CACHE)))
+        _CACHE[key] = (tool, body)
+        return body
+
     def __len__(self) -> int:
         return len(self.segments)
 
@@ -104,9 +123,19 @@ def _segments(tool: Tool, diameters: tuple[float, float], tol: float) -> list[Se
     out: list[Segment] = []
     i = 0
     while i < _SAMPLES:
-        j = i + 1
-        while j < _SAMPLES and _fits(p, r, i, j + 1, tol):
-            j += 1
+        # the farthest end j that fits: by doubling the span, then halving the interval (every span kept
+        # is checked, so a chain is valid whatever the curve; this finds the longest for an arc or a line)
+        good, step = i + 1, 1
+        while good + step <= _SAMPLES and _fits(p, r, i, good + step, tol):
+            good, step = good + step, 2 * step
+        bad = min(good + step, _SAMPLES + 1)
+        while bad - good > 1:
+            mid = (good + bad) // 2
+            if _fits(p, r, i, mid, tol):
+                good = mid
+            else:
+                bad = mid
+        j = good
         out.append(Segment(p[i], p[j], float(np.max(r[i : j + 1]) + _chord_error(p, i, j))))
         if len(out) > MAX_CAPSULES:
             raise InvalidArgumentError(
