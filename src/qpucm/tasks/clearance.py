@@ -21,15 +21,16 @@ if TYPE_CHECKING:
 
 #: [m] the damper keeps beyond ``d_safety``: its bound is first order, this absorbs a step's
 #: second-order approach (a tool turning as it slides along an obstacle).
-MARGIN = 2e-7
+MARGIN = 1e-6
 
 
 class BodyPairs(Protocol):
     """A robot's own body against the obstacles (see :class:`qpucm.robots.RobotClearance`)."""
 
-    def pairs(self, q: Array, reach: float) -> list[tuple[float, Array, int, str]]:
+    def pairs(self, q: Array, reach: float, rows: bool = True) -> list[tuple[float, Array, int, str]]:
         """``(distance [m], row over the joint velocities (nv,), obstacle index, link name)`` per
-        link and obstacle closer than ``reach`` [m] at the configuration ``q``."""
+        link and obstacle closer than ``reach`` [m] at the configuration ``q`` (``rows=False``: the
+        distances alone, the rows empty)."""
         ...
 
 
@@ -67,7 +68,7 @@ class ClearanceTask(Task):
         incision: pin.SE3,
         d_influence: float = 5e-3,
         d_safety: float = 0.5e-3,
-        speed: float = 10e-3,
+        speed: float = 50e-3,
         robot: BodyPairs | None = None,
     ) -> None:
         self.clearance = ToolClearance(body, obstacles, incision)
