@@ -1,4 +1,5 @@
-"""Command line: ``qpucm list | solvers | run | compare | view | tables | sweep | reach | serve-sim | drive``.
+"""Command line: ``qpucm list | solvers | run | compare | view | tables | sweep | reach | design-tool |
+serve-sim | drive``.
 
 Exit codes: 0 success, 2 bad usage or bad input, 1 a run that failed (did not reach
 the end of its path, or raised; for a sweep: a case raised), 130 an interrupted sweep.
@@ -36,6 +37,7 @@ from .hierarchy.hqp import QPSOLVERS_PREFIX, SOLVER_TEXT, check_solver, solver_n
 from .hierarchy.qpsolvers_level import describe as describe_qpsolvers
 from .metrics import for_mode
 from .reach import cli as reach_cli
+from .reach import design_cli
 from .replay import run_record
 from .robots import ROBOTS, Robot, UrdfArm, place_for
 from .scenario import Scenario
@@ -339,6 +341,7 @@ def _parser() -> _Parser:
     sweep.add_argument("--max-cases", type=int, metavar="N", help="refuse a spec of more than N cases (default 10^6)")
 
     reach_cli.add_parser(sub)
+    design_cli.add_parser(sub)
 
     tables = sub.add_parser(
         "tables",
@@ -738,6 +741,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         "tables": _tables,
         "sweep": _sweep,
         "reach": reach_cli.main,
+        "design-tool": design_cli.main,
         "serve-sim": _serve_sim,
         "drive": _drive,
         "solvers": _solvers,
