@@ -17,7 +17,8 @@ The search, in batches (each batch's cells, every tool's, go to the pool or to D
   finds a better tool the search moves there, else ``h`` is halved; it stops when the budget is
   spent or ``h`` is below ``min_step`` on every parameter. No randomness.
 - ``method = "evolution"``: :func:`scipy.optimize.differential_evolution` with ``seed``, ``popsize``,
-  ``maxiter = budget // (popsize x d) - 1`` generations after the first, no polishing, each
+  ``maxiter = budget // g - 1`` generations after the first (``g = max(5, popsize x d)`` tools each,
+  ``d`` the varying parameters), Latin hypercube initialisation, no polishing, each
   generation one batch; its objective is the rank as a number (the cells, then a fraction for the
   clearance and the length).
 

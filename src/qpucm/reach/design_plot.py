@@ -9,6 +9,7 @@ from collections.abc import Sequence
 from typing import TYPE_CHECKING
 
 import numpy as np
+from matplotlib import colormaps
 from matplotlib.artist import Artist
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
@@ -73,9 +74,16 @@ def pareto_figure(result: DesignResult) -> Figure:
     fig.colorbar(s1, ax=ax1, label="arc length [mm]")
     c_lo, c_hi = (lo, hi if hi > lo else lo + 1.0) if has.any() else (0.0, 1.0)
     s2 = ax2.scatter(
-        share, length, c=clearance, cmap="viridis", s=36, plotnonfinite=True, zorder=3, vmin=c_lo, vmax=c_hi
+        share,
+        length,
+        c=clearance,
+        cmap=colormaps["viridis"].with_extremes(bad="#bbbbbb"),
+        s=36,
+        plotnonfinite=True,
+        zorder=3,
+        vmin=c_lo,
+        vmax=c_hi,
     )
-    s2.cmap.set_bad("#bbbbbb")
     ax2.scatter(share[front], length[front], s=140, facecolors="none", edgecolors="k", lw=1.2, zorder=4)
     ax2.scatter(share[best], length[best], marker="*", s=260, facecolors="none", edgecolors="crimson", lw=1.4, zorder=5)
     ax2.set_xlabel("reachable share of the region [%]")

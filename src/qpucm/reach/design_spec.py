@@ -18,7 +18,7 @@ and how to search it, in TOML (mm).
                                   # differential evolution
     grid = 3                      # grid: points per parameter of the coarse grid
     min_step_mm = 0.25            # grid: the refinement stops when its step is below this on every parameter
-    popsize = 5                   # evolution: scipy's popsize (a generation: popsize x parameters tools)
+    popsize = 5                   # evolution: scipy's popsize (a generation: popsize x parameters tools, >= 5)
     seed = 0                      # evolution: the seed (the grid method uses no randomness)
     # max_insertion_mm = 30       # a cell counts only if its run kept at most this much tool inside
                                   # (the arc length beyond the incision, the record's insertion_mm)
@@ -290,7 +290,7 @@ class DesignSpec:
         grid: the coarse grid's points per parameter (>= 2).
         min_step: the grid method's refinement stops when its step is below this on every parameter [m].
         popsize: differential evolution's population size per parameter (a generation: ``popsize x
-            parameters`` tools; the budget must hold one).
+            parameters`` tools, at least 5; the budget must hold one).
         seed: differential evolution's seed (the grid method is deterministic without one).
         max_insertion: a cell counts only if its run kept at most this arc length of the tool beyond
             the incision (the record's ``insertion_mm``) [m]; None: no bound beyond the tool's length.
@@ -345,8 +345,9 @@ class DesignSpec:
 
     @property
     def generation(self) -> int:
-        """Differential evolution's tools per generation: ``popsize x`` the varying parameters."""
-        return self.popsize * max(1, self.dimensions)
+        """Differential evolution's tools per generation: ``popsize x`` the varying parameters, at
+        least 5 (scipy's least population)."""
+        return max(5, self.popsize * max(1, self.dimensions))
 
     def _check_budget(self) -> None:
         if self.method == "grid":
