@@ -70,7 +70,7 @@ def pareto_figure(result: DesignResult) -> Figure:
     ax1.scatter(share[best], y[best], marker="*", s=260, facecolors="none", edgecolors="crimson", lw=1.4, zorder=5)
     ax1.set_ylim(floor - pad, hi + pad)
     ax1.set_xlabel("reachable share of the region [%]")
-    ax1.set_ylabel("min clearance over the reachable cells [mm]")
+    ax1.set_ylabel("min clearance over the reachable cells [mm]\n(ranked to 0.01 mm)")
     fig.colorbar(s1, ax=ax1, label="arc length [mm]")
     c_lo, c_hi = (lo, hi if hi > lo else lo + 1.0) if has.any() else (0.0, 1.0)
     s2 = ax2.scatter(
