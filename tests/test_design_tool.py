@@ -150,6 +150,22 @@ def test_differential_evolution_is_deterministic_for_a_seed(tmp_path: pathlib.Pa
     assert other.count == 5 and {e.x for e in other.evaluations}.isdisjoint({e.x for e in a.evaluations[:5]})
 
 
+def test_dask_gives_the_same_design_as_the_local_pool(tmp_path: pathlib.Path) -> None:
+    """A LocalCluster of two single-threaded worker processes (as tests/test_reach.py's), a 2 x 2 region."""
+    distributed = pytest.importorskip("distributed")
+    spec = loads_design(spec_text("budget = 5\ngrid = 2", cells="2, 2"))
+    local = design_tool(spec, tmp_path / "local", workers=2)
+    with distributed.LocalCluster(
+        n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1", dashboard_address=None
+    ) as cluster:
+        dask = design_tool(spec, tmp_path / "dask", dask=cluster.scheduler_address)
+    assert dask.count == local.count == 5 and dask.ran == local.ran == 5 * 4
+    assert [(e.key, e.cells, e.min_clearance_mm) for e in dask.evaluations] == [
+        (e.key, e.cells, e.min_clearance_mm) for e in local.evaluations
+    ]
+    assert (tmp_path / "dask" / "tools.csv").read_text() == (tmp_path / "local" / "tools.csv").read_text()
+
+
 def test_the_pareto_front_is_what_no_tool_beats(brute: list[ToolEvaluation]) -> None:
     front = pareto_front(brute)
     keys = {e.key for e in front}
