@@ -249,7 +249,8 @@ BAD = [
     # a family with no valid member: every arc length >= 2 pi x every radius
     (FAMILY.replace("[6, 30]", "[1, 2]").replace("[8, 24]", "[13, 20]"), "", "family.arc_length_mm", "no curved tool"),
     (FAMILY.replace("[6, 30]", "[30, 6]"), "", "family.radius_mm", "low <= high"),
-    (FAMILY.replace("[8, 24]", "[0, 24]"), "", "family.arc_length_mm", "lengths > 0 mm"),
+    (FAMILY.replace("[8, 24]", "[0, 24]"), "", "family.arc_length_mm", "tool dimensions >= 1 mm"),
+    (FAMILY.replace("[6, 30]", "[0.006, 0.03]"), "", "family.radius_mm", "(is 0.006 in m? that is 6 mm)"),
     (FAMILY.replace("[8, 24]", "[2, 5]"), "", "family.arc_length_mm", "no member reaches any cell"),
     (FAMILY.replace('"curved"', '"hook"'), "", "family.kind", "'curved', 'spline'"),
     (FAMILY + "points = 3\n", "", "family.points", "a key of a curved [family]"),

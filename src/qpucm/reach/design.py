@@ -601,7 +601,8 @@ def _design(
     evaluate = _Evaluator(spec, out, workers, dask, progress)
     (_grid if spec.method == "grid" else _evolution)(spec, evaluate)
     if not evaluate.done:
-        raise InvalidArgumentError("family", "a family with a member to evaluate", spec.family)
+        expected = "a family the search finds members of (every tool it drew was none: widen the ranges)"
+        raise InvalidArgumentError("family", expected, spec.family)
     result = DesignResult(spec, list(evaluate.done.values()), evaluate.batches, time.perf_counter() - t0)
     if write:
         result.write(out)

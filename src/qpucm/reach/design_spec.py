@@ -44,7 +44,7 @@ from .._validate import positive
 from ..errors import InvalidArgumentError
 from ..geometry import CurvedTool, SplineTool, Tool
 from ..scenario import aligned_start
-from ..scenario_file import MM, ScenarioFileError, _is_number, _Table, parse_toml, read_text
+from ..scenario_file import MIN_TOOL_MM, MM, ScenarioFileError, _is_number, _Table, parse_toml, read_text
 from ..sweep.cases import KEY_LENGTH
 from .region import MAX_CELLS
 from .spec import ReachSpec, loads_spec
@@ -428,8 +428,10 @@ def _range_of(file: str, field: str, v: object, sign: str) -> tuple[float, float
     if not (isinstance(v, list) and len(v) == 2 and all(_is_number(x) for x in v)):
         raise ScenarioFileError(file, field, "a range [low, high] in mm (an array of 2 numbers)", v)
     low, high = float(v[0]), float(v[1])
-    if sign == ">0" and low <= 0:
-        raise ScenarioFileError(file, field, "a range [low, high] of lengths > 0 mm", v)
+    if sign == ">0" and low < MIN_TOOL_MM:
+        expected = f"a range [low, high] of tool dimensions >= {MIN_TOOL_MM:g} mm"
+        hint = f" (is {low:g} in m? that is {low * 1e3:g} mm)" if low > 0 and low * 1e3 >= MIN_TOOL_MM else ""
+        raise ScenarioFileError(file, field, expected + hint, v)
     if low > high:
         raise ScenarioFileError(file, field, "a range [low, high] with low <= high (low > high: no member)", v)
     if max(abs(low), abs(high)) > 1e4:
@@ -447,7 +449,9 @@ def _family(file: str, data: object) -> CurvedFamily | SplineFamily:
         k = t.get("points")
         if isinstance(k, bool) or not isinstance(k, int) or not 2 <= k <= 12:
             raise t.fail("points", "an integer in [2, 12] (control points after O_e)")
-        spacing = t.number("spacing_mm", sign=">0") * MM
+        spacing = t.number("spacing_mm", sign=">0")
+        if spacing < MIN_TOOL_MM:
+            raise t.fail("spacing_mm", f"a spacing >= {MIN_TOOL_MM:g} mm")
         offsets = t.get("offset_mm")
         if isinstance(offsets, list) and offsets and all(isinstance(r, list) for r in offsets):
             if len(offsets) != k:
@@ -455,7 +459,7 @@ def _family(file: str, data: object) -> CurvedFamily | SplineFamily:
             ranges = [_range_of(file, f"family.offset_mm[{i}]", r, "") for i, r in enumerate(offsets)]
         else:
             ranges = [_range_mm(t, "offset_mm", "")]
-        return SplineFamily(k, spacing, tuple(ranges if len(ranges) == k else ranges * k))
+        return SplineFamily(k, spacing * MM, tuple(ranges if len(ranges) == k else ranges * k))
 
 
 def _design(file: str, data: object) -> dict[str, Any]:
