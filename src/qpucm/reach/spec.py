@@ -20,7 +20,7 @@
     speed_mm_s = 10.0            # the tissue speed of the runs (v_tis)
     margin_mm = 0.0              # the smallest clearance a reachable point's run may have
     tolerance_mm = 0.5           # how close the tip must end to the point
-    incision_tolerance_mm = 0.1  # how far the tool's centre line may pass from O_r (RCM; UCM: d_cri)
+    incision_tolerance_mm = 0.1  # how far the tool's centre line may pass from O_r (RCM; UCM: d_cri + 0.01)
     start = "toward"             # the tip at O_r, the tool aimed at the point; "incision": aligned on r_y;
                                  # "setup": the setup's start (the approach first)
     screen = true                # skip the points no run can reach (beyond the tool's reach from O_r)
@@ -79,6 +79,9 @@ __all__ = ["NEAR_INCISION", "RCM_INCISION_TOLERANCE", "ReachCase", "ReachSpec", 
 
 #: The default incision tolerance in RCM mode [m]: how far the tool's centre line may pass from O_r.
 RCM_INCISION_TOLERANCE = 0.1e-3
+#: What the default incision tolerance in UCM mode adds to ``d_cri`` [m]: the wall's bound is first order,
+#: and a curved tool sliding along the wall sits up to 6 um beyond ``d_cri`` (the runs of docs/design-tool.md).
+UCM_WALL_SLACK = 10e-6
 #: A point closer than this to O_r [m] is approached along r_y by this much (a path needs a length).
 NEAR_INCISION = 1e-6
 #: Decimals of the point's coordinates [mm] in its case's identity (and its run): 1 nm.
@@ -146,7 +149,8 @@ class ReachSpec:
         margin: the smallest clearance [m] a reachable point's run keeps from the obstacles.
         tolerance: how close [m] the tip must end to the point.
         incision_tolerance: how far [m] the tool's centre line may pass from O_r during the run;
-            None: :data:`RCM_INCISION_TOLERANCE` in RCM mode, ``setup.d_cri`` in UCM mode.
+            None: :data:`RCM_INCISION_TOLERANCE` in RCM mode, ``setup.d_cri`` plus :data:`UCM_WALL_SLACK` in
+            UCM mode.
         start: "toward" (the tip at O_r, the tool turned about O_r from its alignment on r_y to
             aim at the point: a straight tool's run is then a pure insertion; aligned on r_y for a
             point not below the incision, ``y <= 0`` in R_r), "incision" (the tip
@@ -239,7 +243,7 @@ class ReachSpec:
         """How far [m] the tool's centre line may pass from O_r in a reachable point's run."""
         if self.incision_tolerance is not None:
             return self.incision_tolerance
-        return self.setup.d_cri if self.setup.mode == "ucm" else RCM_INCISION_TOLERANCE
+        return self.setup.d_cri + UCM_WALL_SLACK if self.setup.mode == "ucm" else RCM_INCISION_TOLERANCE
 
     @property
     def reach_bound(self) -> float:
