@@ -244,7 +244,7 @@ def time_whole_runs(
             if run:
                 total += t1 - t0
                 count += 1
-            if cmd.phase == "done":
+            if cmd.phase == "done" or cmd.status == "stalled":  # as simulate() stops a stalled run
                 break
             dx = cmd.velocity * sc.dt
             state = cmd.oMe * pin.exp6(dx) if model is None else pin.integrate(model, state, dx)
