@@ -62,7 +62,7 @@ from ..errors import InvalidArgumentError
 from ..geometry import Tool
 from ..sweep import store
 from ..sweep.runner import run_cases
-from .map import ReachMap
+from .map import ReachMap, csv_cell
 from .point import run_point
 from .spec import ReachCase, ReachSpec
 
@@ -342,7 +342,7 @@ class DesignResult:
         writer = csv.writer(buf, lineterminator="\n")
         writer.writerow(columns)
         for r in rows:
-            writer.writerow([_csv(r.get(c)) for c in columns])
+            writer.writerow([csv_cell(r.get(c)) for c in columns])
         target = pathlib.Path(path)
         store.write_atomic(target, buf.getvalue())
         return target
@@ -412,16 +412,6 @@ class DesignResult:
         if self.best.map is not None:
             paths.append(self.best.map.save_png(folder / BEST_PNG, dpi=dpi))
         return paths
-
-
-def _csv(v: Any) -> str:
-    if v is None:
-        return ""
-    if isinstance(v, bool):
-        return "1" if v else "0"
-    if isinstance(v, float):
-        return "nan" if math.isnan(v) else repr(v)
-    return str(v)
 
 
 def _num(v: float) -> str:

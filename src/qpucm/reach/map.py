@@ -146,7 +146,7 @@ class ReachMap:
         columns = list(rows[0]) if rows else []
         writer.writerow(columns)
         for row in rows:
-            writer.writerow([_cell(row[c]) for c in columns])
+            writer.writerow([csv_cell(row[c]) for c in columns])
         target = pathlib.Path(path)
         store.write_atomic(target, buf.getvalue())
         return target
@@ -165,7 +165,8 @@ class ReachMap:
         return pathlib.Path(path)
 
 
-def _cell(v: Any) -> str:
+def csv_cell(v: Any) -> str:
+    """A record's value as a CSV cell: "" for None, 1/0 for a flag, ``repr`` for a float (round-trips), "nan"."""
     if v is None:
         return ""
     if isinstance(v, bool):
