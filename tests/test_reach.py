@@ -8,16 +8,13 @@ import csv
 import dataclasses
 import json
 import pathlib
-import signal
-import subprocess
-import sys
 import time
 from collections.abc import Iterator
 
 import distributed  # in the dev extra, as for tests/test_sweep_dask.py
 import numpy as np
 import pytest
-from sweep_helpers import COMMAND, records, results
+from sweep_helpers import bare_cluster, records, results, run_killing_w1
 
 from qpucm.cli import main
 from qpucm.errors import InvalidArgumentError
@@ -179,72 +176,22 @@ def test_dask_gives_the_same_map_cell_for_cell_as_the_local_pool(tmp_path: pathl
     assert len({r["run"]["pid"] for r in records(tmp_path / "dask").values()}) == 2
 
 
-def _start(args: list[str], log: pathlib.Path) -> subprocess.Popen[bytes]:
-    with open(log, "wb") as f:
-        return subprocess.Popen([sys.executable, "-m", *args], stdout=f, stderr=subprocess.STDOUT)
-
-
 def test_a_worker_killed_mid_map_loses_no_cell(tmp_path: pathlib.Path) -> None:
     """As tests/test_sweep_dask.py: a scheduler and two workers without a nanny, the map run through the
     console script, one worker killed with SIGKILL while it holds cells."""
-    scheduler_file = tmp_path / "scheduler.json"
-    scheduler = ["distributed.cli.dask_scheduler", "--host", "127.0.0.1", "--port", "0", "--no-dashboard"]
-    procs = [_start([*scheduler, "--scheduler-file", str(scheduler_file)], tmp_path / "scheduler.log")]
-    run = None
-    try:
-        deadline = time.monotonic() + 60
-        while not scheduler_file.is_file() and time.monotonic() < deadline:
-            time.sleep(0.1)
-        time.sleep(0.2)
-        address = json.loads(scheduler_file.read_text())["address"]
-        for name in ("w1", "w2"):
-            args = ["distributed.cli.dask_worker", address, "--nthreads", "1", "--no-nanny", "--name", name]
-            procs.append(_start([*args, "--no-dashboard"], tmp_path / f"{name}.log"))
-        client = distributed.Client(address, timeout=30)
-        client.wait_for_workers(2, timeout=60)
-        workers = {w["name"]: a for a, w in client.scheduler_info()["workers"].items()}
-        victim, victim_proc = workers["w1"], procs[1]
-
-        spec, out = tmp_path / "spec.toml", tmp_path / "out"
-        spec.write_text(spec_text(length=40, dt=0.002) + "[reach]\nspeed_mm_s = 2.0\n")  # about 0.3 s a cell
-        run = subprocess.Popen(
-            [*COMMAND, "reach", str(spec), "--out", str(out), "--dask", address],
-            stdout=subprocess.PIPE,
-            stderr=subprocess.PIPE,
-            text=True,
-        )
-        in_flight: set[str] = set()
-        deadline = time.monotonic() + 90
-        while time.monotonic() < deadline and run.poll() is None:
-            done = len(list((out / "cases").glob("*.json"))) if (out / "cases").is_dir() else 0
-            in_flight = set(client.processing(workers=[victim]).get(victim, ()))
-            if done >= 1 and in_flight:
-                victim_proc.send_signal(signal.SIGKILL)
-                break
-            time.sleep(0.05)
-        assert in_flight, "w1 had cells in flight when it was killed"
-        victim_proc.wait(timeout=30)
-        stdout, stderr = run.communicate(timeout=120)
-        assert run.returncode == 0, stderr
-        assert "25 cells: 25 run now, 0 already recorded (skipped), 0 failed" in stdout
-        got = records(out)
-        assert sorted(got) == sorted(c.key for c in loads_spec(spec.read_text(), str(spec)).cases())
-        assert all(r["status"] == "ok" for r in got.values())
-        lost = {k.removeprefix("qpucm-case-") for k in in_flight}
-        assert lost <= set(got) and {got[k]["run"]["pid"] for k in lost} == {procs[2].pid}
-        assert len((out / "reach.csv").read_text().splitlines()) == 26
-        client.close()
-    finally:
-        if run is not None and run.poll() is None:
-            run.kill()
-        for p in reversed(procs):
-            if p.poll() is None:
-                p.terminate()
-        for p in procs:
-            try:
-                p.wait(timeout=20)
-            except subprocess.TimeoutExpired:
-                p.kill()
+    spec, out = tmp_path / "spec.toml", tmp_path / "out"
+    spec.write_text(spec_text(length=40, dt=0.002) + "[reach]\nspeed_mm_s = 2.0\n")  # about 0.3 s a cell
+    with bare_cluster(tmp_path) as (address, client, procs):
+        in_flight, run = run_killing_w1(client, procs, ["reach", str(spec), "--out", str(out), "--dask", address], out)
+    assert in_flight, "w1 had cells in flight when it was killed"
+    assert run.returncode == 0, run.stderr
+    assert "25 cells: 25 run now, 0 already recorded (skipped), 0 failed" in run.stdout
+    got = records(out)
+    assert sorted(got) == sorted(c.key for c in loads_spec(spec.read_text(), str(spec)).cases())
+    assert all(r["status"] == "ok" for r in got.values())
+    lost = {k.removeprefix("qpucm-case-") for k in in_flight}
+    assert lost <= set(got) and {got[k]["run"]["pid"] for k in lost} == {procs[2].pid}
+    assert len((out / "reach.csv").read_text().splitlines()) == 26
 
 
 def test_cli_writes_the_records_the_table_and_the_heat_map(tmp_path: pathlib.Path, capsys) -> None:  # noqa: ANN001

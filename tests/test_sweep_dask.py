@@ -4,18 +4,13 @@ a worker killed mid-sweep loses no case."""
 from __future__ import annotations
 
 import dataclasses
-import json
 import os
 import pathlib
-import signal
-import subprocess
-import sys
-import time
 from collections.abc import Iterator
 
 import distributed  # in the dev extra: these tests run in CI, never skipped
 import pytest
-from sweep_helpers import COMMAND, records, results, spec_text
+from sweep_helpers import bare_cluster, records, results, run_killing_w1, spec_text
 
 from qpucm.sweep import expand, loads_spec, run_sweep
 
@@ -44,83 +39,21 @@ def test_the_same_sweep_gives_identical_records_on_the_local_pool_and_on_dask(
     assert (tmp_path / "local" / "results.csv").read_text().count("\n") == 9
 
 
-def _start(args: list[str], log: pathlib.Path) -> subprocess.Popen[bytes]:
-    with open(log, "wb") as f:
-        return subprocess.Popen([sys.executable, "-m", *args], stdout=f, stderr=subprocess.STDOUT)
-
-
 def test_a_worker_killed_mid_sweep_loses_no_case(tmp_path: pathlib.Path) -> None:
     """A scheduler and two workers (no nanny: a killed worker stays dead) started here; the sweep
     runs through the console script; one worker is killed with SIGKILL while it runs cases."""
-    scheduler_file = tmp_path / "scheduler.json"
-    procs = [
-        _start(
-            [
-                "distributed.cli.dask_scheduler",
-                "--host",
-                "127.0.0.1",
-                "--port",
-                "0",
-                "--no-dashboard",
-                "--scheduler-file",
-                str(scheduler_file),
-            ],
-            tmp_path / "scheduler.log",
+    spec, out = tmp_path / "spec.toml", tmp_path / "out"
+    spec.write_text(spec_text("[" + ", ".join(f"{0.5 + 0.1 * i:.1f}" for i in range(10)) + "]"))
+    with bare_cluster(tmp_path) as (address, client, procs):
+        in_flight, sweep = run_killing_w1(
+            client, procs, ["sweep", str(spec), "--out", str(out), "--dask", address], out
         )
-    ]
-    sweep = None
-    try:
-        deadline = time.monotonic() + 60
-        while not scheduler_file.is_file() and time.monotonic() < deadline:
-            time.sleep(0.1)
-        time.sleep(0.2)
-        address = json.loads(scheduler_file.read_text())["address"]
-        for name in ("w1", "w2"):
-            args = ["distributed.cli.dask_worker", address, "--nthreads", "1", "--no-nanny", "--name", name]
-            procs.append(_start([*args, "--no-dashboard"], tmp_path / f"{name}.log"))
-        client = distributed.Client(address, timeout=30)
-        client.wait_for_workers(2, timeout=60)
-        workers = {w["name"]: a for a, w in client.scheduler_info()["workers"].items()}
-        victim, victim_proc = workers["w1"], procs[1]
-
-        spec, out = tmp_path / "spec.toml", tmp_path / "out"
-        spec.write_text(spec_text("[" + ", ".join(f"{0.5 + 0.1 * i:.1f}" for i in range(10)) + "]"))
-        sweep = subprocess.Popen(
-            [*COMMAND, "sweep", str(spec), "--out", str(out), "--dask", address],
-            stdout=subprocess.PIPE,
-            stderr=subprocess.PIPE,
-            text=True,
-        )
-        # kill w1 once the sweep is under way and w1 is running (or holds) some of its cases
-        in_flight: set[str] = set()
-        deadline = time.monotonic() + 90
-        while time.monotonic() < deadline and sweep.poll() is None:
-            done = len(list((out / "cases").glob("*.json"))) if (out / "cases").is_dir() else 0
-            in_flight = set(client.processing(workers=[victim]).get(victim, ()))
-            if done >= 1 and in_flight:
-                victim_proc.send_signal(signal.SIGKILL)
-                break
-            time.sleep(0.05)
-        assert in_flight, "w1 had cases in flight when it was killed"
-        victim_proc.wait(timeout=30)
-        stdout, stderr = sweep.communicate(timeout=120)
-        assert sweep.returncode == 0, stderr
-        assert "10 cases: 10 run now, 0 already recorded (skipped), 0 failed" in stdout
-        got = records(out)
-        assert sorted(got) == sorted(c.key for c in expand(loads_spec(spec.read_text(), str(spec))))
-        assert all(r["status"] == "ok" for r in got.values())
-        # the cases w1 held when it died were rerun, on the surviving worker
-        lost = {k.removeprefix("qpucm-case-") for k in in_flight}
-        assert lost <= set(got) and {got[k]["run"]["pid"] for k in lost} == {procs[2].pid}
-        client.close()
-    finally:
-        if sweep is not None and sweep.poll() is None:
-            sweep.kill()
-        for p in reversed(procs):
-            if p.poll() is None:
-                p.terminate()
-        for p in procs:
-            try:
-                p.wait(timeout=20)
-            except subprocess.TimeoutExpired:
-                p.kill()
+    assert in_flight, "w1 had cases in flight when it was killed"
+    assert sweep.returncode == 0, sweep.stderr
+    assert "10 cases: 10 run now, 0 already recorded (skipped), 0 failed" in sweep.stdout
+    got = records(out)
+    assert sorted(got) == sorted(c.key for c in expand(loads_spec(spec.read_text(), str(spec))))
+    assert all(r["status"] == "ok" for r in got.values())
+    # the cases w1 held when it died were rerun, on the surviving worker
+    lost = {k.removeprefix("qpucm-case-") for k in in_flight}
+    assert lost <= set(got) and {got[k]["run"]["pid"] for k in lost} == {procs[2].pid}
