@@ -267,9 +267,26 @@ def time_whole_runs(
 
 
 def time_floor(steps: int, warmup: int) -> Timing:
-    """Frame Jacobian + placement of R_e and one DAQP solve of the Panda's RCM hierarchy."""
+    """Frame Jacobian + placement of R_e and one DAQP solve of the Panda's RCM hierarchy (the problem DAQP's
+    path builds for the levels of an inside step; the backend's closed form needs no solve there)."""
     from qpucm.hierarchy import qp_daqp
+    from qpucm.hierarchy.backend import HQPBackend, merged
+    from qpucm.hierarchy.hierarchical_qp import HierarchicalQP
+    from qpucm.hierarchy.hqp import HardConstraints, Level
 
+    steps_seen: list[tuple[list[qpucm.TaskRecord], HardConstraints]] = []
+    solve = HQPBackend.solve
+
+    def levels_of(self: HQPBackend, levels: list[list[qpucm.TaskRecord]], hard: HardConstraints) -> object:
+        steps_seen.append(([merged(level) for level in levels], hard))
+        return solve(self, levels, hard)
+
+    HQPBackend.solve = levels_of  # type: ignore[method-assign,assignment]
+    try:
+        time_controller(MODES["rcm"], "hqp", "daqp-hierarchical", "exact", "panda", 1, 50)
+    finally:
+        HQPBackend.solve = solve  # type: ignore[method-assign]
+    records, hard = steps_seen[-1]
     captured: list[qp_daqp.DaqpProblem] = []
     original = qp_daqp.Workspace.solve
 
@@ -279,10 +296,12 @@ def time_floor(steps: int, warmup: int) -> Timing:
 
     qp_daqp.Workspace.solve = capture  # type: ignore[method-assign]
     try:
-        time_controller(MODES["rcm"], "hqp", "daqp-hierarchical", "exact", "panda", 1, 50)
+        HierarchicalQP("daqp-hierarchical").solve(
+            [Level(r.name, r.jacobian, r.target, r.weight, r.damping) for r in records], hard
+        )
     finally:
         qp_daqp.Workspace.solve = original  # type: ignore[method-assign]
-    stack = captured[-1]
+    stack = captured[0]
     sc = scenarios.load(MODES["rcm"])
     robot, q = place_for("panda", sc)
     model, data = robot.model, robot.model.createData()

@@ -74,9 +74,12 @@ class HQPBackend:
     Each level carries the damping the projection hierarchy would give it (the level's fixed
     damping and the adaptive one near a singularity), so that both backends solve the same
     hierarchy (see :class:`~qpucm.hierarchy.hierarchical_qp.HierarchicalQP`); a level's inequality rows are
-    soft at its priority. With "daqp-hierarchical", DAQP's direct path
-    (:class:`~qpucm.hierarchy.qp_daqp.DirectSolve`) is tried first; the general path retries
-    whatever it does not take, and says why a step failed.
+    soft at its priority. With "daqp-hierarchical", the direct path comes first: the hierarchy's
+    point in closed form where nothing binds (:func:`~qpucm.hierarchy.qp_daqp.closed_form_holds`:
+    the QP's answer then, with no solve), else DAQP's direct solve
+    (:class:`~qpucm.hierarchy.qp_daqp.DirectSolve`); the general path retries whatever it does not
+    take, and says why a step failed. (The level dampings come from the hierarchy with strict null
+    spaces: below a damped level, what its rows leave, as the QP keeps them.)
     """
 
     name = "hqp"
@@ -108,17 +111,19 @@ class HQPBackend:
         if not records:  # nothing takes part: the minimum-norm point within the hard constraints
             res = self.qp.solve([], hard)
             return BackendSolution(res.x, (), "" if res.ok else f"{res.status}: {res.message}")
-        info = np.empty((len(records), 4))
+        info = np.empty((len(records), 5))
         if inequalities:
             Gl, lo, up, ends = _stacked_bounds(records, n)
         else:
             (Gl, lo, up), ends = no_rows(n), no_ends(len(records))
         bounds = _explicit(hard, n)
-        A, bu, bl, breaks, S, C, dampings, whole, adaptive = direct_problem(
+        closed, A, bu, bl, breaks, S, C, dampings, whole, adaptive = direct_problem(
             tuple(Js), tuple(ts), tuple(fixed), np.array(weights), Gl, lo, up, ends, bounds, self._damping,
             SCALE_SPREAD, self._direct is not None, info,
         )  # fmt: skip
         damped = _damped(records, info) if adaptive else ()
+        if closed.shape[0]:  # the hierarchy's point in closed form is the answer: nothing binds
+            return BackendSolution(closed, damped)
         cut = not whole  # the direct path in parts: a cut, or min ||x|| needing a DAQP part of its own
         if self._direct is not None and whole:
             x = self._direct.solve_part(0, DaqpProblem(A, bu, bl, breaks, S, (A.shape, tuple(breaks.tolist()))), bounds)
@@ -153,7 +158,7 @@ def _damped(records: Sequence[TaskRecord], info: Array) -> tuple[LevelReport, ..
     hierarchy's kernel writes it)."""
     return tuple(
         LevelReport(r.name, int(rank), sigma, mu, True)
-        for r, (rank, sigma, mu, adaptive) in zip(records, info.tolist(), strict=True)
+        for r, (rank, sigma, mu, adaptive, _) in zip(records, info.tolist(), strict=True)
         if adaptive > 0.0
     )
 
@@ -161,9 +166,17 @@ def _damped(records: Sequence[TaskRecord], info: Array) -> tuple[LevelReport, ..
 def _stacked_bounds(records: Sequence[TaskRecord], n: int) -> tuple[Array, Array, Array, NDArray[np.int64]]:
     """The records' inequality rows stacked as the compiled kernels read them: ``(G, lower, upper, ends)``,
     level ``i``'s rows ``ends[i]:ends[i + 1]`` (as :func:`~qpucm.hierarchy.hqp.stacked_inequalities`)."""
-    if all(r.bounds is None for r in records):
+    having = [i for i, r in enumerate(records) if r.bounds is not None]
+    if not having:
         G, lower, upper = no_rows(n)
         return G, lower, upper, no_ends(len(records))
+    if len(having) == 1:  # the common case (one inequality level): its arrays as they are
+        i, b = having[0], records[having[0]].bounds
+        assert b is not None
+        ends = np.zeros(len(records) + 1, np.int64)
+        ends[i + 1 :] = b.G.shape[0]
+        as_rows = np.ascontiguousarray  # (a no-op on the tasks' own arrays; the kernels read C order)
+        return as_rows(b.G, dtype=float), as_rows(b.lower, dtype=float), as_rows(b.upper, dtype=float), ends
     parts = [r.bounds if r.bounds is not None else Bounds(*no_rows(n)) for r in records]
     counts = [b.G.shape[0] for b in parts]
     return (

@@ -104,16 +104,18 @@ def damped_pinv_kernel(
     A: Array, fixed: float, rcond: float, atol: float, threshold: float, max_damping: float
 ) -> tuple[Array, float, int, float, bool]:
     """:func:`damped_pinv` compiled: ``(A^#, sigma_min, rank, mu, adaptive)``."""
-    inv, _, sigma_min, rank, mu, adaptive = damped_pinv_pair(A, fixed, rcond, atol, threshold, max_damping)
+    inv, _, sigma_min, rank, mu, adaptive, _ = damped_pinv_pair(A, fixed, rcond, atol, threshold, max_damping, False)
     return inv, sigma_min, rank, mu, adaptive
 
 
 @kernel
 def damped_pinv_pair(
-    A: Array, fixed: float, rcond: float, atol: float, threshold: float, max_damping: float
-) -> tuple[Array, Array, float, int, float, bool]:
-    """``(A^#, A^#_fixed, sigma_min, rank, mu, adaptive)``: :func:`damped_pinv_kernel` and, from the
-    same SVD, the inverse with the fixed damping alone (the same array when no adaptive damping).
+    A: Array, fixed: float, rcond: float, atol: float, threshold: float, max_damping: float, strict: bool
+) -> tuple[Array, Array, float, int, float, bool, float]:
+    """``(A^#, A^#_keep, sigma_min, rank, mu, adaptive, dropped)``: :func:`damped_pinv_kernel` and, from the
+    same SVD, the inverse that gives the null space left below (``A^#_keep A`` is taken out of it): with
+    the fixed damping alone, or undamped if ``strict`` (the same array as ``A^#`` where that is the same);
+    and the largest singular value left out of the rank (0 if none).
 
     With :func:`jacobi_svd` (``A = U S W^T``, ``B = W S``):
     ``A^# = W diag(s / (s^2 + mu^2)) U^T = B diag(1 / (s^2 + mu^2)) U^T`` over the kept ``s``.
@@ -121,26 +123,29 @@ def damped_pinv_pair(
     m, n = A.shape
     if m == 0:
         none = np.zeros((n, 0))
-        return none, none, np.inf, 0, fixed, False
+        return none, none, np.inf, 0, fixed, False, 0.0
     B, U, s = jacobi_svd(A)
     floor = max(rcond * s.max(), atol)
     k = 0
     sigma_min = np.inf
+    dropped = 0.0
     for j in range(m):
         if s[j] > floor:
             k += 1
             sigma_min = min(sigma_min, s[j])
+        else:
+            dropped = max(dropped, s[j])
     if k == 0:
         zero = np.zeros((n, m))
-        return zero, zero, 0.0, 0, fixed, False
+        return zero, zero, 0.0, 0, fixed, False, dropped
     mu2 = fixed * fixed
+    mu2_keep = 0.0 if strict else mu2
     adaptive = sigma_min < threshold
-    if not adaptive:
-        inv = _svd_inverse(B, U, s, floor, mu2)
-        return inv, inv, sigma_min, k, np.sqrt(mu2), False
-    mu2_adaptive = mu2 + max_damping * max_damping * (1.0 - (sigma_min / threshold) ** 2)
-    inv = _svd_inverse(B, U, s, floor, mu2_adaptive)
-    return inv, _svd_inverse(B, U, s, floor, mu2), sigma_min, k, np.sqrt(mu2_adaptive), True
+    if adaptive:
+        mu2 += max_damping * max_damping * (1.0 - (sigma_min / threshold) ** 2)
+    inv = _svd_inverse(B, U, s, floor, mu2)
+    keep = inv if mu2_keep == mu2 else _svd_inverse(B, U, s, floor, mu2_keep)
+    return inv, keep, sigma_min, k, np.sqrt(mu2), adaptive, dropped
 
 
 @kernel

@@ -30,7 +30,8 @@ class LevelReport(NamedTuple):
 
 class Solution(NamedTuple):
     """A hierarchy's answer: the velocity (n,) and, per level, ``(rank, sigma_min, damping,
-    adaptive)`` in ``info`` (levels, 4), whose reports :attr:`levels` builds when asked."""
+    adaptive, dropped)`` in ``info`` (levels, 5), whose reports :attr:`levels` builds when asked
+    (``dropped``: the largest singular value left out of the rank, 0 if none)."""
 
     velocity: Array
     info: Array
@@ -43,7 +44,7 @@ class Solution(NamedTuple):
         """One :class:`LevelReport` per level."""
         return tuple(
             LevelReport(name, int(rank), sigma, mu, adaptive > 0.0)
-            for name, (rank, sigma, mu, adaptive) in zip(self.names, self.info.tolist(), strict=True)
+            for name, (rank, sigma, mu, adaptive, _) in zip(self.names, self.info.tolist(), strict=True)
         )
 
     @property
@@ -81,8 +82,8 @@ class ProjectionHierarchy:
         With ``velocity=False`` only the level reports are computed (the velocity returned is zero).
         """
         if not levels:
-            return Solution(np.zeros(n), np.zeros((0, 4)), ())
-        # one compiled call; level l's rank, sigma_min, damping and adaptive flag land in info[l]
+            return Solution(np.zeros(n), np.zeros((0, 5)), ())
+        # one compiled call; level l's rank, sigma_min, damping, adaptive flag and dropped land in info[l]
         Js, ts, fixed, names = [], [], [], []
         for rec in levels:  # one pass: this runs at every control step
             Js.append(np.ascontiguousarray(rec.jacobian))
@@ -90,10 +91,10 @@ class ProjectionHierarchy:
             fixed.append(rec.damping / rec.weight if rec.weight >= MIN_WEIGHT else -1.0)  # -1: skipped
             names.append(rec.name)
         v = np.zeros(n)
-        info = np.empty((len(levels), 4))
+        info = np.empty((len(levels), 5))
         d = self.damping
         adaptive = _hierarchy_kernel(
-            tuple(Js), tuple(ts), tuple(fixed), self.projector == "exact", velocity,
+            tuple(Js), tuple(ts), tuple(fixed), self.projector == "exact", False, velocity,
             d.rcond, d.atol, d.threshold, d.max_damping, v, info,
         )  # fmt: skip
         return Solution(v, info, tuple(names), adaptive)
@@ -105,6 +106,7 @@ def _hierarchy_kernel(
     targets: tuple[Array, ...],
     fixed: tuple[float, ...],
     exact: bool,
+    strict: bool,
     velocity: bool,
     rcond: float,
     atol: float,
@@ -114,28 +116,33 @@ def _hierarchy_kernel(
     info: Array,
 ) -> bool:
     """:meth:`ProjectionHierarchy.solve` compiled: adds the velocity to ``v`` (zeros on entry) and
-    writes, per level, ``(rank, sigma_min, damping, adaptive)`` to ``info``; ``fixed[l] < 0``: skipped.
-    Returns whether a level's adaptive damping was switched on."""
+    writes, per level, ``(rank, sigma_min, damping, adaptive, dropped)`` to ``info`` (see :class:`Solution`);
+    ``fixed[l] < 0``: skipped. ``strict`` (with ``exact``): the null space left below a damped level
+    excludes its rows entirely, as the hierarchical QP keeps them (else what its fixed damping let it
+    ask for, as the paper's hierarchy). Returns whether a level's adaptive damping was switched on."""
     n = v.shape[0]
     P = np.eye(n)
     any_adaptive = False
     for lv in range(len(Js)):
         Jl, x = Js[lv], targets[lv]
-        info[lv, 0], info[lv, 1], info[lv, 2], info[lv, 3] = 0.0, np.nan, np.inf, 0.0
+        info[lv, 0], info[lv, 1], info[lv, 2], info[lv, 3], info[lv, 4] = 0.0, np.nan, np.inf, 0.0, 0.0
         if fixed[lv] < 0.0:  # weight below MIN_WEIGHT
             continue
         if Jl.shape[0] == 0:
             info[lv, 1], info[lv, 2] = np.inf, fixed[lv]
             continue
         A = matmul(Jl, P) if exact else Jl
-        inv, keep, sigma, rank, mu, adaptive = damped_pinv_pair(A, fixed[lv], rcond, atol, threshold, max_damping)
+        inv, keep, sigma, rank, mu, adaptive, dropped = damped_pinv_pair(
+            A, fixed[lv], rcond, atol, threshold, max_damping, strict
+        )
         info[lv, 0], info[lv, 1], info[lv, 2], info[lv, 3] = rank, sigma, mu, 1.0 if adaptive else 0.0
+        info[lv, 4] = dropped
         any_adaptive = any_adaptive or adaptive
         if exact:
             if velocity:
                 v += matvec(inv, x - matvec(Jl, v))
             # the null space left below excludes what this level asked for, damped or not: the
-            # projector uses the inverse without the adaptive damping (``keep``)
+            # projector uses the inverse without the adaptive damping (``keep``; undamped if strict)
             P -= matmul(keep, A)
         else:
             v += matvec(P, matvec(inv, x))

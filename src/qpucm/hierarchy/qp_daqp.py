@@ -131,6 +131,14 @@ LEVEL_FAILED = 3
 
 OK_FLAGS = (1, 2)
 
+CLOSED_FORM_TOL = 1e-12
+"""How far (relative, as :func:`~qpucm.hierarchy.hqp.violation`) the closed-form point may be outside a
+constraint and still be taken as the answer (round-off: the QP's own point is then the same to 1e-12)."""
+
+DROPPED_TOL = 1e-10
+"""The largest singular value a level's rank may leave out for the closed form (round-off of rows that
+depend on the levels above; a larger one is a direction the QP acts on)."""
+
 
 class Segment(NamedTuple):
     """Consecutive levels solved in one hierarchical call; only the last may be damped."""
@@ -672,16 +680,18 @@ def direct_problem(
     spread: float,
     build: bool,
     info: Array,
-) -> tuple[Array, Array, Array, NDArray[np.int32], Array, Array, Array, bool, bool]:
+) -> tuple[Array, Array, Array, Array, NDArray[np.int32], Array, Array, Array, bool, bool]:
     """The ``hqp`` backend's step in one call, for levels that all take part: each level's damping
     (the projection hierarchy's, :func:`~qpucm.hierarchy.projection._hierarchy_kernel`, whose
-    ``(rank, sigma_min, damping, adaptive)`` land in ``info``, times the level's weight), then, if
+    ``(rank, sigma_min, damping, adaptive, dropped)`` land in ``info``, times the level's weight); then
+    the hierarchy's point in closed form where it is the answer (:func:`closed_form_holds`); else, if
     no level but the last is damped, the one DAQP problem of :class:`DirectSolve` (its first part).
 
     ``fixed``: each level's fixed damping over its weight; ``damping``: the hierarchy's
     ``(rcond, atol, threshold, max_damping)``; ``hard``: ``(lower, upper, G, g_lower, g_upper)``;
     ``build``: False for the dampings alone (the QP cascade's solvers need no DAQP problem).
-    Returns ``(A, bupper, blower, break_points, S, C, dampings, whole, adaptive)``; ``whole`` is False
+    Returns ``(x, A, bupper, blower, break_points, S, C, dampings, whole, adaptive)``: ``x`` the closed-form
+    point clipped to the box (no DAQP solve needed; ``A`` then has no rows), else empty; ``whole`` is False
     (and ``A`` has no rows) when a damped level above another needs a cut, or without ``build``; ``adaptive``: whether a
     level's adaptive damping was switched on. ``C`` has rows when the levels' rows are dependent (see
     :func:`min_norm_apart`): the problem then ends without ``min ||x||``, which is ``C^T C x`` after it
@@ -689,9 +699,14 @@ def direct_problem(
     rcond, atol, threshold, max_damping = damping
     lower, upper, G, g_lower, g_upper = hard
     n = lower.shape[0]
-    adaptive = _hierarchy_kernel(Js, ts, fixed, True, False, rcond, atol, threshold, max_damping, np.zeros(n), info)
+    v = np.zeros(n)
+    adaptive = _hierarchy_kernel(Js, ts, fixed, True, True, build, rcond, atol, threshold, max_damping, v, info)
     count = len(Js)
     dampings = weights * info[:, 2]
+    none = np.zeros((0, n)), np.zeros(0), np.zeros(0), np.zeros(0, np.int32), np.ones(n)
+    if build and closed_form_holds(v, info, Gl, l_lower, l_upper, hard):
+        x = np.minimum(np.maximum(v, lower), upper)
+        return x, none[0], none[1], none[2], none[3], none[4], np.zeros((0, n)), dampings, True, adaptive
     whole = build
     for i in range(count - 1):
         if dampings[i] > 0.0:
@@ -708,13 +723,30 @@ def direct_problem(
         if _apart(basis, _row_count(Js), n):  # dependent rows: min ||x|| in closed form after the part
             whole, min_norm, C = Gl.shape[0] == 0, False, basis
     if not whole:
-        none = np.zeros((0, n)), np.zeros(0), np.zeros(0), np.zeros(0, np.int32), np.ones(n)
-        return none[0], none[1], none[2], none[3], none[4], C, dampings, False, adaptive
+        return np.zeros(0), none[0], none[1], none[2], none[3], none[4], C, dampings, False, adaptive
     A, bu, bl, breaks, S = _first_part(
         G, g_upper, g_lower, Js, ts, Gl, l_lower, l_upper, ends, weights, dampings, count, lower, upper, spread,
         min_norm,
     )  # fmt: skip
-    return A, bu, bl, breaks, S, C, dampings, True, adaptive
+    return np.zeros(0), A, bu, bl, breaks, S, C, dampings, True, adaptive
+
+
+@kernel
+def closed_form_holds(v: Array, info: Array, Gl: Array, l_lower: Array, l_upper: Array, hard: ExplicitBounds) -> bool:
+    """Whether the projection hierarchy's point ``v`` (exact projector, each level with the damping DAQP is
+    given) is the hierarchical QP's answer: it is the minimum-norm lexicographic least-squares point of the
+    levels' equality rows (a damped level's ``mu^2 ||x||^2`` included: the point of the levels above is
+    orthogonal to what they leave), so it is the answer wherever it also meets the levels' inequality rows
+    and the hard constraints (to :data:`CLOSED_FORM_TOL`), and no level's rank left out a singular value
+    above :data:`DROPPED_TOL` (a direction the QP would act on and the projection drops)."""
+    for lv in range(info.shape[0]):
+        if info[lv, 4] > DROPPED_TOL:
+            return False
+    lower, upper, G, g_lower, g_upper = hard
+    if _violation_kernel(v, lower, upper, G, g_lower, g_upper) > CLOSED_FORM_TOL:
+        return False
+    free = np.full(v.shape[0], np.inf)
+    return _violation_kernel(v, -free, free, Gl, l_lower, l_upper) <= CLOSED_FORM_TOL
 
 
 @kernel
