@@ -269,15 +269,14 @@ def time_whole_runs(
 def time_floor(steps: int, warmup: int) -> Timing:
     """Frame Jacobian + placement of R_e and one DAQP solve of the Panda's RCM hierarchy (the problem DAQP's
     path builds for the levels of an inside step; the backend's closed form needs no solve there)."""
-    from qpucm.hierarchy import qp_daqp
+    from qpucm.hierarchy import hqp, qp_daqp
     from qpucm.hierarchy.backend import HQPBackend, merged
     from qpucm.hierarchy.hierarchical_qp import HierarchicalQP
-    from qpucm.hierarchy.hqp import HardConstraints, Level
 
-    steps_seen: list[tuple[list[qpucm.TaskRecord], HardConstraints]] = []
+    steps_seen: list[tuple[list[qpucm.TaskRecord], hqp.HardConstraints]] = []
     solve = HQPBackend.solve
 
-    def levels_of(self: HQPBackend, levels: list[list[qpucm.TaskRecord]], hard: HardConstraints) -> object:
+    def levels_of(self: HQPBackend, levels: list[list[qpucm.TaskRecord]], hard: hqp.HardConstraints) -> object:
         steps_seen.append(([merged(level) for level in levels], hard))
         return solve(self, levels, hard)
 
@@ -297,7 +296,7 @@ def time_floor(steps: int, warmup: int) -> Timing:
     qp_daqp.Workspace.solve = capture  # type: ignore[method-assign]
     try:
         HierarchicalQP("daqp-hierarchical").solve(
-            [Level(r.name, r.jacobian, r.target, r.weight, r.damping) for r in records], hard
+            [hqp.Level(r.name, r.jacobian, r.target, r.weight, r.damping) for r in records], hard
         )
     finally:
         qp_daqp.Workspace.solve = original  # type: ignore[method-assign]
