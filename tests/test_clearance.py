@@ -240,6 +240,39 @@ def test_no_obstacles_no_clearance_metrics() -> None:
     assert ToolClearance(ToolBody(TOOLS["straight"]), [], INCISION).closest(pin.SE3.Identity()) is None
 
 
+@pytest.mark.parametrize("tool_name", ["straight", "curved-25mm"])
+def test_the_remembered_distances_skip_only_pairs_beyond_reach(tool_name: str) -> None:
+    """The prefilter's second bound (each pair's last coal distance less how far the tool moved since) never
+    drops a pair within reach: along a walk of small steps, with jumps, one ToolClearance that remembers gives
+    the pairs of a fresh one at each pose, and ``closest`` (best-first by the bounds) the least of all pairs."""
+    tool = TOOLS[tool_name]
+    body = ToolBody(tool)
+    obstacles = [
+        Sphere(1.5e-3, (0.004, 0.012, 0.0)),
+        Capsule(1e-3, (-0.01, 0.02, 0.003), (0.01, 0.02, 0.003)),
+        Box((0.02, 0.002, 0.02), (0.0, 0.03, 0.0)),
+    ]
+    remembering = ToolClearance(body, obstacles, INCISION)
+    rng = np.random.default_rng(11)
+    oMe = qpucm.aligned_start(tool, INCISION)
+    skipped = 0
+    for step in range(300):
+        jump = step % 50 == 49
+        scale = np.repeat((5e-3, 0.2) if jump else (2e-4, 5e-3), 3)  # [m, rad] per step
+        dx = rng.normal(scale=scale)
+        oMe = oMe * pin.exp6(dx)
+        fresh = ToolClearance(body, obstacles, INCISION)
+        for reach in (2e-3, 5e-3):
+            a, b = remembering.near(oMe, reach), fresh.near(oMe, reach)
+            assert np.array_equal(a.distance, b.distance) and np.array_equal(a.points, b.points)
+            assert np.array_equal(a.obstacle, b.obstacle) and np.array_equal(a.segment, b.segment)
+        everything = fresh.near(oMe)
+        best = remembering.closest(oMe)
+        assert best is not None and best.distance == float(np.min(everything.distance))
+        skipped += len(everything.distance) - len(remembering._candidates(oMe, 5e-3)[0])
+    assert skipped > 0  # the bounds do skip pairs
+
+
 def test_a_pair_query_made_once_answers_afresh_each_step() -> None:
     """coal's distance functor keeps its last result unless cleared: in penetration it then returned the
     first depth for every later pose. Each query must equal a fresh one, in and out of contact."""

@@ -2,8 +2,10 @@
 
 The one computation behind the ``clearance`` task, the trajectory's clearance column and the
 scenario checks at load: each capsule of the :class:`~qpucm.geometry.tool_body.ToolBody` against
-each obstacle, through coal (:func:`~qpucm.obstacles.witness`). A cheap bounding-sphere test
-skips the pairs farther apart than the reach asked for.
+each obstacle, through coal (:func:`~qpucm.obstacles.witness`). A cheap lower bound of each pair's
+distance skips the pairs farther apart than the reach asked for: the larger of a bounding-sphere test
+and the pair's last coal distance less how far the tool has moved since (each point of a capsule moves
+by at most ``||t - t0|| + ||R - R0|| |p|``).
 """
 
 from __future__ import annotations
@@ -21,9 +23,6 @@ from .._jit import kernel
 from ..geometry.tool_body import ToolBody
 from .distance import PairDistance, transform
 from .shapes import Obstacle
-
-#: The reaches :meth:`ToolClearance.closest` tries in turn [m].
-CLOSEST_REACHES = (5e-3, 50e-3, math.inf)
 
 
 class Pair(NamedTuple):
@@ -91,34 +90,46 @@ class ToolClearance:
         self._ab = np.array([s.b - s.a for s in segs])
         self._ab2 = np.einsum("ij,ij->i", self._ab, self._ab)
         self._r = np.array([s.radius for s in segs])
+        # the farthest point of each capsule from O_e [m], and each pair's last coal distance [m] with the
+        # pose of R_e it was measured at (-inf: none yet)
+        self._extent = np.array([max(np.linalg.norm(s.a), np.linalg.norm(s.b)) + s.radius for s in segs])
+        count = (len(segs), len(self.obstacles))
+        self._last_d = np.full(count, -math.inf)
+        self._last_R = np.zeros((*count, 3, 3))
+        self._last_t = np.zeros((*count, 3))
 
     def near(self, oMe: pin.SE3, reach: float = math.inf) -> Near:
         """The pairs closer than ``reach`` [m] at the pose ``oMe`` (all with ``inf``)."""
         if not self.obstacles:
-            return Near(np.zeros(0), np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0, int), np.zeros(0, int))
-        eRo, eto, candidate = candidates(
-            oMe.rotation, oMe.translation, self._obstacle_R, self._obstacle_t, self._centre, self._radius,
-            self._a, self._ab, self._ab2, self._r, reach,
-        )  # fmt: skip
+            return _NO_PAIR
+        candidate, _ = self._candidates(oMe, reach)
         d, points, normals, keep = [], [], [], []
-        last = -1
-        for m, (i, j) in enumerate(candidate.tolist()):  # by obstacle: each placed once
-            Mo = self._obstacle_M[j]
-            if j != last:
-                Mo.setTransform(eRo[j], eto[j])
-                last = j
-            query, Mc = self._queries[i][j], self._capsule_M[i]
-            dm = query.distance(Mc, Mo)
+        measured = np.empty(len(candidate))
+        for m, (i, j) in enumerate(candidate.tolist()):
+            query, Mc, Mo = self._queries[i][j], self._capsule_M[i], self._obstacle_M[j]
+            measured[m] = dm = query.distance(Mc, Mo)
             if dm < reach:
                 dm, point, normal = query.first_side(dm, Mc, Mo)
                 d.append(dm)
                 points.append(point)
                 normals.append(normal)
                 keep.append(m)
+        remember(self._last_d, self._last_R, self._last_t, candidate, measured, oMe.rotation, oMe.translation)
         if not keep:
-            return Near(np.zeros(0), np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0, int), np.zeros(0, int))
+            return _NO_PAIR
         kept = candidate[keep]
         return Near(np.array(d), np.array(points), np.array(normals), kept[:, 1], kept[:, 0])
+
+    def _candidates(self, oMe: pin.SE3, reach: float) -> tuple[np.ndarray, Array]:
+        """The (capsule, obstacle) pairs whose distance may be below ``reach`` and those lower bounds [m],
+        with each obstacle placed in R_e for coal."""
+        eRo, eto, candidate, lower = candidates(
+            oMe.rotation, oMe.translation, self._obstacle_R, self._obstacle_t, self._centre, self._radius,
+            self._a, self._ab, self._ab2, self._r, self._extent, self._last_d, self._last_R, self._last_t, reach,
+        )  # fmt: skip
+        for j in set(candidate[:, 1].tolist()):
+            self._obstacle_M[j].setTransform(eRo[j], eto[j])
+        return candidate, lower
 
     def pairs(self, oMe: pin.SE3, reach: float = math.inf) -> list[Pair]:
         """:meth:`near` as one :class:`Pair` per pair."""
@@ -129,13 +140,32 @@ class ToolClearance:
         ]
 
     def closest(self, oMe: pin.SE3) -> Pair | None:
-        """The closest pair at ``oMe`` (None without obstacles): among the pairs closer than 5 mm, else
-        50 mm, else all (a pair left out is farther than one kept, so the minimum is exact)."""
-        for reach in CLOSEST_REACHES:
-            pairs = self.pairs(oMe, reach)
-            if pairs:
-                return min(pairs, key=lambda p: p.distance)
-        return None
+        """The closest pair at ``oMe`` (None without obstacles): the pairs in the order of their lower bounds,
+        until the next bound is no less than the least distance found (so the minimum is exact)."""
+        if not self.obstacles:
+            return None
+        candidate, lower = self._candidates(oMe, math.inf)
+        order = np.argsort(lower, kind="stable")
+        best, at = math.inf, -1
+        measured = np.full(len(candidate), math.nan)
+        for m in order.tolist():
+            if lower[m] >= best:
+                break
+            i, j = candidate[m].tolist()
+            measured[m] = d = self._queries[i][j].distance(self._capsule_M[i], self._obstacle_M[j])
+            if d < best or at < 0:
+                best, at = d, m
+        done = ~np.isnan(measured)
+        remember(
+            self._last_d, self._last_R, self._last_t, candidate[done], measured[done], oMe.rotation, oMe.translation
+        )
+        i, j = candidate[at].tolist()
+        query, Mc, Mo = self._queries[i][j], self._capsule_M[i], self._obstacle_M[j]
+        d, point, normal = query.first_side(query.distance(Mc, Mo), Mc, Mo)
+        return Pair(d, point, normal, j, i)
+
+
+_NO_PAIR = Near(np.zeros(0), np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0, int), np.zeros(0, int))
 
 
 @kernel
@@ -150,16 +180,24 @@ def candidates(
     ab: Array,
     ab2: Array,
     r: Array,
+    extent: Array,
+    last_d: Array,
+    last_R: Array,
+    last_t: Array,
     reach: float,
-) -> tuple[Array, Array, np.ndarray]:
-    """The obstacles' poses in R_e (``R^T R_k``, ``R^T (t_k - t)`` for the end effector at ``(R, t)``) and
-    the (capsule, obstacle) pairs that may be closer than ``reach`` [m]: the distance from a capsule's
-    axis (``a + u ab``, ``u`` in [0, 1]) to an obstacle's bounding-sphere centre, less both radii, is a
-    lower bound of the pair's distance."""
+) -> tuple[Array, Array, np.ndarray, Array]:
+    """The obstacles' poses in R_e (``R^T R_k``, ``R^T (t_k - t)`` for the end effector at ``(R, t)``), the
+    (capsule, obstacle) pairs that may be closer than ``reach`` [m], and those lower bounds of their distances.
+
+    Two lower bounds, the larger counts: the distance from a capsule's axis (``a + u ab``, ``u`` in [0, 1]) to
+    an obstacle's bounding-sphere centre less both radii; and the pair's last coal distance ``last_d`` less how
+    far a point of the capsule (at most ``extent`` from O_e) has moved since, with R_e then at
+    ``(last_R, last_t)``: ``||t - last_t|| + ||R - last_R||_F extent``."""
     k, n = obstacle_t.shape[0], a.shape[0]
     eRo = np.empty((k, 3, 3))
     eto = np.empty((k, 3))
     near = np.empty((n * k, 2), dtype=np.int64)
+    lower = np.empty(n * k)
     m = 0
     for j in range(k):
         for p in range(3):
@@ -177,10 +215,32 @@ def candidates(
             w = c - a[i]
             u = min(max((w[0] * ab[i, 0] + w[1] * ab[i, 1] + w[2] * ab[i, 2]) / ab2[i], 0.0), 1.0)
             g = w - u * ab[i]
-            if math.sqrt(g[0] * g[0] + g[1] * g[1] + g[2] * g[2]) - r[i] - radius[j] < reach:
+            bound = math.sqrt(g[0] * g[0] + g[1] * g[1] + g[2] * g[2]) - r[i] - radius[j]
+            if last_d[i, j] > bound:
+                dt = math.sqrt(
+                    (t[0] - last_t[i, j, 0]) ** 2 + (t[1] - last_t[i, j, 1]) ** 2 + (t[2] - last_t[i, j, 2]) ** 2
+                )
+                dR = 0.0
+                for p in range(3):
+                    for q in range(3):
+                        dR += (R[p, q] - last_R[i, j, p, q]) ** 2
+                bound = max(bound, last_d[i, j] - dt - math.sqrt(dR) * extent[i])
+            if bound < reach:
                 near[m, 0], near[m, 1] = i, j
+                lower[m] = bound
                 m += 1
-    return eRo, eto, near[:m]
+    return eRo, eto, near[:m], lower[:m]
+
+
+@kernel
+def remember(last_d: Array, last_R: Array, last_t: Array, pairs: np.ndarray, d: Array, R: Array, t: Array) -> None:
+    """Each pair's coal distance ``d`` [m] with the pose ``(R, t)`` of R_e it was measured at, for the lower
+    bounds of :func:`candidates`."""
+    for m in range(pairs.shape[0]):
+        i, j = pairs[m, 0], pairs[m, 1]
+        last_d[i, j] = d[m]
+        last_R[i, j] = R
+        last_t[i, j] = t
 
 
 @kernel
