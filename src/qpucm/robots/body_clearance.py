@@ -50,10 +50,11 @@ import numpy as np
 import pinocchio as pin
 
 from .._array import Array
+from .._jit import kernel
 from ..errors import InvalidArgumentError, UnknownNameError
 from ..geometry.tool_body import ToolBody
 from ..obstacles import Mesh, Obstacle, witness
-from ..obstacles.distance import transform
+from ..obstacles.distance import PairDistance, transform
 from .robot import Robot
 
 if TYPE_CHECKING:
@@ -243,8 +244,9 @@ class RobotClearance:
         self._obstacle_lo = np.array([b[0] for b in boxes]).reshape(-1, 3)
         self._obstacle_hi = np.array([b[1] for b in boxes]).reshape(-1, 3)
         self._lever = _levers(self.model, objs)
+        self._queries = [[PairDistance(shape, ob.geometry) for ob in self.obstacles] for shape in self._shapes]
         self._last_q: Array | None = None  # where the last full check ran ...
-        self._last_gap = -math.inf  # ... and the least lower bound of a pair's distance it found
+        self._last_gap = -math.inf  # ... and the least distance of a pair it found (coal's, or a lower bound)
 
     def _default(self, link: str, objs: list[pin.GeometryObject], shaft: list[tuple[coal.Capsule, pin.SE3]]) -> bool:
         """Whether the default rule keeps ``link`` (recording why not in :attr:`excluded`)."""
@@ -299,24 +301,27 @@ class RobotClearance:
         pin.updateGeometryPlacements(model, data, self._geom, self._geom_data)
         oMg = self._geom_data.oMg
         centres = np.array([oMg[i].act(c) for i, c in enumerate(self._centre)])
-        c = centres[:, None, :]
-        spheres = np.linalg.norm(c - self._obstacle_c[None, :, :], axis=2) - self._obstacle_r[None, :]
-        outside = np.maximum(np.maximum(self._obstacle_lo[None, :, :] - c, c - self._obstacle_hi[None, :, :]), 0.0)
-        boxes = np.linalg.norm(outside, axis=2)  # to the obstacle's world AABB
-        gaps = np.maximum(spheres, boxes) - self._radius[:, None]  # lower bounds of the pairs' distances
-        self._last_q, self._last_gap = np.array(q, dtype=float), float(np.min(gaps))
-        near = np.argwhere(gaps < reach)
+        near, least = _link_gaps(
+            centres, self._radius, self._obstacle_c, self._obstacle_r, self._obstacle_lo, self._obstacle_hi, reach
+        )  # the least distance: coal's where it was asked below, else the lower bound (the skip test reads it)
         out: list[tuple[float, Array, int, str]] = []
         jacobians: dict[int, Array] = {}
-        if len(near) and rows:  # the joints' Jacobians only when a pair may be close
-            pin.computeJointJacobians(model, data, q)
+        placed: dict[int, coal.Transform3s] = {}
         for i, j in near.tolist():
-            w = witness(self._shapes[i], transform(oMg[i]), self.obstacles[j].geometry, self._obstacle_M[j])
-            if w.distance >= reach:
+            Mg = placed.get(i)
+            if Mg is None:
+                Mg = placed[i] = transform(oMg[i])
+            query = self._queries[i][j]
+            d = query.distance(Mg, self._obstacle_M[j])
+            least = min(least, d)
+            if d >= reach:
                 continue
             if not rows:
-                out.append((w.distance, _NO_ROW, j, self._link[i]))
+                out.append((d, _NO_ROW, j, self._link[i]))
                 continue
+            w = query.witness(d, Mg, self._obstacle_M[j])
+            if not jacobians:  # the joints' Jacobians only when a pair is close
+                pin.computeJointJacobians(model, data, q)
             joint = self._joints[i]
             J = jacobians.get(joint)
             if J is None:
@@ -325,10 +330,37 @@ class RobotClearance:
             rxn = np.array([r[1] * n[2] - r[2] * n[1], r[2] * n[0] - r[0] * n[2], r[0] * n[1] - r[1] * n[0]])
             row = n @ J[:3] + rxn @ J[3:]  # n . (omega x r) = omega . (r x n)
             out.append((w.distance, row, j, self._link[i]))
+        self._last_q, self._last_gap = np.array(q, dtype=float), least
         return out
 
 
 _NO_ROW = np.zeros(0)
+
+
+@kernel
+def _link_gaps(
+    centres: Array, radius: Array, obstacle_c: Array, obstacle_r: Array, lo: Array, hi: Array, reach: float
+) -> tuple[np.ndarray, float]:
+    """The (geometry, obstacle) pairs whose distance may be below ``reach`` [m], and the least lower bound
+    of the others (inf if none): the larger of the distances from a geometry's bounding-sphere centre
+    (world) to the obstacle's bounding sphere and to its world-aligned box, less the geometry's radius."""
+    g, k = centres.shape[0], obstacle_c.shape[0]
+    near = np.empty((g * k, 2), dtype=np.int64)
+    least = np.inf
+    m = 0
+    for i in range(g):
+        for j in range(k):
+            sphere = box = 0.0
+            for p in range(3):
+                sphere += (centres[i, p] - obstacle_c[j, p]) ** 2
+                box += max(lo[j, p] - centres[i, p], centres[i, p] - hi[j, p], 0.0) ** 2
+            gap = max(math.sqrt(sphere) - obstacle_r[j], math.sqrt(box)) - radius[i]
+            if gap < reach:
+                near[m, 0], near[m, 1] = i, j
+                m += 1
+            else:
+                least = min(least, gap)
+    return near[:m], least
 
 
 def _levers(model: pin.Model, objs: Sequence[pin.GeometryObject]) -> Array:
