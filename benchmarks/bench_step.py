@@ -448,9 +448,10 @@ def main(argv: list[str] | None = None) -> int:
     print(
         "untimed run; `simulate()` overhead: its time per step (less the controller's construction, timed on its own)"
     )
-    print("minus that mean: the integration, the trajectory's rows and the metrics.\n")
-    print("| run | backend | robot | steps | step mean | / Pink mean | simulate() overhead |")
-    print("|---|---|---|---:|---:|---:|---:|")
+    print("minus that mean: the integration, the trajectory's rows and the metrics. `/ Pink adjacent`: to the mean")
+    print("of Pink's plain use (daqp) timed just before the row, over as many steps (the machine's speed drifts).\n")
+    print("| run | backend | robot | steps | step mean | / Pink mean | / Pink adjacent | simulate() overhead |")
+    print("|---|---|---|---:|---:|---:|---:|---:|")
     whole_steps = max(steps, 50) if not args.quick else 50
     for scenario, backend, solver, robot, user in (
         (MODES["rcm"], "hqp", "daqp-hierarchical", "panda", False),
@@ -464,13 +465,14 @@ def main(argv: list[str] | None = None) -> int:
         (anatomy(), "hqp", "daqp-hierarchical", None, False),
         (anatomy(), "projection", None, None, False),
     ):
+        adjacent = float(np.mean(time_pink_plain("daqp", whole_steps, warmup).step)) if pink_rows else math.nan
         mean, count, overhead = time_whole_runs(scenario, backend, solver, robot, whole_steps, user)
         name_of = scenario.name if isinstance(scenario, qpucm.Scenario) else scenario
         label = f"{name_of}" + (" (user stack: rcm, plane, path, posture)" if user else "")
         name = f"{backend} {solver or ''}".strip()
         print(
             f"| {label} | {name} | {robot or 'none'} | {count} | {mean:.1f} | {_ratio(mean, ref_mean)} | "
-            f"{overhead:.1f} |",
+            f"{_ratio(mean, adjacent)} | {overhead:.1f} |",
             flush=True,
         )
 

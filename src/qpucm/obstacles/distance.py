@@ -124,6 +124,6 @@ def read(d: float, res: coal.DistanceResult, Ma: coal.Transform3s, Mb: coal.Tran
 def _normal(res: coal.DistanceResult) -> Array:
     """The unit normal from shape b toward shape a: coal's (it points from a to b, apart or in penetration;
     apart, it is the closest points' difference normalised to 1e-15)."""
-    normal = -res.normal
-    size = math.sqrt(float(normal @ normal))
-    return normal / size if size > 0.0 else np.array([0.0, 0.0, 1.0])
+    x, y, z = res.normal.tolist()
+    size = math.sqrt(x * x + y * y + z * z)
+    return np.array((-x / size, -y / size, -z / size)) if size > 0.0 else np.array([0.0, 0.0, 1.0])
