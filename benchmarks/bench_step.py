@@ -154,25 +154,43 @@ def time_pink(solver: str, steps: int, warmup: int) -> Timing:
     return Timing(f"Pink solve_ik ({solver})", np.array(out) / 1e3)
 
 
+#: Pink's steps timed between as many of a whole run's (see :func:`time_whole_runs`).
+PINK_BLOCK = 100
+
+
+class PinkPlain:
+    """Pink in its plain use, resumable: each step moves the frame task's target (a 2 mm circle in 5 s), then
+    ``solve_ik`` and ``integrate_inplace``; :meth:`run` times ``steps`` more of them [ns each]."""
+
+    def __init__(self, solver: str) -> None:
+        self.solver = solver
+        self.dt = scenarios.load(MODES["rcm"]).dt
+        _, _, self.conf, self.tasks, self.frame, self.start, self.target = _pink_setup()
+        self.k = 0
+
+    def run(self, steps: int) -> list[int]:
+        import pink
+
+        conf, tasks, frame, target, dt = self.conf, self.tasks, self.frame, self.target, self.dt
+        out: list[int] = []
+        clock = time.perf_counter_ns
+        for _ in range(steps):
+            angle = 2.0 * math.pi * self.k * dt / 5.0
+            target.translation = self.start.translation + 2e-3 * np.array([math.cos(angle) - 1.0, math.sin(angle), 0.0])
+            t0 = clock()
+            frame.set_target(target)  # type: ignore[attr-defined]
+            v = pink.solve_ik(conf, tasks, dt, solver=self.solver, safety_break=False)
+            conf.integrate_inplace(v, dt)  # type: ignore[attr-defined]
+            out.append(clock() - t0)
+            self.k += 1
+        return out
+
+
 def time_pink_plain(solver: str, steps: int, warmup: int) -> Timing:
     """Pink in its plain use: frame and posture tasks, ``solve_ik``, ``integrate_inplace``."""
-    import pink
-
-    dt = scenarios.load(MODES["rcm"]).dt
-    _, _, conf, tasks, frame, start, target = _pink_setup()
-    out: list[int] = []
-    clock = time.perf_counter_ns
-    for k in range(steps + warmup):
-        angle = 2.0 * math.pi * k * dt / 5.0  # a 2 mm circle in 5 s
-        target.translation = start.translation + 2e-3 * np.array([math.cos(angle) - 1.0, math.sin(angle), 0.0])
-        t0 = clock()
-        frame.set_target(target)  # type: ignore[attr-defined]
-        v = pink.solve_ik(conf, tasks, dt, solver=solver, safety_break=False)
-        conf.integrate_inplace(v, dt)  # type: ignore[attr-defined]
-        t1 = clock()
-        if k >= warmup:
-            out.append(t1 - t0)
-    return Timing(f"Pink plain: solve_ik + integrate_inplace ({solver})", np.array(out) / 1e3)
+    pink = PinkPlain(solver)
+    pink.run(warmup)
+    return Timing(f"Pink plain: solve_ik + integrate_inplace ({solver})", np.array(pink.run(steps)) / 1e3)
 
 
 class AbovePlane(qpucm.Task):
@@ -223,9 +241,12 @@ def time_whole_runs(
     robot: str | None,
     steps: int,
     user: bool = False,
-) -> tuple[float, int, float]:
-    """``(mean us per Controller.step, steps timed, simulate() overhead us per step)`` over whole
-    closed-loop runs (repeated until at least ``steps`` steps), after one untimed run."""
+    pink: PinkPlain | None = None,
+) -> tuple[float, int, float, float]:
+    """``(mean us per Controller.step, steps timed, simulate() overhead us per step, Pink's mean us)`` over
+    whole closed-loop runs (repeated until at least ``steps`` steps), after one untimed run; with ``pink``,
+    as many of its steps, :data:`PINK_BLOCK` after each as many of the runs' (interleaved: the machine's
+    speed drifts), else NaN."""
     sc = scenario if isinstance(scenario, qpucm.Scenario) else scenarios.load(scenario)
     tasks: dict[str, qpucm.Task] | None = None
     if user:
@@ -233,7 +254,7 @@ def time_whole_runs(
     ctrl = Controller(sc, backend=backend, solver=solver, robot=robot, tasks=tasks)  # type: ignore[arg-type]
     model = None if ctrl.robot is None else ctrl.robot.model
     clock = time.perf_counter_ns
-    total = count = 0
+    total = count = pink_total = 0
     for run in range(1000):
         ctrl.reset()
         state = ctrl.start_state
@@ -244,13 +265,18 @@ def time_whole_runs(
             if run:
                 total += t1 - t0
                 count += 1
+                if pink is not None and count % PINK_BLOCK == 0:
+                    pink_total += sum(pink.run(PINK_BLOCK))
             if cmd.phase == "done" or cmd.status == "stalled":  # as simulate() stops a stalled run
                 break
             dx = cmd.velocity * sc.dt
             state = cmd.oMe * pin.exp6(dx) if model is None else pin.integrate(model, state, dx)
         if run and count >= steps:
             break
+    if pink is not None:
+        pink_total += sum(pink.run(count % PINK_BLOCK))
     mean = total / count / 1e3
+    pink_mean = pink_total / count / 1e3 if pink is not None else math.nan
     # simulate(): the same runs with the integration, the trajectory's rows and the metrics, less the
     # controller's construction (the robot's placement and inverse kinematics), timed on its own
     sim_total = sim_steps = builds = build_total = 0
@@ -263,7 +289,7 @@ def time_whole_runs(
         build_total += t1 - t0
         builds += 1
         sim_steps += len(res.trajectory)
-    return mean, count, (sim_total - build_total) / sim_steps / 1e3 - mean
+    return mean, count, (sim_total - build_total) / sim_steps / 1e3 - mean, pink_mean
 
 
 def time_floor(steps: int, warmup: int) -> Timing:
@@ -448,11 +474,16 @@ def main(argv: list[str] | None = None) -> int:
     print(
         "untimed run; `simulate()` overhead: its time per step (less the controller's construction, timed on its own)"
     )
-    print("minus that mean: the integration, the trajectory's rows and the metrics. `/ Pink adjacent`: to the mean")
-    print("of Pink's plain use (daqp) timed just before the row, over as many steps (the machine's speed drifts).\n")
-    print("| run | backend | robot | steps | step mean | / Pink mean | / Pink adjacent | simulate() overhead |")
+    print("minus that mean: the integration, the trajectory's rows and the metrics. `/ Pink interleaved`: to the")
+    print("mean of Pink's plain use (daqp) timed in blocks of 100 steps after each 100 of the row's, as many in all")
+    print("(the machine's speed drifts by 10-40 % within seconds; this ratio is the one to read).\n")
+    print("| run | backend | robot | steps | step mean | / Pink mean | / Pink interleaved | simulate() overhead |")
     print("|---|---|---|---:|---:|---:|---:|---:|")
     whole_steps = max(steps, 50) if not args.quick else 50
+    interleaved = None
+    if pink_rows:
+        interleaved = PinkPlain("daqp")
+        interleaved.run(warmup)
     for scenario, backend, solver, robot, user in (
         (MODES["rcm"], "hqp", "daqp-hierarchical", "panda", False),
         ("paper-ucm-murocs", "hqp", "daqp-hierarchical", "panda", False),
@@ -465,14 +496,15 @@ def main(argv: list[str] | None = None) -> int:
         (anatomy(), "hqp", "daqp-hierarchical", None, False),
         (anatomy(), "projection", None, None, False),
     ):
-        adjacent = float(np.mean(time_pink_plain("daqp", whole_steps, warmup).step)) if pink_rows else math.nan
-        mean, count, overhead = time_whole_runs(scenario, backend, solver, robot, whole_steps, user)
+        mean, count, overhead, pink_mean = time_whole_runs(
+            scenario, backend, solver, robot, whole_steps, user, interleaved
+        )
         name_of = scenario.name if isinstance(scenario, qpucm.Scenario) else scenario
         label = f"{name_of}" + (" (user stack: rcm, plane, path, posture)" if user else "")
         name = f"{backend} {solver or ''}".strip()
         print(
             f"| {label} | {name} | {robot or 'none'} | {count} | {mean:.1f} | {_ratio(mean, ref_mean)} | "
-            f"{_ratio(mean, adjacent)} | {overhead:.1f} |",
+            f"{_ratio(mean, pink_mean)} | {overhead:.1f} |",
             flush=True,
         )
 

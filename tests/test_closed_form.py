@@ -1,6 +1,6 @@
 """The ``hqp`` backend's closed form: where nothing binds, the hierarchy's point is the QP's answer.
 
-The default solver's direct path (``qp_daqp.direct_problem``) takes the projection hierarchy's point (exact
+The default solver's direct path (``qp_daqp.closed_form_point``) takes the projection hierarchy's point (exact
 projector, strict null spaces) when it meets every level's inequality rows and the hard constraints, and
 no level's rank left out a singular value that is not round-off. These tests check it against the
 cascade (quadprog, which never takes it) on random hierarchies, and that it steps aside wherever a constraint
@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from qpucm.hierarchy.backend import HQPBackend, _explicit, direct_problem
+from qpucm.hierarchy.backend import HQPBackend, _explicit, closed_form_point
 from qpucm.hierarchy.hqp import HardConstraints
 from qpucm.hierarchy.qp_daqp import CLOSED_FORM_TOL, DROPPED_TOL
 from qpucm.tasks import Bounds, TaskRecord
@@ -31,15 +31,14 @@ def _closed(records: list[TaskRecord], hard: HardConstraints) -> np.ndarray:
     from qpucm.hierarchy.backend import _stacked_bounds
 
     backend = HQPBackend()
-    Gl, lo, up, ends = _stacked_bounds(records, N)
+    Gl, lo, up, _ = _stacked_bounds(records, N)
     info = np.empty((len(records), 5))
     fixed = tuple(r.damping / r.weight for r in records)
-    weights = np.array([r.weight for r in records])
-    out = direct_problem(
-        tuple(r.jacobian for r in records), tuple(r.target for r in records), fixed, weights, Gl, lo, up, ends,
-        _explicit(hard, N), backend._damping, 1e-2, True, info,
+    x, _ = closed_form_point(
+        tuple(r.jacobian for r in records), tuple(r.target for r in records), fixed, Gl, lo, up,
+        _explicit(hard, N), backend._damping, info,
     )  # fmt: skip
-    return out[0]
+    return x
 
 
 def _stack(rng: np.random.Generator, case: int) -> list[list[TaskRecord]]:

@@ -23,7 +23,7 @@ from .hierarchical_qp import HierarchicalQP
 from .hqp import SCALE_SPREAD, SOLVERS, HardConstraints, Level, no_ends, no_rows
 from .linalg import Damping
 from .projection import MIN_WEIGHT, LevelReport, ProjectionHierarchy, Projector
-from .qp_daqp import DaqpProblem, DirectSolve, direct_problem, minimum_norm_point
+from .qp_daqp import DaqpProblem, DirectSolve, closed_form_point, direct_problem, minimum_norm_point
 
 BackendName = Literal["projection", "hqp"]
 BACKENDS: tuple[BackendName, ...] = ("projection", "hqp")
@@ -117,13 +117,17 @@ class HQPBackend:
         else:
             (Gl, lo, up), ends = no_rows(n), no_ends(len(records))
         bounds = _explicit(hard, n)
-        closed, A, bu, bl, breaks, S, C, dampings, whole, adaptive = direct_problem(
+        if self._direct is not None:  # the hierarchy's point in closed form, where it is the answer
+            closed, adaptive = closed_form_point(
+                tuple(Js), tuple(ts), tuple(fixed), Gl, lo, up, bounds, self._damping, info
+            )
+            if closed.shape[0]:
+                return BackendSolution(closed, _damped(records, info) if adaptive else ())
+        A, bu, bl, breaks, S, C, dampings, whole, adaptive = direct_problem(
             tuple(Js), tuple(ts), tuple(fixed), np.array(weights), Gl, lo, up, ends, bounds, self._damping,
             SCALE_SPREAD, self._direct is not None, info,
         )  # fmt: skip
         damped = _damped(records, info) if adaptive else ()
-        if closed.shape[0]:  # the hierarchy's point in closed form is the answer: nothing binds
-            return BackendSolution(closed, damped)
         cut = not whole  # the direct path in parts: a cut, or min ||x|| needing a DAQP part of its own
         if self._direct is not None and whole:
             x = self._direct.solve_part(0, DaqpProblem(A, bu, bl, breaks, S, (A.shape, tuple(breaks.tolist()))), bounds)

@@ -680,18 +680,16 @@ def direct_problem(
     spread: float,
     build: bool,
     info: Array,
-) -> tuple[Array, Array, Array, Array, NDArray[np.int32], Array, Array, Array, bool, bool]:
+) -> tuple[Array, Array, Array, NDArray[np.int32], Array, Array, Array, bool, bool]:
     """The ``hqp`` backend's step in one call, for levels that all take part: each level's damping
-    (the projection hierarchy's, :func:`~qpucm.hierarchy.projection._hierarchy_kernel`, whose
-    ``(rank, sigma_min, damping, adaptive, dropped)`` land in ``info``, times the level's weight); then
-    the hierarchy's point in closed form where it is the answer (:func:`closed_form_holds`); else, if
-    no level but the last is damped, the one DAQP problem of :class:`DirectSolve` (its first part).
+    (the hierarchy's with strict null spaces, :func:`~qpucm.hierarchy.projection._hierarchy_kernel`,
+    whose ``(rank, sigma_min, damping, adaptive, dropped)`` land in ``info``, times the level's weight),
+    then, if no level but the last is damped, the one DAQP problem of :class:`DirectSolve` (its first part).
 
     ``fixed``: each level's fixed damping over its weight; ``damping``: the hierarchy's
     ``(rcond, atol, threshold, max_damping)``; ``hard``: ``(lower, upper, G, g_lower, g_upper)``;
     ``build``: False for the dampings alone (the QP cascade's solvers need no DAQP problem).
-    Returns ``(x, A, bupper, blower, break_points, S, C, dampings, whole, adaptive)``: ``x`` the closed-form
-    point clipped to the box (no DAQP solve needed; ``A`` then has no rows), else empty; ``whole`` is False
+    Returns ``(A, bupper, blower, break_points, S, C, dampings, whole, adaptive)``; ``whole`` is False
     (and ``A`` has no rows) when a damped level above another needs a cut, or without ``build``; ``adaptive``: whether a
     level's adaptive damping was switched on. ``C`` has rows when the levels' rows are dependent (see
     :func:`min_norm_apart`): the problem then ends without ``min ||x||``, which is ``C^T C x`` after it
@@ -699,14 +697,11 @@ def direct_problem(
     rcond, atol, threshold, max_damping = damping
     lower, upper, G, g_lower, g_upper = hard
     n = lower.shape[0]
-    v = np.zeros(n)
-    adaptive = _hierarchy_kernel(Js, ts, fixed, True, True, build, rcond, atol, threshold, max_damping, v, info)
+    adaptive = _hierarchy_kernel(
+        Js, ts, fixed, True, True, False, rcond, atol, threshold, max_damping, np.zeros(n), info
+    )
     count = len(Js)
     dampings = weights * info[:, 2]
-    none = np.zeros((0, n)), np.zeros(0), np.zeros(0), np.zeros(0, np.int32), np.ones(n)
-    if build and closed_form_holds(v, info, Gl, l_lower, l_upper, hard):
-        x = np.minimum(np.maximum(v, lower), upper)
-        return x, none[0], none[1], none[2], none[3], none[4], np.zeros((0, n)), dampings, True, adaptive
     whole = build
     for i in range(count - 1):
         if dampings[i] > 0.0:
@@ -723,12 +718,37 @@ def direct_problem(
         if _apart(basis, _row_count(Js), n):  # dependent rows: min ||x|| in closed form after the part
             whole, min_norm, C = Gl.shape[0] == 0, False, basis
     if not whole:
-        return np.zeros(0), none[0], none[1], none[2], none[3], none[4], C, dampings, False, adaptive
+        none = np.zeros((0, n)), np.zeros(0), np.zeros(0), np.zeros(0, np.int32), np.ones(n)
+        return none[0], none[1], none[2], none[3], none[4], C, dampings, False, adaptive
     A, bu, bl, breaks, S = _first_part(
         G, g_upper, g_lower, Js, ts, Gl, l_lower, l_upper, ends, weights, dampings, count, lower, upper, spread,
         min_norm,
     )  # fmt: skip
-    return np.zeros(0), A, bu, bl, breaks, S, C, dampings, True, adaptive
+    return A, bu, bl, breaks, S, C, dampings, True, adaptive
+
+
+@kernel
+def closed_form_point(
+    Js: tuple[Array, ...],
+    ts: tuple[Array, ...],
+    fixed: tuple[float, ...],
+    Gl: Array,
+    l_lower: Array,
+    l_upper: Array,
+    hard: ExplicitBounds,
+    damping: tuple[float, float, float, float],
+    info: Array,
+) -> tuple[Array, bool]:
+    """``(x, adaptive)``: the hierarchy's point (exact projector, strict null spaces, each level's damping, the
+    arguments as :func:`direct_problem`'s) clipped to the box where it is the QP's answer
+    (:func:`closed_form_holds`), else an empty ``x``; ``info`` as :func:`direct_problem` writes it."""
+    rcond, atol, threshold, max_damping = damping
+    lower, upper = hard[0], hard[1]
+    v = np.zeros(lower.shape[0])
+    adaptive = _hierarchy_kernel(Js, ts, fixed, True, True, True, rcond, atol, threshold, max_damping, v, info)
+    if closed_form_holds(v, info, Gl, l_lower, l_upper, hard):
+        return np.minimum(np.maximum(v, lower), upper), adaptive
+    return np.zeros(0), adaptive
 
 
 @kernel
