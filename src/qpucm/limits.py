@@ -62,10 +62,16 @@ class Limits:
                 )
             G, lower, upper = _stacked(rows, self._no_rows, self._none, self._none)
             return HardConstraints.checked_by_caller(self._neg_box, self._box, G, upper, lower)
-        q_lower, q_upper, beyond = _joint_bounds(k.q, r.q_min, r.q_max, r.v_max, self._gain)
+        if len(rows) == 1:
+            G_rows, lo_rows, up_rows = rows[0]
+        else:
+            n = k.J_e.shape[1]
+            G_rows, lo_rows, up_rows = _stacked(rows, np.zeros((0, n)), self._none, self._none)
+        q_lower, q_upper, G, lower, upper, beyond = _robot_bounds(
+            k.q, r.q_min, r.q_max, r.v_max, self._gain, G_rows, lo_rows, up_rows, k.J_e, self._neg_box, self._box
+        )
         if beyond > 1e-12:
             events.add("degraded", f"a joint is beyond its limit (by {beyond:.3g})")
-        G, lower, upper = _stacked(rows, k.J_e, self._neg_box, self._box)
         return HardConstraints.checked_by_caller(q_lower, q_upper, G, upper, lower)
 
     def bounded(self, v: Array, J_e: Array | None, events: StepEvents) -> tuple[Array, Array]:
@@ -128,6 +134,32 @@ def _twist_and_scale(v: Array, J_e: Array, max_linear: float, max_angular: float
         if abs(v[i]) * scale > v_max[i]:
             scale = v_max[i] / abs(v[i])
     return twist, scale
+
+
+@kernel
+def _robot_bounds(
+    q: Array,
+    q_min: Array,
+    q_max: Array,
+    v_max: Array,
+    gain: float,
+    G_rows: Array,
+    lo_rows: Array,
+    up_rows: Array,
+    J_e: Array,
+    neg_box: Array,
+    box: Array,
+) -> tuple[Array, Array, Array, Array, Array, float]:
+    """On a robot, in one call: :func:`_joint_bounds` and the rows ``lo_rows <= G_rows qdot <= up_rows`` (the
+    hard tasks') stacked above the twist box ``neg_box <= J_e qdot <= box``: ``(lower, upper, G, g_lower,
+    g_upper, beyond)``."""
+    lower, upper, beyond = _joint_bounds(q, q_min, q_max, v_max, gain)
+    k, n = G_rows.shape[0], J_e.shape[1]
+    G = np.empty((k + 6, n))
+    g_lower, g_upper = np.empty(k + 6), np.empty(k + 6)
+    G[:k], g_lower[:k], g_upper[:k] = G_rows, lo_rows, up_rows
+    G[k:], g_lower[k:], g_upper[k:] = J_e, neg_box, box
+    return lower, upper, G, g_lower, g_upper, beyond
 
 
 @kernel
