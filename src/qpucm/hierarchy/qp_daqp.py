@@ -754,10 +754,10 @@ def closed_form_point(
 @kernel
 def closed_form_holds(v: Array, info: Array, Gl: Array, l_lower: Array, l_upper: Array, hard: ExplicitBounds) -> bool:
     """Whether the hierarchy kernel's point ``v`` (exact projector, strict null spaces, each level with the
-    damping DAQP is given) is the hierarchical QP's answer: it is the minimum-norm lexicographic least-squares point of the
-    levels' equality rows (a damped level's ``mu^2 ||x||^2`` included: the point of the levels above is
-    orthogonal to what they leave), so it is the answer wherever it also meets the levels' inequality rows
-    and the hard constraints (to :data:`CLOSED_FORM_TOL`), and no level's rank left out a singular value
+    damping DAQP is given) is the hierarchical QP's answer. It is the minimum-norm lexicographic least-squares
+    point of the levels' equality rows (a damped level's ``mu^2 ||x||^2`` included: the point of the levels
+    above is orthogonal to what they leave), so it is the answer wherever it also meets the levels' inequality
+    rows and the hard constraints (to :data:`CLOSED_FORM_TOL`), and no level's rank left out a singular value
     above :data:`DROPPED_TOL` (a direction the QP would act on and the projection drops)."""
     for lv in range(info.shape[0]):
         if info[lv, 4] > DROPPED_TOL:

@@ -159,9 +159,8 @@ class ToolClearance:
         remember(
             self._last_d, self._last_R, self._last_t, candidate[done], measured[done], oMe.rotation, oMe.translation
         )
-        i, j = candidate[at].tolist()
-        query, Mc, Mo = self._queries[i][j], self._capsule_M[i], self._obstacle_M[j]
-        d, point, normal = query.first_side(query.distance(Mc, Mo), Mc, Mo)
+        i, j = candidate[at].tolist()  # its query still holds the result of that distance
+        d, point, normal = self._queries[i][j].first_side(best, self._capsule_M[i], self._obstacle_M[j])
         return Pair(d, point, normal, j, i)
 
 
