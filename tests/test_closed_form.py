@@ -123,3 +123,15 @@ def test_a_dropped_singular_value_above_round_off_sends_the_step_to_daqp() -> No
     assert _closed([near, _record(rng, 2)], WIDE).shape[0] == 0
     exact = TaskRecord("exact", np.zeros(3), np.vstack([J[:2], J[1]]), np.r_[a.target[:2], a.target[1]])
     assert _closed([exact, _record(rng, 2)], WIDE).shape[0] == N  # exactly dependent: round-off, taken
+
+
+def test_a_non_finite_point_is_never_taken() -> None:
+    """The violation test reads NaN as met: the closed form must refuse a non-finite point itself."""
+    from qpucm.hierarchy.qp_daqp import closed_form_holds
+
+    info = np.zeros((1, 5))
+    box = (np.full(N, -1.0), np.full(N, 1.0), np.zeros((0, N)), np.zeros(0), np.zeros(0))
+    v = np.zeros(N)
+    assert closed_form_holds(v, info, np.zeros((0, N)), np.zeros(0), np.zeros(0), box)
+    v[3] = np.nan
+    assert not closed_form_holds(v, info, np.zeros((0, N)), np.zeros(0), np.zeros(0), box)

@@ -758,7 +758,11 @@ def closed_form_holds(v: Array, info: Array, Gl: Array, l_lower: Array, l_upper:
     point of the levels' equality rows (a damped level's ``mu^2 ||x||^2`` included: the point of the levels
     above is orthogonal to what they leave), so it is the answer wherever it also meets the levels' inequality
     rows and the hard constraints (to :data:`CLOSED_FORM_TOL`), and no level's rank left out a singular value
-    above :data:`DROPPED_TOL` (a direction the QP would act on and the projection drops)."""
+    above :data:`DROPPED_TOL` (a direction the QP would act on and the projection drops). Never for a
+    non-finite ``v`` (the violation test reads NaN as met)."""
+    for i in range(v.shape[0]):
+        if not np.isfinite(v[i]):
+            return False
     for lv in range(info.shape[0]):
         if info[lv, 4] > DROPPED_TOL:
             return False
