@@ -1,6 +1,6 @@
 """The ``hqp`` backend's closed form: where nothing binds, the hierarchy's point is the QP's answer.
 
-The default solver's direct path (``qp_daqp.closed_form_point``) takes the projection hierarchy's point (exact
+The default solver's direct path (``qp_daqp.closed_form_point``) takes the hierarchy kernel's point (exact
 projector, strict null spaces) when it meets every level's inequality rows and the hard constraints, and
 no level's rank left out a singular value that is not round-off. These tests check it against the
 cascade (quadprog, which never takes it) on random hierarchies, and that it steps aside wherever a constraint
@@ -12,9 +12,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from qpucm.hierarchy.backend import HQPBackend, _explicit, closed_form_point
+from qpucm.hierarchy.backend import HQPBackend, _explicit, _stacked_bounds
 from qpucm.hierarchy.hqp import HardConstraints
-from qpucm.hierarchy.qp_daqp import CLOSED_FORM_TOL, DROPPED_TOL
+from qpucm.hierarchy.qp_daqp import CLOSED_FORM_TOL, DROPPED_TOL, closed_form_holds, closed_form_point
 from qpucm.tasks import Bounds, TaskRecord
 
 N = 7
@@ -28,8 +28,6 @@ def _record(rng: np.random.Generator, rows: int, damping: float = 0.0, bounds: B
 
 def _closed(records: list[TaskRecord], hard: HardConstraints) -> np.ndarray:
     """The closed-form point the direct path takes for ``records`` under ``hard`` (empty if it steps aside)."""
-    from qpucm.hierarchy.backend import _stacked_bounds
-
     backend = HQPBackend()
     Gl, lo, up, _ = _stacked_bounds(records, N)
     info = np.empty((len(records), 5))
@@ -127,8 +125,6 @@ def test_a_dropped_singular_value_above_round_off_sends_the_step_to_daqp() -> No
 
 def test_a_non_finite_point_is_never_taken() -> None:
     """The violation test reads NaN as met: the closed form must refuse a non-finite point itself."""
-    from qpucm.hierarchy.qp_daqp import closed_form_holds
-
     info = np.zeros((1, 5))
     box = (np.full(N, -1.0), np.full(N, 1.0), np.zeros((0, N)), np.zeros(0), np.zeros(0))
     v = np.zeros(N)
