@@ -144,7 +144,7 @@ class Controller:
                 solution = self._solve(key, k, records, hard)
                 events.notes.append("wall ahead: alignment first for this step")
             names = self._stack.names[key]
-            hard_names = tuple(t.name for t in self._stack.hard[key]) if self._enforced else ()
+            hard_names = self._stack.hard_names[key] if self._enforced else ()
             self._report(solution, names, hard_names, records, events)
             v = solution.velocity
         v, twist = self._limits.bounded(v, k.J_e, events)

@@ -73,6 +73,8 @@ class RunStack:
         }
         #: phase key -> the names solved there, in priority order
         self.names = {key: tuple(t.name for level in levels for t in level) for key, levels in self.levels.items()}
+        #: phase key -> the names of its hard tasks
+        self.hard_names = {key: tuple(t.name for t in tasks) for key, tasks in self.hard.items()}
         self._check(backend, robot is not None, any(sc.stack.hard.values()))
 
     def _check(self, backend: HierarchyBackend, robot: bool, user_hard: bool) -> None:
