@@ -48,7 +48,7 @@ class Limits:
         self._neg_box = -self._box
         self._no_rows = np.zeros((0, 6))
         self._none = np.zeros(0)
-        self._no_joint_rows = np.zeros((0, robot.model.nv if robot is not None else 6))
+        self._no_joint_rows = self._no_rows if robot is None else np.zeros((0, robot.model.nv))
         self._box_only = HardConstraints.checked_by_caller(  # (frozen: one for every step without hard rows)
             self._neg_box, self._box, self._no_rows, self._none, self._none
         )
@@ -61,12 +61,9 @@ class Limits:
                 return self._box_only
             G, lower, upper = _stacked(rows, self._no_rows, self._none, self._none)
             return HardConstraints.checked_by_caller(self._neg_box, self._box, G, upper, lower)
-        if len(rows) == 1:
-            G_rows, lo_rows, up_rows = rows[0]
-        elif rows:
-            G_rows, lo_rows, up_rows = _stacked(rows, np.zeros((0, k.J_e.shape[1])), self._none, self._none)
-        else:
-            G_rows, lo_rows, up_rows = self._no_joint_rows, self._none, self._none
+        G_rows, lo_rows, up_rows = (
+            rows[0] if len(rows) == 1 else _stacked(rows, self._no_joint_rows, self._none, self._none)
+        )
         q_lower, q_upper, G, lower, upper, beyond = _robot_bounds(
             k.q, r.q_min, r.q_max, r.v_max, self._gain, G_rows, lo_rows, up_rows, k.J_e, self._neg_box, self._box
         )

@@ -117,7 +117,9 @@ class HQPBackend:
         else:
             (Gl, lo, up), ends = no_rows(n), no_ends(len(records))
         bounds = _explicit(hard, n)
-        if self._direct is not None:  # the hierarchy's point in closed form, where it is the answer
+        # the hierarchy's point in closed form, where it is the answer (else direct_problem runs the hierarchy
+        # kernel once more for the dampings: the rare path pays that, not every step)
+        if self._direct is not None:
             closed, adaptive = closed_form_point(
                 tuple(Js), tuple(ts), tuple(fixed), Gl, lo, up, bounds, self._damping, info
             )
