@@ -23,3 +23,10 @@ F = TypeVar("F", bound=Callable[..., Any])
 def kernel(function: F) -> F:
     """Compile ``function`` in nopython mode, cached on disk."""
     return numba.njit(cache=True, nogil=True)(function)  # type: ignore[return-value]
+
+
+@kernel
+def dot3(a: Any, b: Any) -> float:
+    """``a . b`` of two 3-vectors in compiled code, where ``np.dot`` is a BLAS call (tens of ns at this
+    size, a hundred times the product's cost)."""
+    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]

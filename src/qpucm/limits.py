@@ -13,6 +13,7 @@ from ._array import Array
 from ._jit import kernel
 from .command import StepEvents
 from .hierarchy.hqp import HardConstraints
+from .hierarchy.linalg import matvec
 from .kinematics import Kinematics
 from .tasks import Bounds
 
@@ -61,12 +62,16 @@ class Limits:
                 return self._box_only
             G, lower, upper = _stacked(rows, self._no_rows, self._none, self._none)
             return HardConstraints.checked_by_caller(self._neg_box, self._box, G, upper, lower)
-        G_rows, lo_rows, up_rows = (
-            rows[0] if len(rows) == 1 else _stacked(rows, self._no_joint_rows, self._none, self._none)
-        )
-        q_lower, q_upper, G, lower, upper, beyond = _robot_bounds(
-            k.q, r.q_min, r.q_max, r.v_max, self._gain, G_rows, lo_rows, up_rows, k.J_e, self._neg_box, self._box
-        )
+        if not rows:  # the twist box alone: its rows are J_e's, its bounds the box (no copies)
+            q_lower, q_upper, beyond = _joint_bounds(k.q, r.q_min, r.q_max, r.v_max, self._gain)
+            G, lower, upper = k.J_e, self._neg_box, self._box
+        else:
+            G_rows, lo_rows, up_rows = (
+                rows[0] if len(rows) == 1 else _stacked(rows, self._no_joint_rows, self._none, self._none)
+            )
+            q_lower, q_upper, G, lower, upper, beyond = _robot_bounds(
+                k.q, r.q_min, r.q_max, r.v_max, self._gain, G_rows, lo_rows, up_rows, k.J_e, self._neg_box, self._box
+            )
         if beyond > 1e-12:
             events.add("degraded", f"a joint is beyond its limit (by {beyond:.3g})")
         return HardConstraints.checked_by_caller(q_lower, q_upper, G, upper, lower)
@@ -119,7 +124,7 @@ def _twist_and_scale(v: Array, J_e: Array, max_linear: float, max_angular: float
     for i in range(v.shape[0]):
         if not np.isfinite(v[i]):
             return np.zeros(6), np.nan
-    twist = J_e @ v
+    twist = matvec(J_e, v)
     scale = 1.0
     lin = np.sqrt(twist[0] ** 2 + twist[1] ** 2 + twist[2] ** 2)
     ang = np.sqrt(twist[3] ** 2 + twist[4] ** 2 + twist[5] ** 2)

@@ -13,7 +13,7 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import NDArray
 
-from .._jit import kernel
+from .._jit import dot3, kernel
 from .tool import Tool, ToolPoint, Vec3
 
 #: below this distance [m] a point is taken to coincide with O_e.
@@ -92,13 +92,13 @@ def _incision_numbers(r: Vec3, point: Vec3, tangent: Vec3, curvature: Vec3, out:
     """Writes ``u_er`` [0:3] (zero if ``V_er`` is), ``d_rcm`` [3:6], ``u_et'`` [6:9] (the tangent,
     the limit of ``p/|p|``, when ``p_t'`` is at ``O_e``), then ``||V_er||``, ``||d_rcm||``,
     ``||V_et'||``, ``1 - d_rcm . kappa`` (not clamped) and the angle between ``u_et'`` and ``u_er``."""
-    r_norm = np.sqrt(np.dot(r, r))
+    r_norm = np.sqrt(dot3(r, r))
     u = r / r_norm if r_norm >= COINCIDENT else np.zeros(3)
     d = r - point
-    p_norm = np.sqrt(np.dot(point, point))
+    p_norm = np.sqrt(dot3(point, point))
     up = tangent.copy() if p_norm < COINCIDENT else point / p_norm
     c = np.array([up[1] * u[2] - up[2] * u[1], up[2] * u[0] - up[0] * u[2], up[0] * u[1] - up[1] * u[0]])
     out[0:3], out[3:6], out[6:9] = u, d, up
-    out[9], out[10], out[11] = r_norm, np.sqrt(np.dot(d, d)), p_norm
-    out[12] = 1.0 - np.dot(d, curvature)
-    out[13] = np.arctan2(np.sqrt(np.dot(c, c)), np.dot(up, u))
+    out[9], out[10], out[11] = r_norm, np.sqrt(dot3(d, d)), p_norm
+    out[12] = 1.0 - dot3(d, curvature)
+    out[13] = np.arctan2(np.sqrt(dot3(c, c)), dot3(up, u))

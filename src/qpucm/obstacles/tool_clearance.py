@@ -19,7 +19,7 @@ import numpy as np
 import pinocchio as pin
 
 from .._array import Array
-from .._jit import kernel
+from .._jit import dot3, kernel
 from ..geometry.tool_body import ToolBody
 from .distance import PairDistance, transform
 from .shapes import Obstacle
@@ -209,7 +209,9 @@ def candidates(
                 eRo[j, p, q] = (
                     R[0, p] * obstacle_R[j, 0, q] + R[1, p] * obstacle_R[j, 1, q] + R[2, p] * obstacle_R[j, 2, q]
                 )
-        c = eto[j] + eRo[j] @ centre[j]
+        c = np.empty(3)  # the sphere's centre in R_e
+        for p in range(3):
+            c[p] = eto[j, p] + dot3(eRo[j, p], centre[j])
         for i in range(n):
             w = c - a[i]
             u = min(max((w[0] * ab[i, 0] + w[1] * ab[i, 1] + w[2] * ab[i, 2]) / ab2[i], 0.0), 1.0)

@@ -7,7 +7,7 @@ from __future__ import annotations
 import numpy as np
 
 from .._array import Array
-from .._jit import kernel
+from .._jit import dot3, kernel
 from ..geometry.incision import COINCIDENT
 
 
@@ -33,15 +33,15 @@ def _alignment_rows(
     if p_norm < COINCIDENT:
         w = 0.5 * kappa
     else:
-        w = (k - np.dot(up, k) * up) / p_norm
+        w = (k - dot3(up, k) * up) / p_norm
     uw = _cross(u, w)
     s_rate = projection_rate_row(k, r, den)  # g k_t and -g k_t x V_er are -(b . u_er x w) s_rate
     rows = np.zeros((basis.shape[0], 6))
     for i in range(basis.shape[0]):
         b = basis[i]
         c = _cross(b, up)
-        gb = np.dot(b, uw)
-        rows[i, :3] = -(c - np.dot(c, u) * u) / r_norm - gb * s_rate[:3]
+        gb = dot3(b, uw)
+        rows[i, :3] = -(c - dot3(c, u) * u) / r_norm - gb * s_rate[:3]
         rows[i, 3:] = _cross(c, u) - gb * s_rate[3:]
     return rows
 
@@ -74,12 +74,12 @@ def _reduced_record(
     i = int(np.argmin(np.abs(u)))
     b1 = -u[i] * u
     b1[i] += 1.0
-    b1 /= np.sqrt(np.dot(b1, b1))
+    b1 /= np.sqrt(dot3(b1, b1))
     basis = np.empty((2, 3))
     basis[0] = b1
     basis[1] = _cross(u, b1)
     e = _cross(up, u)
-    return _alignment_rows(u, up, r, k, kappa, r_norm, p_norm, den, basis), basis @ e
+    return _alignment_rows(u, up, r, k, kappa, r_norm, p_norm, den, basis), np.array([dot3(b1, e), dot3(basis[1], e)])
 
 
 @kernel

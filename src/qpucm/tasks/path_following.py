@@ -9,7 +9,7 @@ import pinocchio as pin
 from numpy.typing import ArrayLike, NDArray
 
 from .._array import Array
-from .._jit import kernel
+from .._jit import dot3, kernel
 from .._validate import negative, positive
 from ..geometry.tool import Tool
 from ..hierarchy.linalg import matmul, matvec
@@ -34,7 +34,7 @@ def tip_velocity(d_pf: Array, k_p: Array, v_tis: float, beta: float) -> Array:
 @kernel
 def _tip_velocity(d_pf: Array, k_p: Array, v_tis: float, beta: float) -> Array:
     v_ret = beta * d_pf
-    n2 = np.dot(v_ret, v_ret)
+    n2 = dot3(v_ret, v_ret)
     if n2 < v_tis * v_tis:
         return np.sqrt(v_tis * v_tis - n2) * k_p + v_ret
     return v_ret * (v_tis / np.sqrt(n2))
