@@ -39,11 +39,18 @@ NO_ROBOT: Array = np.zeros((0, 0))
 def chained(J: Array, J_e: Array) -> Array:
     """``J @ J_e``: rows over the twist in R_e as rows over the joint velocities (``J_e``: the LOCAL
     frame Jacobian of R_e, 6 x nv). By loops: a BLAS call costs more at these sizes."""
-    out = np.zeros((J.shape[0], J_e.shape[1]))
+    out = np.empty((J.shape[0], J_e.shape[1]))
+    chained_into(J, J_e, out)
+    return out
+
+
+@kernel
+def chained_into(J: Array, J_e: Array, out: Array) -> None:
+    """:func:`chained` written to ``out`` (m x nv)."""
+    out[:] = 0.0
     for i in range(J.shape[0]):
         for k in range(6):
             a = J[i, k]
             if a != 0.0:
                 for j in range(J_e.shape[1]):
                     out[i, j] += a * J_e[k, j]
-    return out

@@ -24,7 +24,7 @@ from ..geometry.incision import (
 )
 from ..geometry.straight_tool import line_projection
 from ..geometry.tool import Tool
-from ..kinematics import NO_ROBOT, Kinematics, chained
+from ..kinematics import NO_ROBOT, Kinematics, chained_into
 from .incision_rows import _distance_row, _reduced_record
 
 # the buffer's slots: _incision_numbers' 14 first, then the rest
@@ -57,13 +57,15 @@ class IncisionState:
         if k is not self._k:
             out, radius = self._out, self.tool.compiled_arc
             J_e = NO_ROBOT if k.J_e is None else k.J_e
+            if J_e.shape[1] != self._joint.shape[1]:  # the first state on a robot (its nv)
+                self._joint = np.zeros((3, J_e.shape[1]))
             if radius is None:
                 r = k.oMe.actInv(self.incision_world)
                 proj = self.tool.project(r)
                 _incision_rest(r, proj.s, proj.point, proj.tangent, proj.curvature, out)
-                self._joint = _joint_rows(out, J_e)
+                _joint_rows(out, J_e, self._joint)
             else:  # the tool's projection is a line or an arc: all in one compiled call
-                self._joint = _incision_state(k.oMe.rotation, k.oMe.translation, self.incision_world, radius, J_e, out)
+                _incision_state(k.oMe.homogeneous, self.incision_world, radius, J_e, out, self._joint)
             self._status = geometry_status(out[R_NORM], out[S], out[DENOMINATOR])
             self._k = k
         return self._out
@@ -91,32 +93,32 @@ class IncisionState:
 
 
 @kernel
-def _incision_state(R_e: Array, p_e: Array, incision: Array, radius: float, J_e: Array, out: Array) -> Array:
-    """The buffer at the pose ``(R_e, p_e)`` of R_e for a tool whose projection is the line
-    (``radius`` 0) or the arc of ``radius`` (:func:`line_projection`, :func:`arc_projection`); returns
-    :func:`_joint_rows`."""
-    d = incision - p_e
+def _incision_state(M_e: Array, incision: Array, radius: float, J_e: Array, out: Array, joint: Array) -> None:
+    """The buffer ``out`` at the pose ``M_e`` (4 x 4, homogeneous) of R_e for a tool whose projection is
+    the line (``radius`` 0) or the arc of ``radius`` (:func:`line_projection`, :func:`arc_projection`),
+    and :func:`_joint_rows` in ``joint``."""
+    d0, d1, d2 = incision[0] - M_e[0, 3], incision[1] - M_e[1, 3], incision[2] - M_e[2, 3]
     r = np.empty(3)
     for i in range(3):  # R^T d by a loop: a BLAS call costs more at 3 x 3
-        r[i] = R_e[0, i] * d[0] + R_e[1, i] * d[1] + R_e[2, i] * d[2]
+        r[i] = M_e[0, i] * d0 + M_e[1, i] * d1 + M_e[2, i] * d2
     if radius > 0.0:
         s, point, tangent, curvature = arc_projection(r, radius)
     else:
         s, point, tangent, curvature = line_projection(r)
     _incision_rest(r, s, point, tangent, curvature, out)
-    return _joint_rows(out, J_e)
+    _joint_rows(out, J_e, joint)
 
 
 @kernel
-def _joint_rows(out: Array, J_e: Array) -> Array:
-    """The alignment's two rows and the wall row of the buffer chained with ``J_e`` (3, nv), or an
-    empty array without a robot (``J_e`` :data:`~qpucm.kinematics.NO_ROBOT`)."""
+def _joint_rows(out: Array, J_e: Array, joint: Array) -> None:
+    """The alignment's two rows and the wall row of the buffer chained with ``J_e``, in ``joint``
+    (3, nv); nothing without a robot (``J_e`` :data:`~qpucm.kinematics.NO_ROBOT`)."""
     if J_e.shape[0] != 6:
-        return np.zeros((0, 0))
+        return
     rows = np.empty((3, 6))
     rows[0:2] = out[ALIGNMENT : ALIGNMENT + 12].reshape((2, 6))
     rows[2] = out[WALL : WALL + 6]
-    return chained(rows, J_e)
+    chained_into(rows, J_e, joint)
 
 
 @kernel

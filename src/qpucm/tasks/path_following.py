@@ -42,8 +42,7 @@ def _tip_velocity(d_pf: Array, k_p: Array, v_tis: float, beta: float) -> Array:
 
 @kernel
 def _path_following_step(
-    R: Array,
-    p: Array,
+    M: Array,
     rRo: Array,
     r_p: Array,
     tip: Array,
@@ -58,11 +57,12 @@ def _path_following_step(
     beta: float,
     J_e: Array,
 ) -> tuple[Array, Array, Array, bool]:
-    """:meth:`PathFollowingTask.evaluate` compiled, for the pose ``(R, p)`` of R_e and the incision
+    """:meth:`PathFollowingTask.evaluate` compiled, for the pose ``M`` (4 x 4, homogeneous) of R_e and the incision
     frame ``(rRo^T, r_p)``: advances the tracker (``progress``, ``cursor``) and returns ``d_pf``,
     the tip velocity ``v_t``, the Jacobian ``rRe (I, -[V_et]x)`` (3x6; on a robot chained with its
     ``J_e``, 3 x nv, :func:`~qpucm.kinematics.chained`) and whether the end is reached."""
-    q = matvec(rRo, matvec(R, tip) + p - r_p)  # loops: a BLAS call costs more at 3 x 3
+    R = M[:3, :3]
+    q = matvec(rRo, matvec(R, tip) + M[:3, 3] - r_p)  # loops: a BLAS call costs more at 3 x 3
     projected = np.empty(6)  # what track writes: s, segment, at the end (1/0), the point (3)
     track(q, pts, dirs, lens, arc, window, progress, cursor, projected)
     d_pf = q - projected[3:6]
@@ -70,8 +70,10 @@ def _path_following_step(
     v_t = np.zeros(3) if at_end else _tip_velocity(d_pf, dirs[int(projected[1])], v_tis, beta)
     rRe = matmul(rRo, R)
     J = np.empty((3, 6))
-    J[:, :3] = rRe
-    J[:, 3:] = -matmul(rRe, np.array([[0.0, -tip[2], tip[1]], [tip[2], 0.0, -tip[0]], [-tip[1], tip[0], 0.0]]))
+    for i in range(3):  # row i: (a, -a^T [V_et]x) = (a, V_et x a), a row i of rRe
+        a0, a1, a2 = rRe[i, 0], rRe[i, 1], rRe[i, 2]
+        J[i, 0], J[i, 1], J[i, 2] = a0, a1, a2
+        J[i, 3], J[i, 4], J[i, 5] = tip[1] * a2 - tip[2] * a1, tip[2] * a0 - tip[0] * a2, tip[0] * a1 - tip[1] * a0
     return d_pf, v_t, J if J_e.shape[0] != 6 else chained(J, J_e), at_end
 
 
@@ -136,7 +138,7 @@ class PathFollowingTask(Task):
     def evaluate(self, k: Kinematics) -> TaskRecord:
         oMe, tr, path = k.oMe, self.tracker, self.path
         d_pf, v_t, J, at_end = _path_following_step(
-            oMe.rotation, oMe.translation, self._tip.rRo, self._r_p, self._tip.tip,
+            oMe.homogeneous, self._tip.rRo, self._r_p, self._tip.tip,
             path._points, path._dirs, path._lens, path._arc, tr.window, tr._progress, tr._cursor,
             self.v_tis, self.beta, NO_ROBOT if k.J_e is None else k.J_e,
         )  # fmt: skip
