@@ -147,7 +147,7 @@ def pose(name: str, value: object) -> pin.SE3:
         if H.shape != (4, 4):
             raise InvalidArgumentError(name, "a pinocchio.SE3 or a 4x4 homogeneous matrix", value)
         M = pin.SE3(H)
-    if not _proper_pose(M.rotation, M.translation):
+    if not _proper_pose(M.homogeneous):
         if not all_finite(M.homogeneous):
             raise InvalidArgumentError(name, "a pose with finite entries (no NaN or inf)", value)
         raise InvalidArgumentError(name, "a pose whose rotation is orthonormal with det +1", value)
@@ -155,15 +155,14 @@ def pose(name: str, value: object) -> pin.SE3:
 
 
 @kernel
-def _proper_pose(R: NDArray[np.float64], p: NDArray[np.float64]) -> bool:
-    """Finite entries, ``R^T R = I`` within 1e-6 entry by entry, and ``det R > 0`` (compiled: it runs
-    at every control step)."""
+def _proper_pose(H: NDArray[np.float64]) -> bool:
+    """For a homogeneous matrix ``H`` (4 x 4): finite entries, ``R^T R = I`` within 1e-6 entry by entry,
+    and ``det R > 0`` (compiled: it runs at every control step)."""
     for i in range(3):
-        if not np.isfinite(p[i]):
-            return False
-        for j in range(3):
-            if not np.isfinite(R[i, j]):
+        for j in range(4):
+            if not np.isfinite(H[i, j]):
                 return False
+    R = H[:3, :3]
     for i in range(3):
         for j in range(i, 3):
             dot = R[0, i] * R[0, j] + R[1, i] * R[1, j] + R[2, i] * R[2, j]

@@ -131,7 +131,7 @@ def _hierarchy_kernel(
         if Jl.shape[0] == 0:
             info[lv, 1], info[lv, 2] = np.inf, fixed[lv]
             continue
-        A = matmul(Jl, P) if exact else Jl
+        A = matmul(Jl, P) if exact and lv > 0 else Jl  # (P is the identity at the first level)
         inv, keep, sigma, rank, mu, adaptive, dropped = damped_pinv_pair(
             A, fixed[lv], rcond, atol, threshold, max_damping, strict
         )
@@ -143,8 +143,10 @@ def _hierarchy_kernel(
                 v += matvec(inv, x - matvec(Jl, v))
             # the null space left below excludes what this level asked for, damped or not: the
             # projector uses the inverse without the adaptive damping (``keep``; undamped if strict)
-            P -= matmul(keep, A)
+            if lv < len(Js) - 1:  # (none is left below the last level)
+                P -= matmul(keep, A)
         else:
             v += matvec(P, matvec(inv, x))
-            P = matmul(P, np.eye(n) - matmul(inv, Jl))
+            if lv < len(Js) - 1:
+                P = matmul(P, np.eye(n) - matmul(inv, Jl))
     return any_adaptive

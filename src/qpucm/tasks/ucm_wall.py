@@ -70,5 +70,8 @@ class UCMWallTask(Task):
         upper = np.array([self.bound_gain * (self.d_cri - self.margin - d_norm)])
         bounds = Bounds(row[None, :], self._lower, upper)
         space: Space = "twist" if k.J_e is None else "joint"
-        rows = self._no_rows if k.J_e is None else np.zeros((0, k.J_e.shape[1]))
+        n = 6 if k.J_e is None else k.J_e.shape[1]
+        if self._no_rows.shape[1] != n:  # (a robot's first state: its nv)
+            self._no_rows = np.zeros((0, n))
+        rows = self._no_rows
         return TaskRecord(self.name, np.array([d_norm]), rows, self._nothing, bounds=bounds, status=status, space=space)
