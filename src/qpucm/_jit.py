@@ -30,3 +30,32 @@ def dot3(a: Any, b: Any) -> float:
     """``a . b`` of two 3-vectors in compiled code, where ``np.dot`` is a BLAS call (tens of ns at this
     size, a hundred times the product's cost)."""
     return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+
+
+#: A 3-vector as a tuple, inside compiled code: no allocation (a small array costs tens of ns to make).
+#: The helpers below take arrays or tuples alike.
+Triple = tuple[float, float, float]
+
+
+@kernel
+def cross3(a: Any, b: Any) -> Triple:
+    """``a x b`` as a tuple."""
+    return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
+
+
+@kernel
+def sub3(a: Any, b: Any) -> Triple:
+    """``a - b`` as a tuple."""
+    return (a[0] - b[0], a[1] - b[1], a[2] - b[2])
+
+
+@kernel
+def scaled3(a: Any, s: float) -> Triple:
+    """``s a`` as a tuple."""
+    return (s * a[0], s * a[1], s * a[2])
+
+
+@kernel
+def divided3(a: Any, s: float) -> Triple:
+    """``a / s`` as a tuple."""
+    return (a[0] / s, a[1] / s, a[2] / s)

@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 
-from .._jit import kernel
+from .._jit import Triple, kernel
 from .._validate import positive
 from ..errors import InvalidArgumentError
 from .tool import Tool, ToolPoint, Vec3
@@ -55,16 +55,16 @@ class CurvedTool(Tool):
         end) and the caller reports the singularity.
         """
         s, point, tangent, curvature = arc_projection(np.asarray(p, dtype=float), self.radius)
-        return ToolPoint(s, point, tangent, curvature, 0.0 <= s <= self._length)
+        return ToolPoint(s, np.array(point), np.array(tangent), np.array(curvature), 0.0 <= s <= self._length)
 
 
 @kernel
-def arc_projection(p: Vec3, radius: float) -> tuple[float, Vec3, Vec3, Vec3]:
+def arc_projection(p: Vec3, radius: float) -> tuple[float, Triple, Triple, Triple]:
     """:meth:`CurvedTool.project` compiled: ``(s, point, tangent, curvature)`` on the circle of
-    ``radius`` through ``O_e`` centred at ``(radius, 0, 0)``."""
+    ``radius`` through ``O_e`` centred at ``(radius, 0, 0)`` (the vectors as tuples)."""
     a = math.atan2(p[1], -(p[0] - radius))  # angle of the arc from O_e, in (-pi, pi]
     c, sn = math.cos(a), math.sin(a)
-    point = np.array([radius * (1.0 - c), radius * sn, 0.0])
-    tangent = np.array([sn, c, 0.0])
-    curvature = np.array([c / radius, -sn / radius, 0.0])
+    point = (radius * (1.0 - c), radius * sn, 0.0)
+    tangent = (sn, c, 0.0)
+    curvature = (c / radius, -sn / radius, 0.0)
     return radius * a, point, tangent, curvature

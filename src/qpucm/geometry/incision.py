@@ -13,7 +13,7 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import NDArray
 
-from .._jit import dot3, kernel
+from .._jit import cross3, divided3, dot3, kernel, sub3
 from .tool import Tool, ToolPoint, Vec3
 
 #: below this distance [m] a point is taken to coincide with O_e.
@@ -93,12 +93,13 @@ def _incision_numbers(r: Vec3, point: Vec3, tangent: Vec3, curvature: Vec3, out:
     the limit of ``p/|p|``, when ``p_t'`` is at ``O_e``), then ``||V_er||``, ``||d_rcm||``,
     ``||V_et'||``, ``1 - d_rcm . kappa`` (not clamped) and the angle between ``u_et'`` and ``u_er``."""
     r_norm = np.sqrt(dot3(r, r))
-    u = r / r_norm if r_norm >= COINCIDENT else np.zeros(3)
-    d = r - point
+    u = divided3(r, r_norm) if r_norm >= COINCIDENT else (0.0, 0.0, 0.0)
+    d = sub3(r, point)
     p_norm = np.sqrt(dot3(point, point))
-    up = tangent.copy() if p_norm < COINCIDENT else point / p_norm
-    c = np.array([up[1] * u[2] - up[2] * u[1], up[2] * u[0] - up[0] * u[2], up[0] * u[1] - up[1] * u[0]])
-    out[0:3], out[3:6], out[6:9] = u, d, up
+    up = (tangent[0], tangent[1], tangent[2]) if p_norm < COINCIDENT else divided3(point, p_norm)
+    c = cross3(up, u)
+    for i in range(3):
+        out[i], out[3 + i], out[6 + i] = u[i], d[i], up[i]
     out[9], out[10], out[11] = r_norm, np.sqrt(dot3(d, d)), p_norm
     out[12] = 1.0 - dot3(d, curvature)
     out[13] = np.arctan2(np.sqrt(dot3(c, c)), dot3(up, u))

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .._jit import kernel
+from .._jit import Triple, kernel
 from .._validate import positive
 from .tool import Tool, ToolPoint, Vec3
 
@@ -39,6 +39,6 @@ class StraightTool(Tool):
 
 
 @kernel
-def line_projection(p: Vec3) -> tuple[float, Vec3, Vec3, Vec3]:
-    """:meth:`StraightTool.project` compiled: ``(s, point, tangent, curvature)`` on the ``y`` axis."""
-    return p[1], np.array([0.0, p[1], 0.0]), np.array([0.0, 1.0, 0.0]), np.zeros(3)
+def line_projection(p: Vec3) -> tuple[float, Triple, Triple, Triple]:
+    """:meth:`StraightTool.project` compiled: ``(s, point, tangent, curvature)`` on the ``y`` axis (tuples)."""
+    return p[1], (0.0, p[1], 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 0.0)

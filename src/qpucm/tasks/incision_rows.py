@@ -7,20 +7,35 @@ from __future__ import annotations
 import numpy as np
 
 from .._array import Array
-from .._jit import dot3, kernel
+from .._jit import cross3, divided3, dot3, kernel, scaled3, sub3
 from ..geometry.incision import COINCIDENT
-
-
-@kernel
-def _cross(a: Array, b: Array) -> Array:
-    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
 
 
 @kernel
 def _alignment_rows(
     u: Array, up: Array, r: Array, k: Array, kappa: Array, r_norm: float, p_norm: float, den: float, basis: Array
 ) -> Array:
-    """Rows ``b^T L_ercm`` in closed form.
+    """Rows ``b^T L_ercm`` in closed form, one per row ``b`` of ``basis`` (:func:`_alignment_rows_into`)."""
+    rows = np.empty((len(basis), 6))
+    _alignment_rows_into(u, up, r, k, kappa, r_norm, p_norm, den, basis, rows)
+    return rows
+
+
+@kernel
+def _alignment_rows_into(
+    u: Array,
+    up: Array,
+    r: Array,
+    k: Array,
+    kappa: Array,
+    r_norm: float,
+    p_norm: float,
+    den: float,
+    basis: Array,
+    rows: Array,
+) -> None:
+    """Rows ``b^T L_ercm`` in closed form, written to ``rows`` (one per row ``b`` of ``basis``; the 3-vectors
+    may be arrays or tuples).
 
     With ``A = -(I, -[V_er]x)`` and ``V_er = ||V_er|| u_er``, ``L_uer = (-(I - u_er u_er^T) / ||V_er||, [u_er]x)``
     and ``k_t^T A = (-k_t, k_t x V_er)``; writing ``L_uet' = w (k_t^T A) / (1 - d . kappa)`` (``w`` times the
@@ -31,19 +46,20 @@ def _alignment_rows(
         ( -(c - (c . u_er) u_er) / ||V_er|| + g k_t ,   c x u_er - g k_t x V_er )
     """
     if p_norm < COINCIDENT:
-        w = 0.5 * kappa
+        w = scaled3(kappa, 0.5)
     else:
-        w = (k - dot3(up, k) * up) / p_norm
-    uw = _cross(u, w)
-    s_rate = projection_rate_row(k, r, den)  # g k_t and -g k_t x V_er are -(b . u_er x w) s_rate
-    rows = np.zeros((basis.shape[0], 6))
-    for i in range(basis.shape[0]):
+        w = divided3(sub3(k, scaled3(up, dot3(up, k))), p_norm)
+    uw = cross3(u, w)
+    s_rate = _projection_rate(k, r, den)  # g k_t and -g k_t x V_er are -(b . u_er x w) s_rate
+    for i in range(len(basis)):
         b = basis[i]
-        c = _cross(b, up)
+        c = cross3(b, up)
         gb = dot3(b, uw)
-        rows[i, :3] = -(c - dot3(c, u) * u) / r_norm - gb * s_rate[:3]
-        rows[i, 3:] = _cross(c, u) - gb * s_rate[3:]
-    return rows
+        cu = dot3(c, u)
+        cxu = cross3(c, u)
+        for j in range(3):
+            rows[i, j] = -(c[j] - cu * u[j]) / r_norm - gb * s_rate[j]
+            rows[i, 3 + j] = cxu[j] - gb * s_rate[3 + j]
 
 
 @kernel
@@ -53,33 +69,54 @@ def projection_rate_row(k: Array, r: Array, den: float) -> Array:
     ``den`` the clamped ``1 - d_rcm . kappa``). The projection keeps ``(V_er - p(s)) . k_t(s) = 0``; its
     derivative with ``d V_er/dt = A v_e`` (``A = -(I, -[V_er]x)``, erratum 1) and ``dk_t/ds = kappa`` gives
     ``s_dot = k_t^T A v_e / (1 - d_rcm . kappa)`` (eqs 17/39, errata 1, 2 and 7)."""
-    kr = _cross(k, r)
-    out = np.empty(6)
-    out[0], out[1], out[2] = -k[0] / den, -k[1] / den, -k[2] / den
-    out[3], out[4], out[5] = kr[0] / den, kr[1] / den, kr[2] / den
-    return out
+    return np.array(_projection_rate(k, r, den))
+
+
+@kernel
+def _projection_rate(k: Array, r: Array, den: float) -> tuple[float, float, float, float, float, float]:
+    """:func:`projection_rate_row` as a tuple."""
+    kr = cross3(k, r)
+    return (-k[0] / den, -k[1] / den, -k[2] / den, kr[0] / den, kr[1] / den, kr[2] / den)
 
 
 @kernel
 def _reduced_record(
-    u: Array, up: Array, r: Array, k: Array, kappa: Array, r_norm: float, p_norm: float, den: float
-) -> tuple[Array, Array]:
-    """The two meaningful rows of the alignment (docs/design.md, numerical pitfalls):
-    ``(B^T L_ercm, B^T e_rcm)`` with ``B = (b1, b2 = u x b1)`` normal to ``u_er``; ``b1`` is the
-    coordinate axis least aligned with ``u_er``, made normal to it (as :func:`orthonormal_complement`).
+    u: Array,
+    up: Array,
+    r: Array,
+    k: Array,
+    kappa: Array,
+    r_norm: float,
+    p_norm: float,
+    den: float,
+    rows: Array,
+    e: Array,
+) -> None:
+    """The two meaningful rows of the alignment (docs/design.md, numerical pitfalls), written to
+    ``rows`` (2 x 6) and ``e`` (2,): ``(B^T L_ercm, B^T e_rcm)`` with ``B = (b1, b2 = u x b1)`` normal to
+    ``u_er``; ``b1`` is the coordinate axis least aligned with ``u_er``, made normal to it (as
+    :func:`orthonormal_complement`).
 
     ``e_rcm`` is normal to ``u_er`` by construction, and its rate along ``u_er`` is
     ``-e_rcm . d u_er/dt``: second order, the tiny third singular value. Rows in ``B`` keep all of
     ``e_rcm`` and drop it."""
-    i = int(np.argmin(np.abs(u)))
-    b1 = -u[i] * u
-    b1[i] += 1.0
-    b1 /= np.sqrt(dot3(b1, b1))
-    basis = np.empty((2, 3))
-    basis[0] = b1
-    basis[1] = _cross(u, b1)
-    e = _cross(up, u)
-    return _alignment_rows(u, up, r, k, kappa, r_norm, p_norm, den, basis), np.array([dot3(b1, e), dot3(basis[1], e)])
+    i = 0  # the first least |u_i| (as np.argmin)
+    if abs(u[1]) < abs(u[0]):
+        i = 1
+    if abs(u[2]) < abs(u[i]):
+        i = 2
+    a0, a1, a2 = scaled3(u, -u[i])
+    if i == 0:
+        a0 += 1.0
+    elif i == 1:
+        a1 += 1.0
+    else:
+        a2 += 1.0
+    b1 = divided3((a0, a1, a2), np.sqrt(a0 * a0 + a1 * a1 + a2 * a2))
+    b2 = cross3(u, b1)
+    _alignment_rows_into(u, up, r, k, kappa, r_norm, p_norm, den, (b1, b2), rows)
+    e_rcm = cross3(up, u)
+    e[0], e[1] = dot3(b1, e_rcm), dot3(b2, e_rcm)
 
 
 @kernel
@@ -90,6 +127,6 @@ def _distance_row(d: Array, d_norm: float, r: Array, out: Array) -> None:
     if d_norm < COINCIDENT:
         out[:] = 0.0
         return
-    n = d / d_norm
+    n = divided3(d, d_norm)
     out[0], out[1], out[2] = -n[0], -n[1], -n[2]
     out[3], out[4], out[5] = n[1] * r[2] - n[2] * r[1], n[2] * r[0] - n[0] * r[2], n[0] * r[1] - n[1] * r[0]

@@ -130,10 +130,9 @@ def _incision_rest(r: Array, s: float, point: Array, tangent: Array, curvature: 
     out[ROWS] = 0.0
     if r_norm >= COINCIDENT:
         den = max(out[DENOMINATOR], MIN_DENOMINATOR)
-        rows, e2 = _reduced_record(
-            out[U_ER : U_ER + 3].copy(), out[U_ET : U_ET + 3].copy(), r, tangent, curvature, r_norm, out[P_NORM], den
-        )
+        u_er = (out[U_ER], out[U_ER + 1], out[U_ER + 2])
+        u_et = (out[U_ET], out[U_ET + 1], out[U_ET + 2])
+        rows, e = out[ALIGNMENT : ALIGNMENT + 12].reshape((2, 6)), out[ALIGNMENT_E : ALIGNMENT_E + 2]
+        _reduced_record(u_er, u_et, r, tangent, curvature, r_norm, out[P_NORM], den, rows, e)
         out[ROWS] = 2.0
-        out[ALIGNMENT : ALIGNMENT + 12] = rows.ravel()
-        out[ALIGNMENT_E : ALIGNMENT_E + 2] = e2
-    _distance_row(out[D : D + 3].copy(), out[D_NORM], r, out[WALL : WALL + 6])
+    _distance_row((out[D], out[D + 1], out[D + 2]), out[D_NORM], r, out[WALL : WALL + 6])
