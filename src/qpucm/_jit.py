@@ -17,6 +17,8 @@ from typing import Any, TypeVar
 
 import numba
 
+from ._array import Array
+
 F = TypeVar("F", bound=Callable[..., Any])
 
 
@@ -35,6 +37,8 @@ def dot3(a: Any, b: Any) -> float:
 #: A 3-vector as a tuple, inside compiled code: no allocation (a small array costs tens of ns to make).
 #: The helpers below take arrays or tuples alike.
 Triple = tuple[float, float, float]
+#: What those helpers take: a numpy 3-vector or a :data:`Triple`.
+Vector3 = Array | Triple
 
 
 @kernel

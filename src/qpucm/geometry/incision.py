@@ -13,7 +13,7 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import NDArray
 
-from .._jit import cross3, divided3, dot3, kernel, sub3
+from .._jit import Vector3, cross3, divided3, dot3, kernel, sub3
 from .tool import Tool, ToolPoint, Vec3
 
 #: below this distance [m] a point is taken to coincide with O_e.
@@ -88,7 +88,9 @@ def geometry_status(r_norm: float, s: float, denominator: float) -> str:
 
 
 @kernel
-def _incision_numbers(r: Vec3, point: Vec3, tangent: Vec3, curvature: Vec3, out: NDArray[np.float64]) -> None:
+def _incision_numbers(
+    r: Vector3, point: Vector3, tangent: Vector3, curvature: Vector3, out: NDArray[np.float64]
+) -> None:
     """Writes ``u_er`` [0:3] (zero if ``V_er`` is), ``d_rcm`` [3:6], ``u_et'`` [6:9] (the tangent,
     the limit of ``p/|p|``, when ``p_t'`` is at ``O_e``), then ``||V_er||``, ``||d_rcm||``,
     ``||V_et'||``, ``1 - d_rcm . kappa`` (not clamped) and the angle between ``u_et'`` and ``u_er``."""

@@ -7,7 +7,7 @@ from __future__ import annotations
 import numpy as np
 
 from .._array import Array
-from .._jit import cross3, divided3, dot3, kernel, scaled3, sub3
+from .._jit import Triple, Vector3, cross3, divided3, dot3, kernel, scaled3, sub3
 from ..geometry.incision import COINCIDENT
 
 
@@ -23,15 +23,15 @@ def _alignment_rows(
 
 @kernel
 def _alignment_rows_into(
-    u: Array,
-    up: Array,
-    r: Array,
-    k: Array,
-    kappa: Array,
+    u: Vector3,
+    up: Vector3,
+    r: Vector3,
+    k: Vector3,
+    kappa: Vector3,
     r_norm: float,
     p_norm: float,
     den: float,
-    basis: Array,
+    basis: Array | tuple[Triple, ...],
     rows: Array,
 ) -> None:
     """Rows ``b^T L_ercm`` in closed form, written to ``rows`` (one per row ``b`` of ``basis``; the 3-vectors
@@ -73,7 +73,7 @@ def projection_rate_row(k: Array, r: Array, den: float) -> Array:
 
 
 @kernel
-def _projection_rate(k: Array, r: Array, den: float) -> tuple[float, float, float, float, float, float]:
+def _projection_rate(k: Vector3, r: Vector3, den: float) -> tuple[float, float, float, float, float, float]:
     """:func:`projection_rate_row` as a tuple."""
     kr = cross3(k, r)
     return (-k[0] / den, -k[1] / den, -k[2] / den, kr[0] / den, kr[1] / den, kr[2] / den)
@@ -81,11 +81,11 @@ def _projection_rate(k: Array, r: Array, den: float) -> tuple[float, float, floa
 
 @kernel
 def _reduced_record(
-    u: Array,
-    up: Array,
-    r: Array,
-    k: Array,
-    kappa: Array,
+    u: Vector3,
+    up: Vector3,
+    r: Vector3,
+    k: Vector3,
+    kappa: Vector3,
     r_norm: float,
     p_norm: float,
     den: float,
@@ -120,7 +120,7 @@ def _reduced_record(
 
 
 @kernel
-def _distance_row(d: Array, d_norm: float, r: Array, out: Array) -> None:
+def _distance_row(d: Vector3, d_norm: float, r: Vector3, out: Array) -> None:
     """Writes ``n^T A`` (6,) to ``out``: the rate of ``||d_rcm||`` per unit twist in R_e, with
     ``n = d_rcm / ||d_rcm||`` and ``A = -(I, -[V_er]x)`` (zero on the centre line, where the norm
     is not differentiable)."""

@@ -14,7 +14,7 @@ from __future__ import annotations
 import numpy as np
 
 from .._array import Array
-from .._jit import kernel
+from .._jit import Vector3, kernel
 from ..geometry.curved_tool import arc_projection
 from ..geometry.incision import (
     COINCIDENT,
@@ -122,7 +122,7 @@ def _joint_rows(out: Array, J_e: Array, joint: Array) -> None:
 
 
 @kernel
-def _incision_rest(r: Array, s: float, point: Array, tangent: Array, curvature: Array, out: Array) -> None:
+def _incision_rest(r: Array, s: float, point: Vector3, tangent: Vector3, curvature: Vector3, out: Array) -> None:
     """The buffer from the incision ``r`` in R_e and its projection on the tool."""
     _incision_numbers(r, point, tangent, curvature, out)
     out[S] = s
