@@ -8,7 +8,7 @@ from numpy.typing import ArrayLike
 from .._array import Array
 from .._validate import positive
 from ..geometry.tool import Tool
-from ..kinematics import Kinematics, chained
+from ..kinematics import Kinematics
 from .incision_point import as_incision_frame
 from .task import Task, TaskRecord
 from .tip import TipKinematics
@@ -44,8 +44,5 @@ class ApproachTask(Task):
         return self._tip.jacobian(oMe)
 
     def evaluate(self, k: Kinematics) -> TaskRecord:
-        e = self._tip.position(k.oMe)
-        J = self._tip.jacobian(k.oMe)
-        if k.J_e is None:
-            return TaskRecord(self.name, e, J, -self.gamma * e)
-        return TaskRecord(self.name, e, chained(J, k.J_e), -self.gamma * e, space="joint")
+        e, J = self._tip.rows(k.oMe, k.J_e)
+        return TaskRecord(self.name, e, J, -self.gamma * e, space="twist" if k.J_e is None else "joint")

@@ -49,9 +49,16 @@ class IncisionState:
         self.tool = tool
         self.incision_world = np.array(incision_world, dtype=float)
         self._k: Kinematics | None = None
-        self._out = np.zeros(SIZE)
+        self._out = out = np.zeros(SIZE)
         self._status = "ok"
-        self._joint = NO_ROBOT  # the alignment's rows and the wall row chained with J_e (3, nv)
+        # views of the buffer, and of the rows chained with J_e (3, nv) on a robot, that the tasks copy
+        self._views = (
+            out[ALIGNMENT : ALIGNMENT + 12].reshape(2, 6),
+            out[ALIGNMENT_E : ALIGNMENT_E + 2],
+            out[WALL : WALL + 6],
+        )
+        self._joint = NO_ROBOT
+        self._joint_views = NO_ROBOT, NO_ROBOT
 
     def _update(self, k: Kinematics) -> Array:
         if k is not self._k:
@@ -59,6 +66,7 @@ class IncisionState:
             J_e = NO_ROBOT if k.J_e is None else k.J_e
             if J_e.shape[1] != self._joint.shape[1]:  # the first state on a robot (its nv)
                 self._joint = np.zeros((3, J_e.shape[1]))
+                self._joint_views = self._joint[:2], self._joint[2]
             if radius is None:
                 r = k.oMe.actInv(self.incision_world)
                 proj = self.tool.project(r)
@@ -80,15 +88,16 @@ class IncisionState:
         (``m = 2``, or 0 when the incision is at ``O_e``; see :func:`~.incision_rows._reduced_record`);
         on a robot (``k.J_e`` given) the rows chained with ``J_e`` (m, nv)."""
         out = self._update(k)
-        m = int(out[ROWS])
-        J = out[ALIGNMENT : ALIGNMENT + 6 * m].reshape(m, 6).copy() if k.J_e is None else self._joint[:m].copy()
-        return J, out[ALIGNMENT_E : ALIGNMENT_E + m].copy(), self._status
+        if out[ROWS] == 0.0:
+            return np.zeros((0, k.n)), np.zeros(0), self._status
+        J = self._views[0] if k.J_e is None else self._joint_views[0]
+        return J.copy(), self._views[1].copy(), self._status
 
     def wall(self, k: Kinematics) -> tuple[float, Array, str]:
         """``(||d_rcm|| [m], its rate per unit twist (6,) or, on a robot, per unit joint velocity (nv,),
         status)`` at ``k``."""
         out = self._update(k)
-        row = out[WALL : WALL + 6].copy() if k.J_e is None else self._joint[2].copy()
+        row = (self._views[2] if k.J_e is None else self._joint_views[1]).copy()
         return float(out[D_NORM]), row, self._status
 
 

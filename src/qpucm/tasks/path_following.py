@@ -12,13 +12,12 @@ from .._array import Array
 from .._jit import dot3, kernel
 from .._validate import negative, positive
 from ..geometry.tool import Tool
-from ..hierarchy.linalg import matmul, matvec
-from ..kinematics import NO_ROBOT, Kinematics, chained
+from ..kinematics import NO_ROBOT, Kinematics
 from ..paths import Path, PathPoint, PathTracker
 from ..paths.path import track
 from .incision_point import as_incision_frame
 from .task import Space, Task, TaskRecord
-from .tip import TipKinematics
+from .tip import TipKinematics, tip_rows
 
 
 def tip_velocity(d_pf: Array, k_p: Array, v_tis: float, beta: float) -> Array:
@@ -57,24 +56,16 @@ def _path_following_step(
     beta: float,
     J_e: Array,
 ) -> tuple[Array, Array, Array, bool]:
-    """:meth:`PathFollowingTask.evaluate` compiled, for the pose ``M`` (4 x 4, homogeneous) of R_e and the incision
-    frame ``(rRo^T, r_p)``: advances the tracker (``progress``, ``cursor``) and returns ``d_pf``,
-    the tip velocity ``v_t``, the Jacobian ``rRe (I, -[V_et]x)`` (3x6; on a robot chained with its
-    ``J_e``, 3 x nv, :func:`~qpucm.kinematics.chained`) and whether the end is reached."""
-    R = M[:3, :3]
-    q = matvec(rRo, matvec(R, tip) + M[:3, 3] - r_p)  # loops: a BLAS call costs more at 3 x 3
+    """:meth:`PathFollowingTask.evaluate` compiled, for the pose ``M`` (4 x 4, homogeneous) of R_e and the
+    incision frame ``(rRo^T, r_p)``: advances the tracker (``progress``, ``cursor``) and returns ``d_pf``,
+    the tip velocity ``v_t``, the tip's Jacobian (:func:`~.tip.tip_rows`) and whether the end is reached."""
+    q, J = tip_rows(M, rRo, r_p, tip, J_e)
     projected = np.empty(6)  # what track writes: s, segment, at the end (1/0), the point (3)
     track(q, pts, dirs, lens, arc, window, progress, cursor, projected)
     d_pf = q - projected[3:6]
     at_end = projected[2] > 0.0
     v_t = np.zeros(3) if at_end else _tip_velocity(d_pf, dirs[int(projected[1])], v_tis, beta)
-    rRe = matmul(rRo, R)
-    J = np.empty((3, 6))
-    for i in range(3):  # row i: (a, -a^T [V_et]x) = (a, V_et x a), a row i of rRe
-        a0, a1, a2 = rRe[i, 0], rRe[i, 1], rRe[i, 2]
-        J[i, 0], J[i, 1], J[i, 2] = a0, a1, a2
-        J[i, 3], J[i, 4], J[i, 5] = tip[1] * a2 - tip[2] * a1, tip[2] * a0 - tip[0] * a2, tip[0] * a1 - tip[1] * a0
-    return d_pf, v_t, J if J_e.shape[0] != 6 else chained(J, J_e), at_end
+    return d_pf, v_t, J, at_end
 
 
 class PathFollowingTask(Task):
@@ -113,7 +104,6 @@ class PathFollowingTask(Task):
         self.beta = negative("beta", beta)
         self.tracker: PathTracker = path.tracker(positive("window", window))
         self._tip = TipKinematics(tool, self.incision)
-        self._r_p = np.array(self.incision.translation, dtype=float)
 
     def reset(self) -> None:
         """Put the progress back to the start of the path."""
@@ -138,7 +128,7 @@ class PathFollowingTask(Task):
     def evaluate(self, k: Kinematics) -> TaskRecord:
         oMe, tr, path = k.oMe, self.tracker, self.path
         d_pf, v_t, J, at_end = _path_following_step(
-            oMe.homogeneous, self._tip.rRo, self._r_p, self._tip.tip,
+            oMe.homogeneous, self._tip.rRo, self._tip.r_p, self._tip.tip,
             path._points, path._dirs, path._lens, path._arc, tr.window, tr._progress, tr._cursor,
             self.v_tis, self.beta, NO_ROBOT if k.J_e is None else k.J_e,
         )  # fmt: skip

@@ -6,26 +6,47 @@ import numpy as np
 import pinocchio as pin
 
 from .._array import Array
+from .._jit import kernel
 from ..geometry.tool import Tool
+from ..hierarchy.linalg import matmul, matvec
+from ..kinematics import NO_ROBOT, chained
 
 
 class TipKinematics:
-    """The tip ``O_t`` of ``tool`` seen from the incision frame ``oMr``.
-
-    The constant parts (the lever ``(I, -[V_et]x)`` of eq 5 and ``oRr^T``) are
-    computed once.
-    """
+    """The tip ``O_t`` of ``tool`` seen from the incision frame ``oMr`` (:func:`tip_rows`, with the
+    constant parts: the tip in R_e, ``oRr^T`` and ``O_r``)."""
 
     def __init__(self, tool: Tool, oMr: pin.SE3) -> None:
         self.tip = np.array(tool.tip, dtype=float)
         self.oMr = oMr
         self.rRo = oMr.rotation.T.copy()
-        self._lever = np.hstack((np.eye(3), -pin.skew(self.tip)))
+        self.r_p = np.array(oMr.translation, dtype=float)
+
+    def rows(self, oMe: pin.SE3, J_e: Array | None = None) -> tuple[Array, Array]:
+        """``(O_t in R_r (3,) [m], its rate per unit twist (3 x 6))`` at ``oMe``; with the robot's
+        ``J_e``, the rate per unit joint velocity (3 x nv)."""
+        return tip_rows(oMe.homogeneous, self.rRo, self.r_p, self.tip, NO_ROBOT if J_e is None else J_e)
 
     def position(self, oMe: pin.SE3) -> Array:
         """Tool tip ``O_t`` in R_r [m]."""
-        return self.oMr.actInv(oMe.act(self.tip))
+        return self.rows(oMe)[0]
 
     def jacobian(self, oMe: pin.SE3) -> Array:
         """``rRe (I, -[V_et]x)`` (3x6): the tip velocity in R_r per unit twist ``v_e`` (eq 5)."""
-        return (self.rRo @ oMe.rotation) @ self._lever
+        return self.rows(oMe)[1]
+
+
+@kernel
+def tip_rows(M: Array, rRo: Array, r_p: Array, tip: Array, J_e: Array) -> tuple[Array, Array]:
+    """The tip ``O_t = rRo (R V_et + p - r_p)`` in R_r for the pose ``M`` (4 x 4, homogeneous) of R_e, and
+    its velocity per unit twist ``rRe (I, -[V_et]x)`` (eq 5; 3 x 6, or on a robot chained with its ``J_e``,
+    3 x nv, :func:`~qpucm.kinematics.chained`; ``J_e`` :data:`~qpucm.kinematics.NO_ROBOT` without one)."""
+    R = M[:3, :3]
+    q = matvec(rRo, matvec(R, tip) + M[:3, 3] - r_p)  # loops: a BLAS call costs more at 3 x 3
+    rRe = matmul(rRo, R)
+    J = np.empty((3, 6))
+    for i in range(3):  # row i: (a, -a^T [V_et]x) = (a, V_et x a), a row i of rRe
+        a0, a1, a2 = rRe[i, 0], rRe[i, 1], rRe[i, 2]
+        J[i, 0], J[i, 1], J[i, 2] = a0, a1, a2
+        J[i, 3], J[i, 4], J[i, 5] = tip[1] * a2 - tip[2] * a1, tip[2] * a0 - tip[0] * a2, tip[0] * a1 - tip[1] * a0
+    return q, (J if J_e.shape[0] != 6 else chained(J, J_e))
