@@ -191,7 +191,7 @@ class Controller:
     def _wall_ahead(self, wall: TaskRecord, d_norm: float, x: Array) -> bool:
         """Whether the command ``x`` would take ``||d_rcm||`` beyond ``d_cri`` within one period."""
         assert wall.bounds is not None
-        return d_norm + self.scenario.dt * float(wall.bounds.G[0] @ x) >= self.scenario.d_cri
+        return d_norm + self.scenario.dt * float(wall.bounds.G.dot(x)[0]) >= self.scenario.d_cri  # (.dot: half of @)
 
     def _report(
         self,

@@ -189,3 +189,37 @@ def matvec(A: Array, x: Array) -> Array:
             acc += A[i, p] * x[p]
         y[i] = acc
     return y
+
+
+@kernel
+def add_correction(v: Array, inv: Array, J: Array, x: Array) -> None:
+    """``v += inv (x - J v)`` in place, summed as :func:`matvec` sums (one temporary instead of three)."""
+    m, n = J.shape
+    r = np.empty(m)
+    for i in range(m):
+        acc = 0.0
+        for p in range(n):
+            acc += J[i, p] * v[p]
+        r[i] = x[i] - acc
+    for a in range(inv.shape[0]):
+        acc = 0.0
+        for i in range(m):
+            acc += inv[a, i] * r[i]
+        v[a] += acc
+
+
+@kernel
+def subtract_product(P: Array, A: Array, B: Array) -> None:
+    """``P -= A @ B`` in place, each entry of the product summed as :func:`matmul` sums it."""
+    m, k = A.shape
+    n = B.shape[1]
+    row = np.empty(n)
+    for i in range(m):
+        row[:] = 0.0
+        for p in range(k):
+            a = A[i, p]
+            if a != 0.0:
+                for j in range(n):
+                    row[j] += a * B[p, j]
+        for j in range(n):
+            P[i, j] -= row[j]

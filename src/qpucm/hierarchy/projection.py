@@ -10,7 +10,7 @@ import numpy as np
 from .._jit import kernel
 from .._validate import choice
 from ..tasks.task import TaskRecord
-from .linalg import Array, Damping, damped_pinv_pair, matmul, matvec
+from .linalg import Array, Damping, add_correction, damped_pinv_pair, matmul, matvec, subtract_product
 
 Projector = Literal["exact", "paper"]
 PROJECTORS: tuple[Projector, ...] = ("exact", "paper")
@@ -140,11 +140,11 @@ def _hierarchy_kernel(
         any_adaptive = any_adaptive or adaptive
         if exact:
             if velocity:
-                v += matvec(inv, x - matvec(Jl, v))
+                add_correction(v, inv, Jl, x)  # v += inv (x - Jl v)
             # the null space left below excludes what this level asked for, damped or not: the
             # projector uses the inverse without the adaptive damping (``keep``; undamped if strict)
             if lv < len(Js) - 1:  # (none is left below the last level)
-                P -= matmul(keep, A)
+                subtract_product(P, keep, A)  # P -= keep A
         else:
             v += matvec(P, matvec(inv, x))
             if lv < len(Js) - 1:
