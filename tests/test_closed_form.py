@@ -32,11 +32,12 @@ def _closed(records: list[TaskRecord], hard: HardConstraints) -> np.ndarray:
     Gl, lo, up, _ = _stacked_bounds(records, N)
     info = np.empty((len(records), 5))
     fixed = tuple(r.damping / r.weight for r in records)
-    x, _ = closed_form_point(
+    x = np.empty(N)
+    holds, _ = closed_form_point(
         tuple(r.jacobian for r in records), tuple(r.target for r in records), fixed, Gl, lo, up,
-        _explicit(hard, N), backend._damping, info,
+        _explicit(hard, N), backend._damping, info, x,
     )  # fmt: skip
-    return x
+    return x if holds else np.zeros(0)
 
 
 def _stack(rng: np.random.Generator, case: int) -> list[list[TaskRecord]]:

@@ -62,16 +62,22 @@ class Limits:
                 return self._box_only
             G, lower, upper = _stacked(rows, self._no_rows, self._none, self._none)
             return HardConstraints.checked_by_caller(self._neg_box, self._box, G, upper, lower)
+        # (the kernels write into arrays made here: a kernel's returned array costs more than one made outside)
+        n = k.J_e.shape[1]
+        q_lower, q_upper = np.empty(n), np.empty(n)
         if not rows:  # the twist box alone: its rows are J_e's, its bounds the box (no copies)
-            q_lower, q_upper, beyond = _joint_bounds(k.q, r.q_min, r.q_max, r.v_max, self._gain)
+            beyond = _joint_bounds(k.q, r.q_min, r.q_max, r.v_max, self._gain, q_lower, q_upper)
             G, lower, upper = k.J_e, self._neg_box, self._box
         else:
             G_rows, lo_rows, up_rows = (
                 rows[0] if len(rows) == 1 else _stacked(rows, self._no_joint_rows, self._none, self._none)
             )
-            q_lower, q_upper, G, lower, upper, beyond = _robot_bounds(
-                k.q, r.q_min, r.q_max, r.v_max, self._gain, G_rows, lo_rows, up_rows, k.J_e, self._neg_box, self._box
-            )
+            m = G_rows.shape[0] + 6
+            G, lower, upper = np.empty((m, n)), np.empty(m), np.empty(m)
+            beyond = _robot_bounds(
+                k.q, r.q_min, r.q_max, r.v_max, self._gain, G_rows, lo_rows, up_rows, k.J_e, self._neg_box, self._box,
+                q_lower, q_upper, G, lower, upper,
+            )  # fmt: skip
         if beyond > 1e-12:
             events.add("degraded", f"a joint is beyond its limit (by {beyond:.3g})")
         return HardConstraints.checked_by_caller(q_lower, q_upper, G, upper, lower)
@@ -88,7 +94,8 @@ class Limits:
                 1.0, _room(self.max_linear, math.hypot(vx, vy, vz)), _room(self.max_angular, math.hypot(wx, wy, wz))
             )
         else:
-            twist, scale = _twist_and_scale(v, J_e, self.max_linear, self.max_angular, self.robot.v_max)
+            twist = np.empty(6)
+            scale = _twist_and_scale(v, J_e, self.max_linear, self.max_angular, self.robot.v_max, twist)
             if math.isnan(scale):  # a non-finite velocity
                 v = np.zeros_like(v)
                 events.add("failed", "non-finite velocity replaced by zero")
@@ -117,14 +124,14 @@ def _stacked(rows: Sequence[Bounds], G: Array, lower: Array, upper: Array) -> tu
 
 
 @kernel
-def _twist_and_scale(v: Array, J_e: Array, max_linear: float, max_angular: float, v_max: Array) -> tuple[Array, float]:
-    """``(J_e v, scale)``: the largest ``scale <= 1`` that keeps the twist's linear and angular
-    norms within their bounds and every joint velocity within ``v_max``; ``scale`` is NaN if ``v``
-    is not finite."""
+def _twist_and_scale(v: Array, J_e: Array, max_linear: float, max_angular: float, v_max: Array, twist: Array) -> float:
+    """Writes the twist ``J_e v`` (6,) to ``twist`` and returns the largest ``scale <= 1`` that keeps its
+    linear and angular norms within their bounds and every joint velocity within ``v_max``; NaN if ``v`` is
+    not finite."""
     for i in range(v.shape[0]):
         if not np.isfinite(v[i]):
-            return np.zeros(6), np.nan
-    twist = matvec(J_e, v)
+            return np.nan
+    twist[:] = matvec(J_e, v)
     scale = 1.0
     lin = np.sqrt(twist[0] ** 2 + twist[1] ** 2 + twist[2] ** 2)
     ang = np.sqrt(twist[3] ** 2 + twist[4] ** 2 + twist[5] ** 2)
@@ -135,7 +142,7 @@ def _twist_and_scale(v: Array, J_e: Array, max_linear: float, max_angular: float
     for i in range(v.shape[0]):
         if abs(v[i]) * scale > v_max[i]:
             scale = v_max[i] / abs(v[i])
-    return twist, scale
+    return scale
 
 
 @kernel
@@ -151,34 +158,35 @@ def _robot_bounds(
     J_e: Array,
     neg_box: Array,
     box: Array,
-) -> tuple[Array, Array, Array, Array, Array, float]:
-    """On a robot, in one call: :func:`_joint_bounds` and the rows ``lo_rows <= G_rows qdot <= up_rows`` (the
-    hard tasks') stacked above the twist box ``neg_box <= J_e qdot <= box``: ``(lower, upper, G, g_lower,
-    g_upper, beyond)``."""
-    lower, upper, beyond = _joint_bounds(q, q_min, q_max, v_max, gain)
-    k, n = G_rows.shape[0], J_e.shape[1]
-    G = np.empty((k + 6, n))
-    g_lower, g_upper = np.empty(k + 6), np.empty(k + 6)
+    lower: Array,
+    upper: Array,
+    G: Array,
+    g_lower: Array,
+    g_upper: Array,
+) -> float:
+    """On a robot, in one call: :func:`_joint_bounds` (into ``lower``, ``upper``; returns ``beyond``) and the
+    rows ``lo_rows <= G_rows qdot <= up_rows`` (the hard tasks') stacked above the twist box
+    ``neg_box <= J_e qdot <= box`` (into ``G``, ``g_lower``, ``g_upper``: k + 6 rows)."""
+    beyond = _joint_bounds(q, q_min, q_max, v_max, gain, lower, upper)
+    k = G_rows.shape[0]
     G[:k], g_lower[:k], g_upper[:k] = G_rows, lo_rows, up_rows
     G[k:], g_lower[k:], g_upper[k:] = J_e, neg_box, box
-    return lower, upper, G, g_lower, g_upper, beyond
+    return beyond
 
 
 @kernel
-def _joint_bounds(q: Array, q_min: Array, q_max: Array, v_max: Array, gain: float) -> tuple[Array, Array, float]:
-    """The joint velocity bounds and how far [rad or m] the farthest joint is beyond its position
-    limits (<= 0 within them): ``max(-v_max, gain (q_min - q)) <= qdot <= min(v_max, gain (q_max - q))``;
+def _joint_bounds(q: Array, q_min: Array, q_max: Array, v_max: Array, gain: float, lower: Array, upper: Array) -> float:
+    """The joint velocity bounds (into ``lower``, ``upper``) and how far [rad or m] the farthest joint is beyond
+    its position limits (<= 0 within them): ``max(-v_max, gain (q_min - q)) <= qdot <= min(v_max, gain (q_max - q))``;
     a joint beyond a limit by more than one period at full speed goes back at full speed."""
-    n = q.shape[0]
-    lower, upper = np.empty(n), np.empty(n)
     beyond = -np.inf
-    for i in range(n):
+    for i in range(q.shape[0]):
         beyond = max(beyond, q_min[i] - q[i], q[i] - q_max[i])
         lower[i] = max(-v_max[i], gain * (q_min[i] - q[i]))
         upper[i] = min(v_max[i], gain * (q_max[i] - q[i]))
         if lower[i] > upper[i]:
             lower[i] = upper[i] = -v_max[i] if q[i] > q_max[i] else v_max[i]
-    return lower, upper, beyond
+    return beyond
 
 
 def _room(bound: float, norm: float) -> float:

@@ -120,10 +120,11 @@ class HQPBackend:
         # the hierarchy's point in closed form, where it is the answer (else direct_problem runs the hierarchy
         # kernel once more for the dampings: the rare path pays that, not every step)
         if self._direct is not None:
-            closed, adaptive = closed_form_point(
-                tuple(Js), tuple(ts), tuple(fixed), Gl, lo, up, bounds, self._damping, info
+            closed = np.empty(n)
+            holds, adaptive = closed_form_point(
+                tuple(Js), tuple(ts), tuple(fixed), Gl, lo, up, bounds, self._damping, info, closed
             )
-            if closed.shape[0]:
+            if holds:
                 return BackendSolution(closed, _damped(records, info) if adaptive else ())
         A, bu, bl, breaks, S, C, dampings, whole, adaptive = direct_problem(
             tuple(Js), tuple(ts), tuple(fixed), np.array(weights), Gl, lo, up, ends, bounds, self._damping,

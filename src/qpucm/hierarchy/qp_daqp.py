@@ -738,17 +738,19 @@ def closed_form_point(
     hard: ExplicitBounds,
     damping: tuple[float, float, float, float],
     info: Array,
-) -> tuple[Array, bool]:
-    """``(x, adaptive)``: the hierarchy's point (exact projector, strict null spaces, each level's damping, the
-    arguments as :func:`direct_problem`'s) clipped to the box where it is the QP's answer
-    (:func:`closed_form_holds`), else an empty ``x``; ``info`` as :func:`direct_problem` writes it."""
+    x: Array,
+) -> tuple[bool, bool]:
+    """``(holds, adaptive)``: writes to ``x`` the hierarchy's point (exact projector, strict null spaces, each
+    level's damping, the arguments as :func:`direct_problem`'s) clipped to the box, and says whether it is the
+    QP's answer (:func:`closed_form_holds`); ``info`` as :func:`direct_problem` writes it."""
     rcond, atol, threshold, max_damping = damping
     lower, upper = hard[0], hard[1]
-    v = np.zeros(lower.shape[0])
-    adaptive = _hierarchy_kernel(Js, ts, fixed, True, True, True, rcond, atol, threshold, max_damping, v, info)
-    if closed_form_holds(v, info, Gl, l_lower, l_upper, hard):
-        return np.minimum(np.maximum(v, lower), upper), adaptive
-    return np.zeros(0), adaptive
+    x[:] = 0.0
+    adaptive = _hierarchy_kernel(Js, ts, fixed, True, True, True, rcond, atol, threshold, max_damping, x, info)
+    holds = closed_form_holds(x, info, Gl, l_lower, l_upper, hard)
+    for i in range(x.shape[0]):
+        x[i] = min(max(x[i], lower[i]), upper[i])
+    return holds, adaptive
 
 
 @kernel

@@ -55,17 +55,25 @@ def _path_following_step(
     v_tis: float,
     beta: float,
     J_e: Array,
-) -> tuple[Array, Array, Array, bool]:
+    d_pf: Array,
+    v_t: Array,
+    J: Array,
+) -> bool:
     """:meth:`PathFollowingTask.evaluate` compiled, for the pose ``M`` (4 x 4, homogeneous) of R_e and the
-    incision frame ``(rRo^T, r_p)``: advances the tracker (``progress``, ``cursor``) and returns ``d_pf``,
-    the tip velocity ``v_t``, the tip's Jacobian (:func:`~.tip.tip_rows`) and whether the end is reached."""
-    q, J = tip_rows(M, rRo, r_p, tip, J_e)
+    incision frame ``(rRo^T, r_p)``: advances the tracker (``progress``, ``cursor``), writes ``d_pf``, the tip
+    velocity ``v_t`` and the tip's Jacobian ``J`` (:func:`~.tip.tip_rows`), and returns whether the end is
+    reached."""
+    q = np.empty(3)
+    tip_rows(M, rRo, r_p, tip, J_e, q, J)
     projected = np.empty(6)  # what track writes: s, segment, at the end (1/0), the point (3)
     track(q, pts, dirs, lens, arc, window, progress, cursor, projected)
-    d_pf = q - projected[3:6]
+    d_pf[:] = q - projected[3:6]
     at_end = projected[2] > 0.0
-    v_t = np.zeros(3) if at_end else _tip_velocity(d_pf, dirs[int(projected[1])], v_tis, beta)
-    return d_pf, v_t, J, at_end
+    if at_end:
+        v_t[:] = 0.0
+    else:
+        v_t[:] = _tip_velocity(d_pf, dirs[int(projected[1])], v_tis, beta)
+    return at_end
 
 
 class PathFollowingTask(Task):
@@ -127,10 +135,11 @@ class PathFollowingTask(Task):
 
     def evaluate(self, k: Kinematics) -> TaskRecord:
         oMe, tr, path = k.oMe, self.tracker, self.path
-        d_pf, v_t, J, at_end = _path_following_step(
+        d_pf, v_t, J = np.empty(3), np.empty(3), np.empty((3, k.n))
+        at_end = _path_following_step(
             oMe.homogeneous, self._tip.rRo, self._tip.r_p, self._tip.tip,
             path._points, path._dirs, path._lens, path._arc, tr.window, tr._progress, tr._cursor,
-            self.v_tis, self.beta, NO_ROBOT if k.J_e is None else k.J_e,
+            self.v_tis, self.beta, NO_ROBOT if k.J_e is None else k.J_e, d_pf, v_t, J,
         )  # fmt: skip
         space: Space = "twist" if k.J_e is None else "joint"
         return TaskRecord(self.name, d_pf, J, v_t, status="end of path" if at_end else "ok", space=space)
