@@ -103,7 +103,7 @@ class ToolClearance:
         if not self.obstacles:
             return _NO_PAIR
         candidate, _ = self._candidates(oMe, reach)
-        d, points, normals, keep = [], [], [], []
+        d, points, normals, obstacle, segment = [], [], [], [], []
         measured = np.empty(len(candidate))
         for m, (i, j) in enumerate(candidate.tolist()):
             query, Mc, Mo = self._queries[i][j], self._capsule_M[i], self._obstacle_M[j]
@@ -113,12 +113,12 @@ class ToolClearance:
                 d.append(dm)
                 points.append(point)
                 normals.append(normal)
-                keep.append(m)
+                obstacle.append(j)
+                segment.append(i)
         remember(self._last_d, self._last_R, self._last_t, candidate, measured, oMe.rotation, oMe.translation)
-        if not keep:
+        if not d:
             return _NO_PAIR
-        kept = candidate[keep]
-        return Near(np.array(d), np.array(points), np.array(normals), kept[:, 1], kept[:, 0])
+        return Near(np.array(d), np.array(points), np.array(normals), np.array(obstacle), np.array(segment))
 
     def _candidates(self, oMe: pin.SE3, reach: float) -> tuple[np.ndarray, Array]:
         """The (capsule, obstacle) pairs whose distance may be below ``reach`` and those lower bounds [m],

@@ -294,7 +294,7 @@ class RobotClearance:
         model, data = self.model, self._data
         if self._last_q is not None and math.isfinite(reach):
             # no point of a kept geometry has moved farther than this since the last check [m]
-            moved = float(self._lever @ np.abs(pin.difference(model, self._last_q, q)))
+            moved = float(self._lever.dot(np.abs(pin.difference(model, self._last_q, q))))  # (.dot: half of @)
             if moved < self._last_gap - reach:
                 return []
         pin.forwardKinematics(model, data, q)
