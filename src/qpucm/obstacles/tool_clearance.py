@@ -97,6 +97,9 @@ class ToolClearance:
         self._last_d = np.full(count, -math.inf)
         self._last_R = np.zeros((*count, 3, 3))
         self._last_t = np.zeros((*count, 3))
+        # what candidates() writes, made once: the obstacles in R_e, the pairs and their lower bounds
+        self._eRo, self._eto = np.empty((len(self.obstacles), 3, 3)), np.empty((len(self.obstacles), 3))
+        self._pairs, self._lower = np.empty((count[0] * count[1], 2), dtype=np.int64), np.empty(count[0] * count[1])
 
     def near(self, oMe: pin.SE3, reach: float = math.inf) -> Near:
         """The pairs closer than ``reach`` [m] at the pose ``oMe`` (all with ``inf``)."""
@@ -122,14 +125,17 @@ class ToolClearance:
 
     def _candidates(self, oMe: pin.SE3, reach: float) -> tuple[np.ndarray, Array]:
         """The (capsule, obstacle) pairs whose distance may be below ``reach`` and those lower bounds [m],
-        with each obstacle placed in R_e for coal."""
-        eRo, eto, candidate, lower = candidates(
+        with each obstacle placed in R_e for coal (views of buffers the next call overwrites)."""
+        eRo, eto = self._eRo, self._eto
+        m = candidates(
             oMe.rotation, oMe.translation, self._obstacle_R, self._obstacle_t, self._centre, self._radius,
             self._a, self._ab, self._ab2, self._r, self._extent, self._last_d, self._last_R, self._last_t, reach,
+            eRo, eto, self._pairs, self._lower,
         )  # fmt: skip
+        candidate = self._pairs[:m]
         for j in set(candidate[:, 1].tolist()):
             self._obstacle_M[j].setTransform(eRo[j], eto[j])
-        return candidate, lower
+        return candidate, self._lower[:m]
 
     def pairs(self, oMe: pin.SE3, reach: float = math.inf) -> list[Pair]:
         """:meth:`near` as one :class:`Pair` per pair."""
@@ -184,19 +190,20 @@ def candidates(
     last_R: Array,
     last_t: Array,
     reach: float,
-) -> tuple[Array, Array, np.ndarray, Array]:
-    """The obstacles' poses in R_e (``R^T R_k``, ``R^T (t_k - t)`` for the end effector at ``(R, t)``), the
-    (capsule, obstacle) pairs that may be closer than ``reach`` [m], and those lower bounds of their distances.
+    eRo: Array,
+    eto: Array,
+    near: np.ndarray,
+    lower: Array,
+) -> int:
+    """Writes the obstacles' poses in R_e (``R^T R_k`` to ``eRo``, ``R^T (t_k - t)`` to ``eto``, for the end
+    effector at ``(R, t)``), the (capsule, obstacle) pairs that may be closer than ``reach`` [m] (to
+    ``near[:m]``) and those lower bounds of their distances (to ``lower[:m]``); returns ``m``.
 
     Two lower bounds, the larger counts: the distance from a capsule's axis (``a + u ab``, ``u`` in [0, 1]) to
     an obstacle's bounding-sphere centre less both radii; and the pair's last coal distance ``last_d`` less how
     far a point of the capsule (at most ``extent`` from O_e) has moved since, with R_e then at
     ``(last_R, last_t)``: ``||t - last_t|| + ||R - last_R||_F extent``."""
     k, n = obstacle_t.shape[0], a.shape[0]
-    eRo = np.empty((k, 3, 3))
-    eto = np.empty((k, 3))
-    near = np.empty((n * k, 2), dtype=np.int64)
-    lower = np.empty(n * k)
     m = 0
     for j in range(k):
         for p in range(3):
@@ -230,7 +237,7 @@ def candidates(
                 near[m, 0], near[m, 1] = i, j
                 lower[m] = bound
                 m += 1
-    return eRo, eto, near[:m], lower[:m]
+    return m
 
 
 @kernel
