@@ -120,11 +120,12 @@ class Controller:
         k = self._kinematics(state)
         events = StepEvents()
         d_norm, angle = self._incision.distances(k)
-        lost = self._watch.lost(self.phase, d_norm, angle)
-        records = {} if lost or self._watch.stalled else self._phases.advance(k, angle)
+        phases = self._phases
+        lost = self._watch.lost(phases.phase, d_norm, angle)
+        records = {} if lost or self._watch.stalled else phases.advance(k, angle)
         errors = self._errors(d_norm, angle, records)
-        stalled = self._watch.update(self.phase, errors)
-        key, region = self._phases.key(d_norm)
+        stalled = self._watch.update(phases.phase, errors)
+        key, region = phases.key(d_norm)
         names: tuple[str, ...] = ()
         if stalled or lost:
             events.add("stalled" if stalled else "fault", stalled or lost)
@@ -152,7 +153,7 @@ class Controller:
             v,
             twist,
             k.oMe,
-            self.phase,
+            phases.phase,
             region,
             names,
             events.status,

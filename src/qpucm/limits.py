@@ -85,11 +85,12 @@ class Limits:
     def bounded(self, v: Array, J_e: Array | None, events: StepEvents) -> tuple[Array, Array]:
         """``(velocity, twist)``: finite, within the speed bounds and the joint velocity limits."""
         if J_e is None or self.robot is None:
-            if not math.isfinite(sum(v.tolist())):
-                v = np.zeros_like(v)
+            values = v.tolist()
+            if not math.isfinite(sum(values)):
+                v, values = np.zeros_like(v), [0.0] * 6
                 events.add("failed", "non-finite velocity replaced by zero")
             twist = v
-            vx, vy, vz, wx, wy, wz = twist.tolist()
+            vx, vy, vz, wx, wy, wz = values
             scale = min(
                 1.0, _room(self.max_linear, math.hypot(vx, vy, vz)), _room(self.max_angular, math.hypot(wx, wy, wz))
             )
