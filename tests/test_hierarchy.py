@@ -83,3 +83,21 @@ def test_zero_weight_level_is_skipped_and_weight_is_continuous() -> None:
 def test_unknown_projector_names_the_valid_ones() -> None:
     with pytest.raises(ValueError, match="projector.*'exact'.*'paper'"):
         ProjectionHierarchy("fast")  # type: ignore[arg-type]
+
+
+def test_the_in_place_kernels_sum_as_matvec_and_matmul() -> None:
+    """The hierarchy kernel's in-place update of ``v`` and ``P`` gives, to the bit, what the products it
+    replaced give (the same sums in the same order)."""
+    from qpucm.hierarchy.linalg import add_correction, matmul, matvec, subtract_product
+
+    rng = np.random.default_rng(3)
+    J, inv = rng.standard_normal((3, 7)), rng.standard_normal((7, 3))
+    x, v = rng.standard_normal(3), rng.standard_normal(7)
+    expected = v + matvec(inv, x - matvec(J, v))
+    add_correction(v, inv, J, x)
+    assert np.array_equal(v, expected)
+    P, A = rng.standard_normal((7, 7)), rng.standard_normal((7, 3))
+    A[1, 2] = 0.0  # (matmul skips a zero factor)
+    expected = P - matmul(A, J)
+    subtract_product(P, A, J)
+    assert np.array_equal(P, expected)
