@@ -16,6 +16,10 @@ from numpy.typing import ArrayLike, NDArray
 from ._jit import kernel
 from .errors import InvalidArgumentError
 
+#: A native float64 array's dtype is this very object (``is`` is cheaper than ``==``; any other dtype takes
+#: the converting path).
+_FLOAT64 = np.dtype(np.float64)
+
 #: Most vertices a path may have (a budget on memory and on the tracker's work).
 MAX_POINTS = 10**6
 #: Largest coordinate of a path vertex [m]: a surgical path stays within 1 km of its frame's origin.
@@ -98,7 +102,7 @@ def power_text(n: int) -> str:
 
 def vector(name: str, value: ArrayLike, size: int) -> NDArray[np.float64]:
     """Return ``value`` as a finite float array of shape ``(size,)`` (a copy)."""
-    if type(value) is np.ndarray and value.dtype == np.float64 and value.shape == (size,) and all_finite(value):
+    if type(value) is np.ndarray and value.dtype is _FLOAT64 and value.shape == (size,) and all_finite(value):
         return value.copy()  # the common case (a joint configuration at every step), without a conversion
     try:
         a = np.array(value, dtype=float).reshape(-1)
@@ -112,7 +116,10 @@ def vector(name: str, value: ArrayLike, size: int) -> NDArray[np.float64]:
 def all_finite(a: NDArray[np.float64]) -> bool:
     """True if no entry of ``a`` is NaN or infinite (the sum of finite entries is finite, or the
     entries are checked one by one: a sum can overflow)."""
-    total = sum(a.ravel().tolist()) if a.size <= 64 else float(a.sum())  # small: cheaper in plain floats
+    if a.size > 64:
+        total = float(a.sum())
+    else:  # small: cheaper in plain floats
+        total = sum(a.tolist() if a.ndim == 1 else a.ravel().tolist())
     return math.isfinite(total) or bool(np.isfinite(a).all())
 
 

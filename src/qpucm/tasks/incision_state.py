@@ -55,7 +55,7 @@ class IncisionState:
         self._views = (
             out[ALIGNMENT : ALIGNMENT + 12].reshape(2, 6),
             out[ALIGNMENT_E : ALIGNMENT_E + 2],
-            out[WALL : WALL + 6],
+            out[WALL : WALL + 6].reshape(1, 6),
         )
         self._joint = NO_ROBOT
         self._joint_views = NO_ROBOT, NO_ROBOT
@@ -66,7 +66,7 @@ class IncisionState:
             J_e = NO_ROBOT if k.J_e is None else k.J_e
             if J_e.shape[1] != self._joint.shape[1]:  # the first state on a robot (its nv)
                 self._joint = np.zeros((3, J_e.shape[1]))
-                self._joint_views = self._joint[:2], self._joint[2]
+                self._joint_views = self._joint[:2], self._joint[2:3]
             if radius is None:
                 r = k.oMe.actInv(self.incision_world)
                 proj = self.tool.project(r)
@@ -96,6 +96,11 @@ class IncisionState:
     def wall(self, k: Kinematics) -> tuple[float, Array, str]:
         """``(||d_rcm|| [m], its rate per unit twist (6,) or, on a robot, per unit joint velocity (nv,),
         status)`` at ``k``."""
+        d_norm, row, status = self.wall_row(k)
+        return d_norm, row[0], status
+
+    def wall_row(self, k: Kinematics) -> tuple[float, Array, str]:
+        """:meth:`wall` with the rate as a one-row matrix (1, 6) or (1, nv): the wall task's inequality row."""
         out = self._update(k)
         row = (self._views[2] if k.J_e is None else self._joint_views[1]).copy()
         return float(out[D_NORM]), row, self._status

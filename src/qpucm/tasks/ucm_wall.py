@@ -66,9 +66,9 @@ class UCMWallTask(Task):
         return self.state.wall(Kinematics(oMe))[1]
 
     def evaluate(self, k: Kinematics) -> TaskRecord:
-        d_norm, row, status = self.state.wall(k)
+        d_norm, G, status = self.state.wall_row(k)
         upper = np.array([self.bound_gain * (self.d_cri - self.margin - d_norm)])
-        bounds = Bounds(row[None, :], self._lower, upper)
+        bounds = Bounds(G, self._lower, upper)
         space: Space = "twist" if k.J_e is None else "joint"
         n = 6 if k.J_e is None else k.J_e.shape[1]
         if self._no_rows.shape[1] != n:  # (a robot's first state: its nv)
