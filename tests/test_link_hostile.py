@@ -405,7 +405,9 @@ def _log_lines(log: str, kind: str) -> int:
 
 def test_a_flood_of_replayed_commands_grows_the_log_by_a_bounded_amount() -> None:
     n = 20000
-    with ThreadServer() as srv:  # its log in the format of serve-sim's
+    # its log in the format of serve-sim's; an idle limit beyond the test's own pauses (on a busy machine the drain
+    # of the replies after the flood took over the default 1 s without a command, and the server dropped the link)
+    with ThreadServer(idle_timeout=30.0) as srv:
         c = _connect(srv.port, secret=None)
         m = Mover(c, validity=60.0)
         m.moving()
