@@ -18,7 +18,6 @@ class TipKinematics:
 
     def __init__(self, tool: Tool, oMr: pin.SE3) -> None:
         self.tip = np.array(tool.tip, dtype=float)
-        self.oMr = oMr
         self.rRo = oMr.rotation.T.copy()
         self.r_p = np.array(oMr.translation, dtype=float)
 
