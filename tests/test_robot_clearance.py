@@ -155,6 +155,37 @@ def test_a_check_skipped_for_a_small_motion_misses_no_pair(panda, kind):
     assert skipped > 0  # the walks start far from the obstacle: most checks are skipped
 
 
+def test_levers_bound_how_far_the_kept_geometries_move(panda):
+    """The skip test's levers: no point of a kept geometry's bounding sphere moves farther than
+    ``lever . |difference(q0, q1)|``, and a revolute joint's lever is its reach, not a floor of 1 m."""
+    body = RobotClearance(panda, world_obstacles("box"), INCISION)
+    objs = [g for g in body._geom.geometryObjects]
+    rng = np.random.default_rng(4)
+    units = rng.normal(size=(20, 3))
+    units /= np.linalg.norm(units, axis=1)[:, None]
+    data = panda.model.createData()
+
+    def points(q):
+        pin.forwardKinematics(panda.model, data, q)
+        out = []
+        for g in objs:
+            M = data.oMi[g.parentJoint] * g.placement
+            local = np.asarray(g.geometry.aabb_center) + g.geometry.aabb_radius * units
+            out.append((M.rotation @ local.T).T + M.translation)
+        return np.concatenate(out)
+
+    tightest = 1.0
+    for _ in range(50):
+        q0 = rng.uniform(panda.q_min, panda.q_max)
+        q1 = np.clip(q0 + rng.normal(size=panda.nv) * rng.choice([0.01, 0.3]), panda.q_min, panda.q_max)
+        bound = body._lever.dot(np.abs(pin.difference(panda.model, q0, q1)))
+        moved = float(np.max(np.linalg.norm(points(q1) - points(q0), axis=1)))
+        assert moved <= bound * (1 + 1e-12)
+        tightest = min(tightest, bound / max(moved, 1e-300))
+    assert body._lever[-1] < 0.5  # the wrist's lever: its links' reach
+    assert tightest < 3.0  # a bound, not a blanket
+
+
 def test_clearance_task_rows_on_a_robot_are_the_tool_rows_chained_then_the_links(panda):
     """ClearanceTask.evaluate(Kinematics(oMe, q, J_e)): the tool's rows chained with J_e, then the
     robot's; together the rates of the record's distances (finite differences over the joint

@@ -40,6 +40,7 @@ base); :attr:`RobotClearance.excluded` says why each other link was left out.
 from __future__ import annotations
 
 import math
+import re
 import warnings
 import xml.etree.ElementTree as ET
 from collections.abc import Sequence
@@ -365,19 +366,40 @@ def _link_gaps(
 
 def _levers(model: pin.Model, objs: Sequence[pin.GeometryObject]) -> Array:
     """Per joint velocity, a bound [m per unit] on how far a point of a kept geometry moves per unit of it,
-    whatever the configuration: the joint's distance to the geometry's bounding sphere along the chain (the
-    links' offsets, their lengths, added up) plus the sphere's radius, and at least 1 (a prismatic joint's)."""
-    lever = np.ones(model.nv)
+    whatever the configuration: ``|l| + |w| r`` for the joint's motion column ``(l, w)`` (its local frame) and
+    ``r`` the joint's distance to the geometry's bounding sphere along the chain (the links' offsets, their
+    lengths, added up) plus the sphere's radius. A revolute joint's lever is then ``r``, a prismatic one's 1.
+    A joint whose columns change with the configuration counts ``1 + r`` per column: a bound while their
+    linear and angular parts are at most unit, as in the joints a URDF gives."""
+    lever = np.zeros(model.nv)
+    q0 = pin.neutral(model)
     for g in objs:
         reach = float(np.linalg.norm(g.placement.act(np.asarray(g.geometry.aabb_center)))) + g.geometry.aabb_radius
         joint = int(g.parentJoint)
         while joint > 0:
             j = model.joints[joint]
             span = slice(j.idx_v, j.idx_v + j.nv)
-            lever[span] = np.maximum(lever[span], reach)
+            lever[span] = np.maximum(lever[span], _joint_levers(j, q0[j.idx_q : j.idx_q + j.nq], reach))
             reach += float(np.linalg.norm(model.jointPlacements[joint].translation))
             joint = int(model.parents[joint])
     return lever
+
+
+#: Joints whose motion columns in their local frame do not depend on the configuration.
+_FIXED_COLUMNS = re.compile(
+    r"JointModel(R|RUB|P)[XYZ]$|JointModel(Revolute|RevoluteUnbounded|Prismatic)Unaligned$|"
+    r"JointModel(Helical[XYZ]|HelicalUnaligned|Spherical|FreeFlyer|Translation)$"
+)
+
+
+def _joint_levers(joint: pin.JointModel, q: Array, reach: float) -> Array:
+    """How far a point at most ``reach`` [m] from ``joint``'s origin moves per unit of each of its velocities."""
+    if not _FIXED_COLUMNS.match(joint.shortname()):
+        return np.full(joint.nv, 1.0 + reach)
+    data = joint.createData()
+    joint.calc(data, q)
+    S = np.asarray(data.S).reshape(6, joint.nv)
+    return np.linalg.norm(S[:3], axis=0) + np.linalg.norm(S[3:], axis=0) * reach
 
 
 def robot_body(robot: Robot | None, scenario: Scenario) -> RobotClearance | None:
