@@ -19,6 +19,7 @@ import numpy as np
 import pinocchio as pin
 
 from .._array import Array
+from .._jit import Triple, kernel
 
 
 class Witness(NamedTuple):
@@ -105,10 +106,16 @@ class PairDistance:
     def first_side(self, d: float, Ma: coal.Transform3s, Mb: coal.Transform3s) -> tuple[float, Array, Array]:
         """``(distance, point_a, normal)`` of the last :meth:`distance` call: the part of :meth:`witness`
         a rate needs, read at two thirds of its cost."""
+        d, point_a, toward_b = self.raw_side(d, Ma, Mb)
+        return d, point_a, np.array(toward_a(*toward_b.tolist()))
+
+    def raw_side(self, d: float, Ma: coal.Transform3s, Mb: coal.Transform3s) -> tuple[float, Array, Array]:
+        """:meth:`first_side` with coal's own normal (from shape a toward b, not unit): :func:`toward_a`
+        makes it the witness's normal, in a caller's compiled loop over many pairs."""
         if not -MAX_DEPTH <= d:
             w = read(d, self._res, Ma, Mb)
-            return w.distance, w.point_a, w.normal
-        return d, self._res.getNearestPoint1(), _normal(self._res)
+            return w.distance, w.point_a, -w.normal
+        return d, self._res.getNearestPoint1(), self._res.normal
 
 
 def read(d: float, res: coal.DistanceResult, Ma: coal.Transform3s, Mb: coal.Transform3s) -> Witness:
@@ -122,8 +129,14 @@ def read(d: float, res: coal.DistanceResult, Ma: coal.Transform3s, Mb: coal.Tran
 
 
 def _normal(res: coal.DistanceResult) -> Array:
-    """The unit normal from shape b toward shape a: coal's (it points from a to b, apart or in penetration;
-    apart, it is the closest points' difference normalised to 1e-15)."""
-    x, y, z = res.normal.tolist()
+    """The unit normal from shape b toward shape a of coal's result (:func:`toward_a`)."""
+    return np.array(toward_a(*res.normal.tolist()))
+
+
+@kernel
+def toward_a(x: float, y: float, z: float) -> Triple:
+    """The unit normal from shape b toward shape a, from coal's normal ``(x, y, z)`` (it points from a to b,
+    apart or in penetration; apart, it is the closest points' difference normalised to 1e-15); ``(0, 0, 1)``
+    for a zero one."""
     size = math.sqrt(x * x + y * y + z * z)
-    return np.array((-x / size, -y / size, -z / size)) if size > 0.0 else np.array([0.0, 0.0, 1.0])
+    return (-x / size, -y / size, -z / size) if size > 0.0 else (0.0, 0.0, 1.0)

@@ -21,7 +21,7 @@ import pinocchio as pin
 from .._array import Array
 from .._jit import dot3, kernel
 from ..geometry.tool_body import ToolBody
-from .distance import PairDistance, transform
+from .distance import PairDistance, toward_a, transform
 from .shapes import Obstacle
 
 
@@ -100,37 +100,40 @@ class ToolClearance:
         # what candidates() writes, made once: the obstacles in R_e, the pairs and their lower bounds
         self._eRo, self._eto = np.empty((len(self.obstacles), 3, 3)), np.empty((len(self.obstacles), 3))
         self._pairs, self._lower = np.empty((count[0] * count[1], 2), dtype=np.int64), np.empty(count[0] * count[1])
+        self._H = np.eye(4)  # the pose of R_e candidates() last read
 
     def near(self, oMe: pin.SE3, reach: float = math.inf) -> Near:
         """The pairs closer than ``reach`` [m] at the pose ``oMe`` (all with ``inf``)."""
         if not self.obstacles:
             return _NO_PAIR
         candidate, _ = self._candidates(oMe, reach)
-        d, points, normals, obstacle, segment = [], [], [], [], []
         measured = np.empty(len(candidate))
+        kept, d, points, towards = [], [], [], []
+        queries, capsules, obstacles = self._queries, self._capsule_M, self._obstacle_M
         for m, (i, j) in enumerate(candidate.tolist()):
-            query, Mc, Mo = self._queries[i][j], self._capsule_M[i], self._obstacle_M[j]
-            measured[m] = dm = query.distance(Mc, Mo)
+            query = queries[i][j]
+            measured[m] = dm = query.distance(capsules[i], obstacles[j])
             if dm < reach:
-                dm, point, normal = query.first_side(dm, Mc, Mo)
+                dm, point, toward_b = query.raw_side(dm, capsules[i], obstacles[j])
+                kept.append(m)
                 d.append(dm)
                 points.append(point)
-                normals.append(normal)
-                obstacle.append(j)
-                segment.append(i)
-        remember(self._last_d, self._last_R, self._last_t, candidate, measured, oMe.rotation, oMe.translation)
-        if not d:
+                towards.append(toward_b)
+        remember(self._last_d, self._last_R, self._last_t, candidate, measured, self._H)
+        if not kept:
             return _NO_PAIR
-        return Near(np.array(d), np.array(points), np.array(normals), np.array(obstacle), np.array(segment))
+        normals, which = np.array(towards), np.empty((len(kept), 2), np.int64)
+        _gathered(candidate, np.array(kept), normals, which)
+        return Near(np.array(d), np.array(points), normals, which[:, 1], which[:, 0])
 
     def _candidates(self, oMe: pin.SE3, reach: float) -> tuple[np.ndarray, Array]:
         """The (capsule, obstacle) pairs whose distance may be below ``reach`` and those lower bounds [m],
         with each obstacle placed in R_e for coal (views of buffers the next call overwrites)."""
         eRo, eto = self._eRo, self._eto
+        self._H = H = oMe.homogeneous
         m = candidates(
-            oMe.rotation, oMe.translation, self._obstacle_R, self._obstacle_t, self._centre, self._radius,
-            self._a, self._ab, self._ab2, self._r, self._extent, self._last_d, self._last_R, self._last_t, reach,
-            eRo, eto, self._pairs, self._lower,
+            H, self._obstacle_R, self._obstacle_t, self._centre, self._radius, self._a, self._ab, self._ab2,
+            self._r, self._extent, self._last_d, self._last_R, self._last_t, reach, eRo, eto, self._pairs, self._lower,
         )  # fmt: skip
         candidate = self._pairs[:m]
         for j in set(candidate[:, 1].tolist()):
@@ -162,9 +165,7 @@ class ToolClearance:
             if d < best or at < 0:
                 best, at = d, m
         done = ~np.isnan(measured)
-        remember(
-            self._last_d, self._last_R, self._last_t, candidate[done], measured[done], oMe.rotation, oMe.translation
-        )
+        remember(self._last_d, self._last_R, self._last_t, candidate[done], measured[done], self._H)
         i, j = candidate[at].tolist()  # its query still holds the result of that distance
         d, point, normal = self._queries[i][j].first_side(best, self._capsule_M[i], self._obstacle_M[j])
         return Pair(d, point, normal, j, i)
@@ -175,8 +176,7 @@ _NO_PAIR = Near(np.zeros(0), np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0, int
 
 @kernel
 def candidates(
-    R: Array,
-    t: Array,
+    H: Array,
     obstacle_R: Array,
     obstacle_t: Array,
     centre: Array,
@@ -196,8 +196,8 @@ def candidates(
     lower: Array,
 ) -> int:
     """Writes the obstacles' poses in R_e (``R^T R_k`` to ``eRo``, ``R^T (t_k - t)`` to ``eto``, for the end
-    effector at ``(R, t)``), the (capsule, obstacle) pairs that may be closer than ``reach`` [m] (to
-    ``near[:m]``) and those lower bounds of their distances (to ``lower[:m]``); returns ``m``.
+    effector at ``H = (R, t)``, 4 x 4 homogeneous), the (capsule, obstacle) pairs that may be closer than ``reach``
+    [m] (to ``near[:m]``) and those lower bounds of their distances (to ``lower[:m]``); returns ``m``.
 
     Two lower bounds, the larger counts: the distance from a capsule's axis (``a + u ab``, ``u`` in [0, 1]) to
     an obstacle's bounding-sphere centre less both radii; and the pair's last coal distance ``last_d`` less how
@@ -208,30 +208,30 @@ def candidates(
     for j in range(k):
         for p in range(3):
             eto[j, p] = (
-                (obstacle_t[j, 0] - t[0]) * R[0, p]
-                + (obstacle_t[j, 1] - t[1]) * R[1, p]
-                + (obstacle_t[j, 2] - t[2]) * R[2, p]
+                (obstacle_t[j, 0] - H[0, 3]) * H[0, p]
+                + (obstacle_t[j, 1] - H[1, 3]) * H[1, p]
+                + (obstacle_t[j, 2] - H[2, 3]) * H[2, p]
             )
             for q in range(3):
                 eRo[j, p, q] = (
-                    R[0, p] * obstacle_R[j, 0, q] + R[1, p] * obstacle_R[j, 1, q] + R[2, p] * obstacle_R[j, 2, q]
+                    H[0, p] * obstacle_R[j, 0, q] + H[1, p] * obstacle_R[j, 1, q] + H[2, p] * obstacle_R[j, 2, q]
                 )
-        c = np.empty(3)  # the sphere's centre in R_e
-        for p in range(3):
-            c[p] = eto[j, p] + dot3(eRo[j, p], centre[j])
+        # the sphere's centre in R_e
+        c0 = eto[j, 0] + dot3(eRo[j, 0], centre[j])
+        c1 = eto[j, 1] + dot3(eRo[j, 1], centre[j])
+        c2 = eto[j, 2] + dot3(eRo[j, 2], centre[j])
         for i in range(n):
-            w = c - a[i]
-            u = min(max((w[0] * ab[i, 0] + w[1] * ab[i, 1] + w[2] * ab[i, 2]) / ab2[i], 0.0), 1.0)
-            g = w - u * ab[i]
-            bound = math.sqrt(g[0] * g[0] + g[1] * g[1] + g[2] * g[2]) - r[i] - radius[j]
+            w0, w1, w2 = c0 - a[i, 0], c1 - a[i, 1], c2 - a[i, 2]
+            u = min(max((w0 * ab[i, 0] + w1 * ab[i, 1] + w2 * ab[i, 2]) / ab2[i], 0.0), 1.0)
+            g0, g1, g2 = w0 - u * ab[i, 0], w1 - u * ab[i, 1], w2 - u * ab[i, 2]
+            bound = math.sqrt(g0 * g0 + g1 * g1 + g2 * g2) - r[i] - radius[j]
             if last_d[i, j] > bound:
-                dt = math.sqrt(
-                    (t[0] - last_t[i, j, 0]) ** 2 + (t[1] - last_t[i, j, 1]) ** 2 + (t[2] - last_t[i, j, 2]) ** 2
-                )
+                t0, t1, t2 = H[0, 3] - last_t[i, j, 0], H[1, 3] - last_t[i, j, 1], H[2, 3] - last_t[i, j, 2]
+                dt = math.sqrt(t0 * t0 + t1 * t1 + t2 * t2)
                 dR = 0.0
                 for p in range(3):
                     for q in range(3):
-                        dR += (R[p, q] - last_R[i, j, p, q]) ** 2
+                        dR += (H[p, q] - last_R[i, j, p, q]) ** 2
                 bound = max(bound, last_d[i, j] - dt - math.sqrt(dR) * extent[i])
             if bound < reach:
                 near[m, 0], near[m, 1] = i, j
@@ -241,14 +241,25 @@ def candidates(
 
 
 @kernel
-def remember(last_d: Array, last_R: Array, last_t: Array, pairs: np.ndarray, d: Array, R: Array, t: Array) -> None:
-    """Each pair's coal distance ``d`` [m] with the pose ``(R, t)`` of R_e it was measured at, for the lower
-    bounds of :func:`candidates`."""
+def remember(last_d: Array, last_R: Array, last_t: Array, pairs: np.ndarray, d: Array, H: Array) -> None:
+    """Each pair's coal distance ``d`` [m] with the pose ``H`` (4 x 4 homogeneous) of R_e it was measured at,
+    for the lower bounds of :func:`candidates`."""
     for m in range(pairs.shape[0]):
         i, j = pairs[m, 0], pairs[m, 1]
         last_d[i, j] = d[m]
-        last_R[i, j] = R
-        last_t[i, j] = t
+        for p in range(3):
+            last_t[i, j, p] = H[p, 3]
+            for q in range(3):
+                last_R[i, j, p, q] = H[p, q]
+
+
+@kernel
+def _gathered(candidate: np.ndarray, kept: np.ndarray, normals: Array, which: np.ndarray) -> None:
+    """The kept pairs' (capsule, obstacle) indices (``candidate[kept]``) to ``which``, and their normals from
+    coal's (shape b toward shape a, not unit) to unit ones from b toward a, in place (:func:`toward_a`)."""
+    for m in range(kept.shape[0]):
+        which[m, 0], which[m, 1] = candidate[kept[m], 0], candidate[kept[m], 1]
+        normals[m, 0], normals[m, 1], normals[m, 2] = toward_a(normals[m, 0], normals[m, 1], normals[m, 2])
 
 
 @kernel

@@ -9,11 +9,13 @@ import numpy as np
 import pinocchio as pin
 
 from .._array import Array
+from .._jit import kernel
 from .._validate import positive
 from ..errors import InvalidArgumentError
 from ..geometry.tool_body import ToolBody
-from ..kinematics import Kinematics, chained
+from ..kinematics import NO_ROBOT, Kinematics, chained_into
 from ..obstacles import Obstacle, ToolClearance
+from ..obstacles.tool_clearance import twist_rows
 from .task import Bounds, Space, Task, TaskRecord
 
 if TYPE_CHECKING:
@@ -86,16 +88,18 @@ class ClearanceTask(Task):
 
     def lower_bound(self, d: Array) -> Array:
         """The damper's least rate [m/s] for distances ``d`` [m]."""
-        return -self._gain * (d - self.d_safety - MARGIN)
+        lower = np.empty(len(d))
+        _damper_bounds(np.asarray(d, dtype=float), self._gain, self.d_safety, lower, np.empty(len(d)))
+        return lower
 
     def distances(self, k: Kinematics) -> tuple[Array, Array, Callable[[int], str]]:
         """Distances (m,) [m] closer than ``d_influence``, their rates per unit command (m, n) (over the
         twist without a robot, else over the joint velocities) and what pair ``i`` is, as text."""
         near = self.clearance.near(k.oMe, self.d_influence)
-        d, rows = near.distance, near.rows()
+        d, rows = near.distance, np.empty((len(near.distance), k.n))
+        _rows_into(near.points, near.normals, NO_ROBOT if k.J_e is None else k.J_e, rows)
         extra: list[tuple[float, Array, int, str]] = []
         if k.J_e is not None:
-            rows = chained(rows, k.J_e)
             if self.robot is not None and k.q is not None:
                 extra = self.robot.pairs(k.q, self.d_influence)
                 if extra:
@@ -115,15 +119,40 @@ class ClearanceTask(Task):
         d, G, describe = self.distances(k)
         space: Space = "twist" if k.J_e is None else "joint"
         note = ""
-        if len(d):
-            i = int(np.argmin(d))
-            if d[i] < self.d_safety + 0.1 * (self.d_influence - self.d_safety):
-                note = f"close to an obstacle ({1e3 * d[i]:.3f} mm, {describe(i)}; safety {1e3 * self.d_safety:g} mm)"
-        bounds = Bounds(G, self.lower_bound(d), np.full(len(d), np.inf))
-        return TaskRecord(self.name, d, np.zeros((0, G.shape[1])), np.zeros(0), bounds=bounds, space=space, note=note)
+        lower, upper = np.empty(len(d)), np.empty(len(d))
+        i = _damper_bounds(d, self._gain, self.d_safety, lower, upper)
+        if i >= 0 and d[i] < self.d_safety + 0.1 * (self.d_influence - self.d_safety):
+            note = f"close to an obstacle ({1e3 * d[i]:.3f} mm, {describe(i)}; safety {1e3 * self.d_safety:g} mm)"
+        return TaskRecord(self.name, d, G[:0], _NOTHING, bounds=Bounds(G, lower, upper), space=space, note=note)
 
     def equality_form(self) -> ClearanceRepulsionTask:
         """The weighted repulsion the projection backend solves instead (no hard guarantee)."""
         from .clearance_repulsion import ClearanceRepulsionTask
 
         return ClearanceRepulsionTask(self)
+
+
+_NOTHING = np.zeros(0)
+
+
+@kernel
+def _rows_into(points: Array, normals: Array, J_e: Array, rows: Array) -> None:
+    """The distances' rates (:func:`~qpucm.obstacles.tool_clearance.twist_rows`) to ``rows``: per unit twist
+    (m, 6) without a robot (``J_e`` :data:`~qpucm.kinematics.NO_ROBOT`), else chained with ``J_e`` (m, nv)."""
+    if J_e.shape[0] == 6:
+        chained_into(twist_rows(points, normals), J_e, rows)
+    else:
+        rows[:] = twist_rows(points, normals)
+
+
+@kernel
+def _damper_bounds(d: Array, gain: float, d_safety: float, lower: Array, upper: Array) -> int:
+    """The damper's bounds for the distances ``d`` [m]: ``lower = -gain (d - d_safety - MARGIN)`` [m/s] and
+    ``upper`` infinite; returns the index of the least distance (-1 if none)."""
+    best = -1
+    for i in range(d.shape[0]):
+        lower[i] = -gain * (d[i] - d_safety - MARGIN)
+        upper[i] = np.inf
+        if best < 0 or d[i] < d[best]:
+            best = i
+    return best
