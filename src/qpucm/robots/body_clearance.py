@@ -245,6 +245,7 @@ class RobotClearance:
         self._obstacle_lo = np.array([b[0] for b in boxes]).reshape(-1, 3)
         self._obstacle_hi = np.array([b[1] for b in boxes]).reshape(-1, 3)
         self._lever = _levers(self.model, objs)
+        self._vector_space = self.model.nq == self.model.nv  # no joint is SO(2), SO(3), SE(2) or SE(3)
         self._queries = [[PairDistance(shape, ob.geometry) for ob in self.obstacles] for shape in self._shapes]
         self._last_q: Array | None = None  # where the last full check ran ...
         self._last_gap = -math.inf  # ... and the least distance of a pair it found (coal's, or a lower bound)
@@ -295,7 +296,10 @@ class RobotClearance:
         model, data = self.model, self._data
         if self._last_q is not None and math.isfinite(reach):
             # no point of a kept geometry has moved farther than this since the last check [m]
-            moved = float(self._lever.dot(np.abs(pin.difference(model, self._last_q, q))))  # (.dot: half of @)
+            if self._vector_space:  # (the difference is q - last_q: no Lie group call)
+                moved = _moved(self._lever, np.asarray(q, dtype=float), self._last_q)
+            else:
+                moved = float(self._lever.dot(np.abs(pin.difference(model, self._last_q, q))))
             if moved < self._last_gap - reach:
                 return []
         pin.forwardKinematics(model, data, q)
@@ -362,6 +366,16 @@ def _link_gaps(
             else:
                 least = min(least, gap)
     return near[:m], least
+
+
+@kernel
+def _moved(lever: Array, q: Array, last_q: Array) -> float:
+    """``lever . |q - last_q|`` [m]: how far a kept geometry's point may have moved (a configuration space
+    that is a vector space, ``nq == nv``)."""
+    total = 0.0
+    for i in range(q.shape[0]):
+        total += lever[i] * abs(q[i] - last_q[i])
+    return total
 
 
 def _levers(model: pin.Model, objs: Sequence[pin.GeometryObject]) -> Array:
