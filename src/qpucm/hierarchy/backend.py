@@ -19,11 +19,18 @@ from .._array import Array
 from .._validate import choice
 from ..errors import InvalidArgumentError
 from ..tasks.task import Bounds, TaskRecord
+from .binding import binding_point
 from .hierarchical_qp import HierarchicalQP
 from .hqp import SCALE_SPREAD, SOLVERS, HardConstraints, Level, no_ends, no_rows
 from .linalg import Damping
 from .projection import MIN_WEIGHT, LevelReport, ProjectionHierarchy, Projector
-from .qp_daqp import DaqpProblem, DirectSolve, closed_form_point, direct_problem, minimum_norm_point
+from .qp_daqp import (
+    DaqpProblem,
+    DirectSolve,
+    closed_form_point,
+    direct_problem,
+    minimum_norm_point,
+)
 
 BackendName = Literal["projection", "hqp"]
 BACKENDS: tuple[BackendName, ...] = ("projection", "hqp")
@@ -124,6 +131,10 @@ class HQPBackend:
             holds, adaptive = closed_form_point(
                 tuple(Js), tuple(ts), tuple(fixed), Gl, lo, up, bounds, self._damping, info, closed
             )
+            if not holds and inequalities:  # rows that bind, held as equality rows (an active set)
+                holds, adaptive = binding_point(
+                    tuple(Js), tuple(ts), tuple(fixed), Gl, lo, up, ends, bounds, self._damping, info, closed
+                )
             if holds:
                 return BackendSolution(closed, _damped(records, info) if adaptive else ())
         A, bu, bl, breaks, S, C, dampings, whole, adaptive = direct_problem(
