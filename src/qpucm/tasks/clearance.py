@@ -118,6 +118,8 @@ class ClearanceTask(Task):
     def evaluate(self, k: Kinematics) -> TaskRecord:
         d, G, describe = self.distances(k)
         space: Space = "twist" if k.J_e is None else "joint"
+        if not len(d):  # no pair within reach: no rows (the backends then skip the level)
+            return TaskRecord(self.name, d, G, _NOTHING, space=space)
         note = ""
         lower, upper = np.empty(len(d)), np.empty(len(d))
         i = _damper_bounds(d, self._gain, self.d_safety, lower, upper)
