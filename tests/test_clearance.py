@@ -129,9 +129,11 @@ def test_only_pairs_within_the_influence_distance_get_rows() -> None:
         d_all = _distances(wide, oMe)
         task = qpucm.ClearanceTask(wide.clearance.body, wide.obstacles, INCISION, d_influence=2e-3)
         rec = task.evaluate(qpucm.Kinematics(oMe))
-        assert rec.bounds is not None
         assert np.allclose(np.sort(rec.error), np.sort(d_all[d_all < 2e-3]))
-        assert rec.rows == 0 and rec.bounds.G.shape == (len(rec.error), 6)
+        if rec.bounds is None:  # no pair within reach: no rows at all
+            assert len(rec.error) == 0 and rec.jacobian.shape == (0, 6)
+        else:
+            assert rec.rows == 0 and rec.bounds.G.shape == (len(rec.error), 6)
 
 
 def test_finite_differences_catch_a_wrong_row() -> None:
