@@ -10,7 +10,7 @@ from .._validate import positive
 from ..geometry.tool import Tool
 from ..kinematics import Kinematics
 from .incision_point import as_incision_frame
-from .task import Task, TaskRecord
+from .task import Space, Task, TaskRecord
 from .tip import TipKinematics
 
 
@@ -45,4 +45,5 @@ class ApproachTask(Task):
 
     def evaluate(self, k: Kinematics) -> TaskRecord:
         e, J = self._tip.rows(k.oMe, k.J_e)
-        return TaskRecord(self.name, e, J, -self.gamma * e, space="twist" if k.J_e is None else "joint")
+        space: Space = "twist" if k.J_e is None else "joint"
+        return TaskRecord(self.name, e, J, -self.gamma * e, 0.0, 1.0, None, "ok", space)  # (positional: faster)

@@ -125,7 +125,7 @@ class ClearanceTask(Task):
         i = _damper_bounds(d, self._gain, self.d_safety, lower, upper)
         if i >= 0 and d[i] < self.d_safety + 0.1 * (self.d_influence - self.d_safety):
             note = f"close to an obstacle ({1e3 * d[i]:.3f} mm, {describe(i)}; safety {1e3 * self.d_safety:g} mm)"
-        return TaskRecord(self.name, d, G[:0], _NOTHING, bounds=Bounds(G, lower, upper), space=space, note=note)
+        return TaskRecord(self.name, d, G[:0], _NOTHING, 0.0, 1.0, Bounds(G, lower, upper), "ok", space, note)
 
     def equality_form(self) -> ClearanceRepulsionTask:
         """The weighted repulsion the projection backend solves instead (no hard guarantee)."""

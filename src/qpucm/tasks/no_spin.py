@@ -25,4 +25,4 @@ class NoSpinTask(Task):
         if k.J_e is None:
             return self._record
         # the rows [0 I] chained with J_e are J_e's angular rows (a view: a step's J_e is its own array)
-        return TaskRecord(self.name, self._record.error, k.J_e[3:6], self._record.target, space="joint")
+        return TaskRecord(self.name, self._record.error, k.J_e[3:6], self._record.target, 0.0, 1.0, None, "ok", "joint")

@@ -142,4 +142,5 @@ class PathFollowingTask(Task):
             self.v_tis, self.beta, NO_ROBOT if k.J_e is None else k.J_e, d_pf, v_t, J,
         )  # fmt: skip
         space: Space = "twist" if k.J_e is None else "joint"
-        return TaskRecord(self.name, d_pf, J, v_t, status="end of path" if at_end else "ok", space=space)
+        status = "end of path" if at_end else "ok"
+        return TaskRecord(self.name, d_pf, J, v_t, 0.0, 1.0, None, status, space)  # (positional: faster)

@@ -15,7 +15,7 @@ from ..kinematics import Kinematics
 from .incision_point import as_incision_frame
 from .incision_rows import _alignment_rows
 from .incision_state import IncisionState
-from .task import Task, TaskRecord
+from .task import Space, Task, TaskRecord
 
 _AXES = np.eye(3)
 
@@ -79,4 +79,5 @@ class RCMTask(Task):
 
     def evaluate(self, k: Kinematics) -> TaskRecord:
         J, e2, status = self.state.alignment(k)
-        return TaskRecord(self.name, e2, J, -self.lam * e2, status=status, space="twist" if k.J_e is None else "joint")
+        space: Space = "twist" if k.J_e is None else "joint"
+        return TaskRecord(self.name, e2, J, -self.lam * e2, 0.0, 1.0, None, status, space)  # (positional: faster)

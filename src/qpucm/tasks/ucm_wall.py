@@ -74,4 +74,4 @@ class UCMWallTask(Task):
         if self._no_rows.shape[1] != n:  # (a robot's first state: its nv)
             self._no_rows = np.zeros((0, n))
         rows = self._no_rows
-        return TaskRecord(self.name, np.array([d_norm]), rows, self._nothing, bounds=bounds, status=status, space=space)
+        return TaskRecord(self.name, np.array([d_norm]), rows, self._nothing, 0.0, 1.0, bounds, status, space)
