@@ -155,6 +155,32 @@ def test_a_check_skipped_for_a_small_motion_misses_no_pair(panda, kind):
     assert skipped > 0  # the walks start far from the obstacle: most checks are skipped
 
 
+@pytest.mark.parametrize("kind", ["box", "sphere"])
+def test_a_check_skipped_by_the_closest_geometry_s_pose_misses_no_pair(panda, kind, monkeypatch):
+    """Walks that start near the obstacle, where the joints' motion may close the least gap but only its own
+    geometry's could: the pose test skips the full check, and the pairs are those of a fresh check."""
+    shifts: list[float] = []
+    real = bc._shift
+    monkeypatch.setattr(bc, "_shift", lambda *a: shifts.append(real(*a)) or shifts[-1])
+    walker = RobotClearance(panda, world_obstacles(kind), INCISION)
+    rng = np.random.default_rng(5)
+    reach, checked, pose_skips = 30 * MM, 0, 0
+    while checked < 300:
+        q = rng.uniform(panda.q_min, panda.q_max)
+        walker.pairs(q, reach)
+        if walker._last_gap > 80 * MM:  # far: try another start
+            continue
+        for _ in range(30):
+            q = np.clip(q + rng.normal(size=panda.nv) * 0.002, panda.q_min, panda.q_max)
+            last, tested = walker._last_q, len(shifts)
+            got = walker.pairs(q, reach)
+            pose_skips += len(shifts) > tested and walker._last_q is last
+            fresh = RobotClearance(panda, world_obstacles(kind), INCISION).pairs(q, reach)
+            assert [(p[0], p[3]) for p in got] == [(p[0], p[3]) for p in fresh]
+            checked += 1
+    assert pose_skips > 0  # the pose test did skip full checks
+
+
 def test_levers_bound_how_far_the_kept_geometries_move(panda):
     """The skip test's levers: no point of a kept geometry's bounding sphere moves farther than
     ``lever . |difference(q0, q1)|``, and a revolute joint's lever is its reach, not a floor of 1 m."""

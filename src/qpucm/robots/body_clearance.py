@@ -248,7 +248,12 @@ class RobotClearance:
         self._vector_space = self.model.nq == self.model.nv  # no joint is SO(2), SO(3), SE(2) or SE(3)
         self._queries = [[PairDistance(shape, ob.geometry) for ob in self.obstacles] for shape in self._shapes]
         self._last_q: Array | None = None  # where the last full check ran ...
-        self._last_gap = -math.inf  # ... and the least distance of a pair it found (coal's, or a lower bound)
+        self._last_gap = -math.inf  # ... and the least distance of a pair it found (coal's, or a lower bound),
+        self._closest, self._closest_H = -1, np.eye(4)  # the geometry of that pair and its pose then,
+        self._others_gap = -math.inf  # the least distance of the other geometries' pairs
+        # each geometry's farthest point from its frame's origin [m]
+        self._extent = np.array([np.linalg.norm(g.geometry.aabb_center) + g.geometry.aabb_radius for g in objs])
+        self._gaps = np.empty(len(objs))
 
     def _default(self, link: str, objs: list[pin.GeometryObject], shaft: list[tuple[coal.Capsule, pin.SE3]]) -> bool:
         """Whether the default rule keeps ``link`` (recording why not in :attr:`excluded`)."""
@@ -290,10 +295,15 @@ class RobotClearance:
         whose distance at ``q`` (nq,) is below ``reach`` [m] (all with ``inf``); ``row @ q_dot`` is
         the distance's rate [m/s] (an empty array with ``rows=False``). One ``updateGeometryPlacements``,
         and ``computeJointJacobians`` if a pair is close; coal only for the pairs whose bounding spheres
-        (the geometry's, and the obstacle's sphere and world-aligned box) come closer than ``reach``."""
+        (the geometry's, and the obstacle's sphere and world-aligned box) come closer than ``reach``.
+
+        No kinematics at all while the joints have not moved enough (by :func:`_levers`) to close the least gap
+        the last full check found to within ``reach``; and no full check while only that gap's geometry could
+        have, and its pose shows it has not."""
         if not self._shapes or not self.obstacles:
             return []
         model, data = self.model, self._data
+        moved = math.inf
         if self._last_q is not None and math.isfinite(reach):
             # no point of a kept geometry has moved farther than this since the last check [m]
             if self._vector_space:  # (the difference is q - last_q: no Lie group call)
@@ -305,10 +315,16 @@ class RobotClearance:
         pin.forwardKinematics(model, data, q)
         pin.updateGeometryPlacements(model, data, self._geom, self._geom_data)
         oMg = self._geom_data.oMg
+        if moved < self._others_gap - reach:  # (moved is inf without a last check)
+            # only the closest geometry may have come within reach: how far it moved, from its pose
+            shift = _shift(oMg[self._closest].homogeneous, self._closest_H, self._extent[self._closest])
+            if shift < self._last_gap - reach:
+                return []
         centres = np.array([oMg[i].act(c) for i, c in enumerate(self._centre)])
-        near, least = _link_gaps(
-            centres, self._radius, self._obstacle_c, self._obstacle_r, self._obstacle_lo, self._obstacle_hi, reach
-        )  # the least distance: coal's where it was asked below, else the lower bound (the skip test reads it)
+        gaps = self._gaps  # each geometry's least distance: coal's where it was asked below, else the lower bound
+        near = _link_gaps(
+            centres, self._radius, self._obstacle_c, self._obstacle_r, self._obstacle_lo, self._obstacle_hi, reach, gaps
+        )
         out: list[tuple[float, Array, int, str]] = []
         jacobians: dict[int, Array] = {}
         placed: dict[int, coal.Transform3s] = {}
@@ -318,7 +334,7 @@ class RobotClearance:
                 Mg = placed[i] = transform(oMg[i])
             query = self._queries[i][j]
             d = query.distance(Mg, self._obstacle_M[j])
-            least = min(least, d)
+            gaps[i] = min(gaps[i], d)
             if d >= reach:
                 continue
             if not rows:
@@ -335,7 +351,10 @@ class RobotClearance:
             rxn = np.array([r[1] * n[2] - r[2] * n[1], r[2] * n[0] - r[0] * n[2], r[0] * n[1] - r[1] * n[0]])
             row = n @ J[:3] + rxn @ J[3:]  # n . (omega x r) = omega . (r x n)
             out.append((w.distance, row, j, self._link[i]))
-        self._last_q, self._last_gap = np.array(q, dtype=float), least
+        self._last_q = np.array(q, dtype=float)
+        self._closest = closest = int(np.argmin(gaps))
+        self._last_gap, self._others_gap = float(gaps[closest]), _least_but(gaps, closest)
+        self._closest_H = oMg[closest].homogeneous
         return out
 
 
@@ -344,16 +363,24 @@ _NO_ROW = np.zeros(0)
 
 @kernel
 def _link_gaps(
-    centres: Array, radius: Array, obstacle_c: Array, obstacle_r: Array, lo: Array, hi: Array, reach: float
-) -> tuple[np.ndarray, float]:
-    """The (geometry, obstacle) pairs whose distance may be below ``reach`` [m], and the least lower bound
-    of the others (inf if none): the larger of the distances from a geometry's bounding-sphere centre
-    (world) to the obstacle's bounding sphere and to its world-aligned box, less the geometry's radius."""
+    centres: Array,
+    radius: Array,
+    obstacle_c: Array,
+    obstacle_r: Array,
+    lo: Array,
+    hi: Array,
+    reach: float,
+    gaps: Array,
+) -> np.ndarray:
+    """The (geometry, obstacle) pairs whose distance may be below ``reach`` [m]; to ``gaps``, each geometry's least
+    lower bound of the others' distances (inf if none): the larger of the distances from a geometry's
+    bounding-sphere centre (world) to the obstacle's bounding sphere and to its world-aligned box, less the
+    geometry's radius."""
     g, k = centres.shape[0], obstacle_c.shape[0]
     near = np.empty((g * k, 2), dtype=np.int64)
-    least = np.inf
     m = 0
     for i in range(g):
+        gaps[i] = np.inf
         for j in range(k):
             sphere = box = 0.0
             for p in range(3):
@@ -364,8 +391,30 @@ def _link_gaps(
                 near[m, 0], near[m, 1] = i, j
                 m += 1
             else:
-                least = min(least, gap)
-    return near[:m], least
+                gaps[i] = min(gaps[i], gap)
+    return near[:m]
+
+
+@kernel
+def _least_but(gaps: Array, skip: int) -> float:
+    """The least of ``gaps`` but ``gaps[skip]`` (inf if none)."""
+    least = np.inf
+    for i in range(gaps.shape[0]):
+        if i != skip:
+            least = min(least, gaps[i])
+    return least
+
+
+@kernel
+def _shift(H: Array, H0: Array, extent: float) -> float:
+    """How far [m] a point at most ``extent`` from a frame's origin has moved, the frame going from ``H0`` to
+    ``H`` (4 x 4 homogeneous): at most ``||t - t0|| + ||R - R0||_F extent``."""
+    dt = dR = 0.0
+    for p in range(3):
+        dt += (H[p, 3] - H0[p, 3]) ** 2
+        for q in range(3):
+            dR += (H[p, q] - H0[p, q]) ** 2
+    return math.sqrt(dt) + math.sqrt(dR) * extent
 
 
 @kernel
