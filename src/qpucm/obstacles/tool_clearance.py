@@ -85,6 +85,11 @@ class ToolClearance:
         self._capsule_M = [transform(M) for M in body.placements]
         self._obstacle_M = [coal.Transform3s() for _ in self.obstacles]
         self._queries = [[PairDistance(g, ob.geometry) for ob in self.obstacles] for g in body.geometries]
+        # what near() calls per pair, looked up once: (distance, raw_side, capsule's pose, obstacle's pose)
+        self._calls = [
+            [(q.distance, q.raw_side, self._capsule_M[i], self._obstacle_M[j]) for j, q in enumerate(row)]
+            for i, row in enumerate(self._queries)
+        ]
         segs = body.segments
         self._a = np.array([s.a for s in segs])
         self._ab = np.array([s.b - s.a for s in segs])
@@ -109,12 +114,12 @@ class ToolClearance:
         candidate, _ = self._candidates(oMe, reach)
         measured = np.empty(len(candidate))
         kept, d, points, towards = [], [], [], []
-        queries, capsules, obstacles = self._queries, self._capsule_M, self._obstacle_M
+        calls = self._calls
         for m, (i, j) in enumerate(candidate.tolist()):
-            query = queries[i][j]
-            measured[m] = dm = query.distance(capsules[i], obstacles[j])
+            distance, raw_side, Mc, Mo = calls[i][j]
+            measured[m] = dm = distance(Mc, Mo)
             if dm < reach:
-                dm, point, toward_b = query.raw_side(dm, capsules[i], obstacles[j])
+                dm, point, toward_b = raw_side(dm, Mc, Mo)
                 kept.append(m)
                 d.append(dm)
                 points.append(point)
