@@ -114,7 +114,7 @@ def _behind_obstacles() -> qpucm.Scenario:
 @pytest.mark.parametrize("robot", [None, "panda"])
 def test_a_binding_clearance_does_not_spin_the_tool(robot: str | None) -> None:
     """Before: where the clearance bound the path following (its tip motion nearly along the obstacle's
-    normal), the QP met the last micrometre per second of path error by turning the tool at its angular
+    normal), the QP met the last few micrometres per second of path error by turning the tool at its angular
     bound (1 rad/s, on 24 steps; 18 of them 'degraded' when DAQP failed a level). Now the held rows make
     that level near-singular, and it is damped: no step turns faster than 0.5 rad/s (0.24-0.29 when written),
     none degrades, and
