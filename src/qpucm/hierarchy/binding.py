@@ -12,7 +12,7 @@ so do the levels below it. Anything else is left to the QP path.
 The levels' dampings are then the hierarchy's with the held rows in it: a level that they leave near a
 singularity (the tip's motion nearly along an obstacle's normal) is damped, as the projection backend
 would damp it. Without them the QP met the last few micrometres per second of path error it could by spinning
-the tool at the angular bound (docs/design.md, "Clearance").
+the tool at the angular bound (docs/design.md, "The closed form where inequality rows bind").
 """
 
 from __future__ import annotations
