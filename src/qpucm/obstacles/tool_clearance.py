@@ -61,10 +61,6 @@ class Near(NamedTuple):
     obstacle: np.ndarray
     segment: np.ndarray
 
-    def rows(self) -> Array:
-        """The distances' rates per unit twist in R_e (m, 6) (see :func:`twist_rows`)."""
-        return twist_rows(self.points, self.normals)
-
 
 class ToolClearance:
     """The tool body's distances to ``obstacles`` (placed in the incision frame ``incision``, in the world).
