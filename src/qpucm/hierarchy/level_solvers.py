@@ -107,7 +107,9 @@ class Proxqp:
         }
         entry = self._qps.get(key)
         if entry is not None and entry[0] == (n, n_eq, n_in):
-            entry[1].update(**data, update_preconditioner=True)
+            # the equilibration is kept from init: recomputing it costs 40 us of a 45 us update on the
+            # Panda's levels, and the residuals are checked unscaled; a failed solve re-inits (forget)
+            entry[1].update(**data, update_preconditioner=False)
             return entry[1]
         solver = self._proxqp.dense.QP(n, n_eq, n_in, True)
         solver.settings.eps_abs = EPS_ABS
