@@ -233,12 +233,14 @@ def _level_numbers(
         for r in range(E.shape[0]):
             for j in range(n):
                 d[r] += E[r, j] * y[j]
+        rest = np.zeros(n)  # a row's part outside rowspace(E), written out: no temporary per product
         for i in range(n):  # box row e_i
             lo[i], up[i] = min(lo[i], y[i]), max(up[i], y[i])
-            rest = np.zeros(n)
+            rest[:] = 0.0
             rest[i] = 1.0
             for r in range(E.shape[0]):
-                rest -= E[r, i] * E[r]
+                for j in range(n):
+                    rest[j] -= E[r, i] * E[r, j]
             if np.sqrt(np.dot(rest, rest)) <= RANK_TOL:
                 lo[i], up[i] = -np.inf, np.inf
         for r in range(G.shape[0]):
@@ -246,9 +248,11 @@ def _level_numbers(
             for j in range(n):
                 gy += G[r, j] * y[j]
             glo[r], gup[r] = min(glo[r], gy), max(gup[r], gy)
-            rest = G[r].copy()
+            rest[:] = G[r]
             for q in range(E.shape[0]):
-                rest -= np.dot(G[r], E[q]) * E[q]
+                along = np.dot(G[r], E[q])
+                for j in range(n):
+                    rest[j] -= along * E[q, j]
             if np.sqrt(np.dot(rest, rest)) <= RANK_TOL * np.sqrt(np.dot(G[r], G[r])):
                 glo[r], gup[r] = -np.inf, np.inf
     if k == 0:
@@ -324,11 +328,13 @@ class Cascade:
         if level.ratio > 0.0 or out.multipliers is None:
             return np.zeros((0, n))
         k = G_level.shape[0]
-        multipliers = np.delete(out.multipliers, np.s_[n : n + k])  # the slacks' (unbounded) box
-        active = np.flatnonzero(multipliers > ACTIVE_TOL)
-        if active.size == 0:
+        # the box's multipliers, the slacks' box (unbounded: skipped), then the rows'
+        on_box = np.flatnonzero(out.multipliers[:n] > ACTIVE_TOL)
+        on_rows = np.flatnonzero(out.multipliers[n + k :] > ACTIVE_TOL)
+        if on_box.size == 0 and on_rows.size == 0:
             return np.zeros((0, n))
-        return np.vstack([np.eye(n), kept.G, G_level])[active]
+        rows = kept.G[on_rows] if k == 0 else np.vstack((kept.G, G_level))[on_rows]
+        return np.vstack((np.eye(n)[on_box], rows))
 
     @staticmethod
     def _rejected(problem: HQPProblem, out: Outcome, E: Array, S: Array) -> str:
