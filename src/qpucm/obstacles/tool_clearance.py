@@ -109,23 +109,22 @@ class ToolClearance:
             return _NO_PAIR
         candidate, _ = self._candidates(oMe, reach)
         measured = np.empty(len(candidate))
-        kept, d, points, towards = [], [], [], []
+        d, points, towards = [], [], []
         calls = self._calls
         for m, (i, j) in enumerate(candidate.tolist()):
             distance, raw_side, Mc, Mo = calls[i][j]
             measured[m] = dm = distance(Mc, Mo)
             if dm < reach:
                 dm, point, toward_b = raw_side(dm, Mc, Mo)
-                kept.append(m)
                 d.append(dm)
                 points.append(point)
                 towards.append(toward_b)
-        remember(self._last_d, self._last_R, self._last_t, candidate, measured, self._H)
-        if not kept:
+        if not d:
+            remember(self._last_d, self._last_R, self._last_t, candidate, measured, self._H)
             return _NO_PAIR
-        normals, which = np.array(towards), np.empty((len(kept), 2), np.int64)
-        _gathered(candidate, np.array(kept), normals, which)
-        return Near(np.array(d), np.array(points), normals, which[:, 1], which[:, 0])
+        normals, segment, obstacle = np.array(towards), np.empty(len(d), np.int64), np.empty(len(d), np.int64)
+        _settled(self._last_d, self._last_R, self._last_t, candidate, measured, self._H, reach, normals, segment, obstacle)
+        return Near(np.array(d), np.array(points), normals, obstacle, segment)
 
     def _candidates(self, oMe: pin.SE3, reach: float) -> tuple[np.ndarray, Array]:
         """The (capsule, obstacle) pairs whose distance may be below ``reach`` and those lower bounds [m],
@@ -255,12 +254,28 @@ def remember(last_d: Array, last_R: Array, last_t: Array, pairs: np.ndarray, d: 
 
 
 @kernel
-def _gathered(candidate: np.ndarray, kept: np.ndarray, normals: Array, which: np.ndarray) -> None:
-    """The kept pairs' (capsule, obstacle) indices (``candidate[kept]``) to ``which``, and their normals from
-    coal's (shape b toward shape a, not unit) to unit ones from b toward a, in place (:func:`toward_a`)."""
-    for m in range(kept.shape[0]):
-        which[m, 0], which[m, 1] = candidate[kept[m], 0], candidate[kept[m], 1]
-        normals[m, 0], normals[m, 1], normals[m, 2] = toward_a(normals[m, 0], normals[m, 1], normals[m, 2])
+def _settled(
+    last_d: Array,
+    last_R: Array,
+    last_t: Array,
+    candidate: np.ndarray,
+    measured: Array,
+    H: Array,
+    reach: float,
+    normals: Array,
+    segment: np.ndarray,
+    obstacle: np.ndarray,
+) -> None:
+    """After a step's coal queries (one call): :func:`remember` the ``measured`` candidates; the indices of those
+    kept (closer than ``reach``) to ``segment`` and ``obstacle``; their normals, from coal's (shape b toward shape
+    a, not unit) to unit ones from b toward a, in place (:func:`toward_a`)."""
+    remember(last_d, last_R, last_t, candidate, measured, H)
+    k = 0
+    for m in range(candidate.shape[0]):
+        if measured[m] < reach:
+            segment[k], obstacle[k] = candidate[m, 0], candidate[m, 1]
+            normals[k, 0], normals[k, 1], normals[k, 2] = toward_a(normals[k, 0], normals[k, 1], normals[k, 2])
+            k += 1
 
 
 @kernel
