@@ -100,6 +100,8 @@ class ToolClearance:
         self._last_t = np.zeros((*count, 3))
         # what candidates() writes, made once: the obstacles in R_e, the pairs and their lower bounds
         self._eRo, self._eto = np.empty((len(self.obstacles), 3, 3)), np.empty((len(self.obstacles), 3))
+        # each obstacle's coal pose from its rows of those buffers (views made once: half the cost of a setTransform)
+        self._place = [(M.setTransform, self._eRo[j], self._eto[j]) for j, M in enumerate(self._obstacle_M)]
         self._pairs, self._lower = np.empty((count[0] * count[1], 2), dtype=np.int64), np.empty(count[0] * count[1])
         self._H = np.eye(4)  # the pose of R_e candidates() last read
 
@@ -136,8 +138,10 @@ class ToolClearance:
             self._r, self._extent, self._last_d, self._last_R, self._last_t, reach, eRo, eto, self._pairs, self._lower,
         )  # fmt: skip
         candidate = self._pairs[:m]
+        place = self._place
         for j in set(candidate[:, 1].tolist()):
-            self._obstacle_M[j].setTransform(eRo[j], eto[j])
+            set_transform, R, t = place[j]
+            set_transform(R, t)
         return candidate, self._lower[:m]
 
     def pairs(self, oMe: pin.SE3, reach: float = math.inf) -> list[Pair]:
