@@ -237,6 +237,7 @@ class RobotClearance:
         self._radius = np.array([g.geometry.aabb_radius for g in objs])
         self._data = self.model.createData()
         self._geom_data = pin.GeometryData(self._geom)
+        self._oMg = self._geom_data.oMg  # (a live view of the placements: reading it per step costs 0.3 us)
         world = [incision * ob.placement for ob in self.obstacles]
         self._obstacle_M = [transform(M) for M in world]
         self._obstacle_c = np.array([M.translation for M in world]).reshape(-1, 3)
@@ -307,14 +308,14 @@ class RobotClearance:
         if self._last_q is not None and math.isfinite(reach):
             # no point of a kept geometry has moved farther than this since the last check [m]
             if self._vector_space:  # (the difference is q - last_q: no Lie group call)
-                moved = _moved(self._lever, np.asarray(q, dtype=float), self._last_q)
+                moved = _moved(self._lever, q if type(q) is np.ndarray else np.asarray(q, dtype=float), self._last_q)
             else:
                 moved = float(self._lever.dot(np.abs(pin.difference(model, self._last_q, q))))
             if moved < self._last_gap - reach:
                 return []
         pin.forwardKinematics(model, data, q)
         pin.updateGeometryPlacements(model, data, self._geom, self._geom_data)
-        oMg = self._geom_data.oMg
+        oMg = self._oMg
         if moved < self._others_gap - reach:  # (moved is inf without a last check)
             # only the closest geometry may have come within reach: how far it moved, from its pose
             shift = _shift(oMg[self._closest].homogeneous, self._closest_H, self._extent[self._closest])
