@@ -125,7 +125,9 @@ class ToolClearance:
             remember(self._last_d, self._last_R, self._last_t, candidate, measured, self._H)
             return _NO_PAIR
         normals, segment, obstacle = np.array(towards), np.empty(len(d), np.int64), np.empty(len(d), np.int64)
-        _settled(self._last_d, self._last_R, self._last_t, candidate, measured, self._H, reach, normals, segment, obstacle)
+        _settled(
+            self._last_d, self._last_R, self._last_t, candidate, measured, self._H, reach, normals, segment, obstacle
+        )
         return Near(np.array(d), np.array(points), normals, obstacle, segment)
 
     def _candidates(self, oMe: pin.SE3, reach: float) -> tuple[np.ndarray, Array]:
