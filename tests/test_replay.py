@@ -16,7 +16,8 @@ import numpy as np
 import pytest
 
 import qpucm
-from qpucm.replay import FOV_DEG, camera_view, scene_points
+from qpucm.replay import FOV_DEG, _visual_model, camera_view, scene_points
+from qpucm.robots import place_for
 
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
 # .ci/run installs it; elsewhere it may be absent
@@ -58,6 +59,60 @@ def test_the_camera_frames_the_millimetre_scale_incision_scene(robot: str | None
     xy = _in_view(eye, target, path)
     extent = np.ptp(xy, axis=0).max() / 2.0
     assert extent > 0.3, f"the path fills {extent:.0%} of the view: too small to see without zooming"
+
+
+@pytest.mark.parametrize("name", ["panda", "ur5", "kinova"])
+def test_a_robot_is_drawn_with_its_urdf_meshes_less_the_links_past_the_tool_mount(name: str) -> None:
+    robot, _ = place_for(name, qpucm.scenarios.load("bench-rcm-spiral"))
+    geom = _visual_model(robot)
+    frames = [robot.model.frames[g.parentFrame].name for g in geom.geometryObjects]
+    assert geom.ngeoms >= 6 and all(g.meshPath for g in geom.geometryObjects), frames  # meshes, not a plate
+    assert not any(robot.beyond_mount(g.parentFrame) for g in geom.geometryObjects)
+    if name == "panda":  # its hand and fingers are past the flange R_e is on: the tool takes their place
+        assert not any("hand" in f or "finger" in f for f in frames), frames
+
+
+def test_a_urdf_arm_run_replays_from_its_folder(tmp_path: pathlib.Path) -> None:
+    from test_any_arm import SIX_JOINTS  # a URDF without geometry: a sphere at each joint
+
+    urdf = tmp_path / "six.urdf"
+    urdf.write_text(SIX_JOINTS, encoding="utf-8")
+    run_dir, html = tmp_path / "run", tmp_path / "replay.html"
+    arm = [
+        "--robot",
+        str(urdf),
+        "--mount-frame",
+        "flange",
+        "--mount-rpy-deg",
+        "90",
+        "0",
+        "0",
+        "--lock-joint",
+        "finger_joint",
+    ]
+    out = _qpucm("run", "bench-rcm-spiral", "--single", "--duration", "1", *arm, "--out", str(run_dir))
+    assert out.returncode in (0, 1), out.stderr
+    out = _qpucm("view", str(run_dir), "--html", str(html))
+    assert out.returncode == 0, out.stderr  # the arm is built again from run.json's [robot] table
+    assert html.stat().st_size > 100_000
+    robot, _ = place_for(
+        qpucm.robots.UrdfArm(str(urdf), "flange", locked_joints=("finger_joint",)),
+        qpucm.scenarios.load("bench-rcm-spiral"),
+    )
+    assert _visual_model(robot).ngeoms == robot.model.njoints - 1
+
+
+def test_a_broken_robot_table_in_run_json_is_named(tmp_path: pathlib.Path) -> None:
+    run_dir = tmp_path / "run"
+    out = _qpucm("run", "bench-rcm-spiral", "--single", "--duration", "0.2", "--out", str(run_dir))
+    assert out.returncode in (0, 1), out.stderr
+    record = run_dir / "run.json"
+    text = record.read_text(encoding="utf-8").replace(
+        '"robot": null', '"robot": {"urdf": "gone.urdf", "mount_frame": "x"}'
+    )
+    record.write_text(text, encoding="utf-8")
+    out = _qpucm("view", str(run_dir), "--html", str(tmp_path / "x.html"))
+    assert out.returncode == 2 and "run.json: robot.urdf: expected" in out.stderr, out.stderr
 
 
 @needs_chromium

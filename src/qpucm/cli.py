@@ -174,7 +174,13 @@ def _add_robot(p: argparse.ArgumentParser, what: str) -> None:
 
 
 def _robot_option(args: argparse.Namespace, defaults: RunOptions, sc: Scenario) -> str | Robot | None:
-    """The robot of a run: the command line's, else the scenario file's; a URDF arm placed for ``sc``."""
+    """The robot of a run (:func:`_robot_choice`); a URDF arm placed for ``sc``."""
+    robot = _robot_choice(args, defaults)
+    return place_for(robot, sc)[0] if isinstance(robot, UrdfArm) else robot
+
+
+def _robot_choice(args: argparse.Namespace, defaults: RunOptions) -> str | UrdfArm | None:
+    """The robot of a run as given: the command line's, else the scenario file's (a name, a URDF arm or None)."""
     urdf_only = {"--mount-frame": args.mount_frame, "--mount-offset-mm": args.mount_offset_mm,
                  "--mount-rpy-deg": args.mount_rpy_deg, "--lock-joint": args.lock_joint or None}  # fmt: skip
     robot: str | UrdfArm | None = args.robot or defaults.robot
@@ -192,9 +198,7 @@ def _robot_option(args: argparse.Namespace, defaults: RunOptions, sc: Scenario) 
         for option, value in urdf_only.items():
             if value is not None:
                 raise InvalidArgumentError(option, "only with --robot FILE.urdf", value)
-    if robot is None or robot == "none":
-        return None
-    return place_for(robot, sc)[0] if isinstance(robot, UrdfArm) else robot
+    return None if robot == "none" else robot
 
 
 def _sensor(args: argparse.Namespace) -> PoseSensor | None:
@@ -467,9 +471,10 @@ def _simulate_options(args: argparse.Namespace, defaults: RunOptions, sc: Scenar
     }
 
 
-def _robot_record(robot: str | Robot | None) -> str | None:
-    """The robot as ``run.json`` records it: its name (a URDF arm's is its file's stem)."""
-    return robot.name if isinstance(robot, Robot) else robot
+def _robot_record(args: argparse.Namespace, defaults: RunOptions) -> str | dict[str, object] | None:
+    """The run's robot as ``run.json`` records it: its name, or a URDF arm's ``[robot]`` table."""
+    robot = _robot_choice(args, defaults)
+    return robot.table() if isinstance(robot, UrdfArm) else robot
 
 
 def _run(args: argparse.Namespace) -> int:
@@ -483,9 +488,7 @@ def _run(args: argparse.Namespace) -> int:
     for sc, variant in runs:
         label = sc.name + "".join(f" {k}={v:g}" for k, v in variant.items())
         r = results[label] = _simulate(sc, label, **options)
-        record = run_record(
-            args.scenario, {**overrides, **variant}, options["backend"], _robot_record(options["robot"])
-        )
+        record = run_record(args.scenario, {**overrides, **variant}, options["backend"], _robot_record(args, defaults))
         written += _write(r, args.out.joinpath(*(f"{k}={v:g}" for k, v in variant.items())), record)
     paper = base.paper
     print(f"\n{base.name}: ours / paper ({paper.source if paper else 'no paper figures'})")
@@ -545,7 +548,7 @@ def _drive(args: argparse.Namespace) -> int:
             progress=progress,
             **options,
         )
-    record = run_record(args.scenario, overrides, options["backend"], _robot_record(options["robot"]))
+    record = run_record(args.scenario, overrides, options["backend"], _robot_record(args, defaults))
     written = _write(r, args.out, record)
     paper = sc.paper
     print(f"\n{sc.name} over the link: ours / paper ({paper.source if paper else 'no paper figures'})")

@@ -2,7 +2,7 @@
 
 A run folder written by ``qpucm run`` holds ``run.json`` (what was run) and ``timeseries.csv``
 (the logged poses and joint positions); :func:`replay` rebuilds the scene from them: the robot
-(Panda meshes from example-robot-data, the hexapod's platform as a plate), the tool (its centre
+(its URDF's meshes, a URDF arm's from its file; the hexapod's platform as a plate), the tool (its centre
 line and its body, the capsules of :attr:`Scenario.tool_body <qpucm.Scenario.tool_body>` at their
 diameters), the incision point (and the UCM wall), the scenario's obstacles (see-through meshes
 under ``scene/obstacles/<name>``, coloured as in the plots), the reference path and the tip's
@@ -28,7 +28,7 @@ from .errors import InvalidArgumentError
 from .obstacles import Capsule
 from .robots import Robot, place_for
 from .scenario import Scenario
-from .scenario_file import load_any
+from .scenario_file import load_any, robot_table
 from .sim import Result
 
 FPS = 25  # animation frames per second of simulated time
@@ -39,8 +39,11 @@ OBSTACLE_OPACITY = 0.45
 _BODY_RESOLUTION = 16  # points around each capsule of the tool's body
 
 
-def run_record(scenario: str, overrides: dict[str, float], backend: str, robot: str | None) -> dict[str, Any]:
-    """What ``run.json`` holds: enough to rebuild the scene of a run."""
+def run_record(
+    scenario: str, overrides: dict[str, float], backend: str, robot: str | dict[str, object] | None
+) -> dict[str, Any]:
+    """What ``run.json`` holds: enough to rebuild the scene of a run (``robot``: a name, or a URDF arm's
+    ``[robot]`` table, :meth:`~qpucm.robots.UrdfArm.table`)."""
     return {"scenario": scenario, "overrides": overrides, "backend": backend, "robot": robot}
 
 
@@ -52,7 +55,9 @@ def _read_run(folder: pathlib.Path) -> tuple[Scenario, Robot | None, np.ndarray,
             raise InvalidArgumentError("run_dir", f"a folder written by 'qpucm run' (with {needed.name})", str(folder))
     run = json.loads(run_file.read_text())
     sc, _ = load_any(run["scenario"], run.get("overrides", {}))
-    robot = place_for(run["robot"], sc)[0] if run.get("robot") else None
+    recorded = run.get("robot")
+    arm = robot_table(recorded, str(run_file), sc.tool) if isinstance(recorded, dict) else recorded
+    robot = place_for(arm, sc)[0] if arm else None
     with open(series, newline="", encoding="utf-8") as f:
         rows = list(csv.reader(f))
     header, data = rows[0], rows[1:]
@@ -66,27 +71,34 @@ def _read_run(folder: pathlib.Path) -> tuple[Scenario, Robot | None, np.ndarray,
 
 
 def _visual_model(robot: Robot) -> pin.GeometryModel:
-    """Visual geometry matching ``robot.model`` (its joints and base placement)."""
+    """Geometry to draw ``robot`` with, on its model (its base placement included): its URDF's visual
+    geometry, else its collision geometry (meshes that cannot be read: the other kind), without the links past
+    the tool mount (the gripper the tool replaces); the hexapod's platform as a plate; else a sphere at each
+    joint, for a URDF without geometry."""
     import coal
 
     geom = pin.GeometryModel()
-    if robot.name == "panda":
-        import example_robot_data as erd
-
-        full = erd.load("panda")
-        fingers = [full.model.getJointId(n) for n in ("panda_finger_joint1", "panda_finger_joint2")]
-        _, (visual,) = pin.buildReducedModel(full.model, [full.visual_model], fingers, pin.neutral(full.model))
-        for obj in visual.geometryObjects:
-            if "hand" in obj.name or "finger" in obj.name:  # the tool is mounted on the flange in their place
+    if robot.urdf:
+        for kind in (pin.GeometryType.VISUAL, pin.GeometryType.COLLISION):
+            try:
+                found = pin.buildGeomFromUrdfString(robot.model, robot.urdf, kind, None, list(robot.package_dirs))
+            except (ValueError, RuntimeError):  # a mesh not found, a file assimp cannot read
                 continue
-            if obj.parentJoint == 0:  # attached to the world: follows the base placement
-                obj.placement = robot.base * obj.placement
-            geom.addGeometryObject(obj)
+            for obj in found.geometryObjects:
+                if not robot.beyond_mount(obj.parentFrame):
+                    geom.addGeometryObject(obj)
+            if geom.ngeoms:
+                return geom
+    if robot.name == "hexapod":
+        plate = pin.GeometryObject("platform", robot.model.njoints - 1, pin.SE3.Identity(), coal.Cylinder(0.06, 0.01))
+        plate.placement = pin.SE3(pin.exp3(np.array([np.pi / 2, 0.0, 0.0])), np.array([0.0, -0.01, 0.0]))
+        plate.meshColor = np.array([0.6, 0.6, 0.65, 1.0])
+        geom.addGeometryObject(plate)
         return geom
-    plate = pin.GeometryObject("platform", robot.model.njoints - 1, pin.SE3.Identity(), coal.Cylinder(0.06, 0.01))
-    plate.placement = pin.SE3(pin.exp3(np.array([np.pi / 2, 0.0, 0.0])), np.array([0.0, -0.01, 0.0]))
-    plate.meshColor = np.array([0.6, 0.6, 0.65, 1.0])
-    geom.addGeometryObject(plate)
+    for j in range(1, robot.model.njoints):
+        joint = pin.GeometryObject(f"joint_{j}", j, pin.SE3.Identity(), coal.Sphere(0.015))
+        joint.meshColor = np.array([0.6, 0.6, 0.65, 1.0])
+        geom.addGeometryObject(joint)
     return geom
 
 

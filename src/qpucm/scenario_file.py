@@ -720,6 +720,16 @@ _ROBOT_FIELDS = {
 }
 
 
+def robot_table(data: object, file: str, tool: Tool) -> str | UrdfArm:
+    """A ``[robot]`` table read from ``file`` (a relative ``urdf`` is next to it), checked as a scenario
+    file's: a robot's name, or a URDF arm loaded once (with ``tool``) to check it.
+
+    Raises:
+        ScenarioFileError: naming ``file`` and the table's key.
+    """
+    return _robot(_Table(file, "robot", data), FilePath(file).parent, tool)
+
+
 def _robot(t: _Table, folder: FilePath, tool: Tool) -> str | UrdfArm:
     """The ``[robot]`` table: a robot ``name``, or a URDF arm (built once here, to check it)."""
     t.check(_ROBOT_KEYS)

@@ -264,10 +264,7 @@ class RobotClearance:
             self.excluded[link] = "fixed to the base"
             return False
         mount = model.frames[self.robot.frame_id]
-        f = int(objs[0].parentFrame)
-        while f != 0 and f != mount.parentFrame:
-            f = int(model.frames[f].parentFrame)
-        if f != 0 and objs[0].parentFrame != mount.parentFrame:
+        if self.robot.beyond_mount(objs[0].parentFrame):
             self.excluded[link] = f"beyond the tool mount's link {model.frames[mount.parentFrame].name!r}"
             return False
         if joint != mount.parentJoint:

@@ -98,6 +98,17 @@ class Robot:
         """A new ``pinocchio.Data`` for this model."""
         return self.model.createData()
 
+    def beyond_mount(self, frame: int) -> bool:
+        """Whether the frame ``frame`` (an index in ``model.frames``) is on a link past the one R_e is on:
+        a gripper or a flange part the tool takes the place of."""
+        mount_link = int(self.model.frames[self.frame_id].parentFrame)
+        f = int(frame)
+        if f == mount_link:
+            return False
+        while f != 0 and f != mount_link:
+            f = int(self.model.frames[f].parentFrame)
+        return f != 0
+
     def _q(self, q: ArrayLike) -> Array:
         return vector("q", q, self.nq)
 

@@ -316,5 +316,16 @@ class UrdfArm:
         mount = mount_pose(self.mount_offset_mm, self.mount_rpy_deg)
         return from_urdf(self.path, self.mount_frame, mount, self.locked_joints, tool=tool)
 
+    def table(self) -> dict[str, object]:
+        """This arm as a scenario file's ``[robot]`` table (the file's path made absolute): what a run
+        folder's ``run.json`` records, for the replay to build the arm again."""
+        return {
+            "urdf": os.path.abspath(self.path),
+            "mount_frame": self.mount_frame,
+            "mount_offset_mm": list(self.mount_offset_mm),
+            "mount_rpy_deg": list(self.mount_rpy_deg),
+            "locked_joints": list(self.locked_joints),
+        }
+
     def __str__(self) -> str:
         return self.path
