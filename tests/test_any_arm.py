@@ -236,6 +236,21 @@ def test_from_urdf_panda_by_path_matches_load() -> None:
         np.testing.assert_allclose(r.jacobian(q), p.jacobian(q), atol=1e-12)
 
 
+def test_a_urdf_arm_finds_its_package_meshes_in_its_package_dirs(tmp_path: Path) -> None:
+    from qpucm.robots.body_clearance import MeshNotFoundError, RobotClearance
+
+    urdf = tmp_path / "panda.urdf"  # the Panda's URDF away from its meshes (package://example-robot-data/...)
+    urdf.write_text(Path(robots_dir(), ARMS["panda"].urdf).read_text(encoding="utf-8"), encoding="utf-8")
+    share = os.path.normpath(os.path.join(robots_dir(), "..", ".."))
+    fingers = ("panda_finger_joint1", "panda_finger_joint2")
+    table = [qpucm.obstacles.Box((0.5, 0.5, 0.02), (0.0, 0.0, -0.3), name="table")]
+    with pytest.raises(MeshNotFoundError, match="^robot: expected a URDF whose collision meshes can be read"):
+        RobotClearance(UrdfArm(str(urdf), "panda_link8", locked_joints=fingers).load(), table, pin.SE3.Identity())
+    arm = UrdfArm(str(urdf), "panda_link8", locked_joints=fingers, package_dirs=(share,))
+    assert len(RobotClearance(arm.load(), table, pin.SE3.Identity())) > 0
+    assert arm.table()["package_dirs"] == [share]
+
+
 def test_from_urdf_robot_runs_a_scenario(six: Path) -> None:
     sc = qpucm.scenarios.load("bench-rcm-spiral")
     robot, q = place_for(UrdfArm(str(six), "flange", mount_rpy_deg=(90.0, 0.0, 0.0)), sc)
@@ -306,6 +321,10 @@ def test_cli_robot_by_name_and_by_urdf(six: Path, tmp_path: Path, capsys: pytest
     assert "--mount-frame: expected" in capsys.readouterr().err
     assert main([*args, "--robot", "ur5", "--mount-frame", "tool0", "--out", str(tmp_path / "d")]) == 2
     assert "--mount-frame: expected only with --robot FILE.urdf" in capsys.readouterr().err
+    assert main([*args, "--robot", "ur5", "--package-dir", str(tmp_path), "--out", str(tmp_path / "f")]) == 2
+    assert "--package-dir: expected only with --robot FILE.urdf" in capsys.readouterr().err
+    assert main([*urdf, "--package-dir", str(tmp_path / "gone"), "--out", str(tmp_path / "g")]) == 2
+    assert "package_dirs: expected existing directories" in capsys.readouterr().err
     assert main([*args, "--robot", str(six), "--mount-frame", "nope", "--out", str(tmp_path / "e")]) == 2
     assert "mount_frame: expected one of" in capsys.readouterr().err
     with pytest.raises(SystemExit):
@@ -323,6 +342,8 @@ def test_robot_table(six: Path) -> None:
     text = BASE + '[robot]\nurdf = "six.urdf"\nmount_frame = "flange"\nmount_rpy_deg = [90, 0, 0]\n'
     sc, run = loads_with_run(text + 'locked_joints = ["finger_joint"]\n', str(folder / "b.toml"))
     assert run.robot == UrdfArm(str(six), "flange", (0.0, 0.0, 0.0), (90.0, 0.0, 0.0), ("finger_joint",))
+    _, run = loads_with_run(text + 'package_dirs = ["."]\n', str(folder / "b.toml"))  # relative: to the file
+    assert isinstance(run.robot, UrdfArm) and run.robot.package_dirs == (str(folder / "."),)
     assert sc.paper is not None  # [robot] changes the scenario no more than [run] does
     bad = {
         '[robot]\nname = "kuka"\n': "robot.name",
@@ -333,6 +354,8 @@ def test_robot_table(six: Path) -> None:
         '[robot]\nurdf = "six.urdf"\nmount_frame = "flange"\nlocked_joints = ["x"]\n': "robot.locked_joints",
         '[robot]\nurdf = "six.urdf"\nmount_frame = "flange"\nmount_offset_mm = [1, 2]\n': "robot.mount_offset_mm",
         '[robot]\nurdf = "six.urdf"\nmount_frame = "flange"\nlocked_joints = "x"\n': "robot.locked_joints",
+        '[robot]\nurdf = "six.urdf"\nmount_frame = "flange"\npackage_dirs = ["gone"]\n': "robot.package_dirs",
+        '[robot]\nurdf = "six.urdf"\nmount_frame = "flange"\npackage_dirs = "."\n': "robot.package_dirs",
         "[robot]\nmass = 3\n": "robot.mass",
         '[run]\nrobot = "ur5"\n[robot]\nname = "ur5"\n': "run.robot",
     }

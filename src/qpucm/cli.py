@@ -171,6 +171,13 @@ def _add_robot(p: argparse.ArgumentParser, what: str) -> None:
         "--mount-rpy-deg", type=float, nargs=3, metavar=("R", "P", "Y"), help="R_e's roll, pitch, yaw in F [deg]"
     )
     g.add_argument("--lock-joint", action="append", default=[], metavar="J", help="a joint held fixed (repeatable)")
+    g.add_argument(
+        "--package-dir",
+        action="append",
+        default=[],
+        metavar="DIR",
+        help="with --robot FILE.urdf: a directory holding its package:// meshes (repeatable)",
+    )
 
 
 def _robot_option(args: argparse.Namespace, defaults: RunOptions, sc: Scenario) -> str | Robot | None:
@@ -182,7 +189,8 @@ def _robot_option(args: argparse.Namespace, defaults: RunOptions, sc: Scenario) 
 def _robot_choice(args: argparse.Namespace, defaults: RunOptions) -> str | UrdfArm | None:
     """The robot of a run as given: the command line's, else the scenario file's (a name, a URDF arm or None)."""
     urdf_only = {"--mount-frame": args.mount_frame, "--mount-offset-mm": args.mount_offset_mm,
-                 "--mount-rpy-deg": args.mount_rpy_deg, "--lock-joint": args.lock_joint or None}  # fmt: skip
+                 "--mount-rpy-deg": args.mount_rpy_deg, "--lock-joint": args.lock_joint or None,
+                 "--package-dir": args.package_dir or None}  # fmt: skip
     robot: str | UrdfArm | None = args.robot or defaults.robot
     if isinstance(robot, str) and robot.endswith(".urdf"):
         if args.mount_frame is None:
@@ -193,6 +201,7 @@ def _robot_choice(args: argparse.Namespace, defaults: RunOptions) -> str | UrdfA
             tuple(args.mount_offset_mm or (0.0, 0.0, 0.0)),
             tuple(args.mount_rpy_deg or (0.0, 0.0, 0.0)),
             tuple(args.lock_joint),
+            tuple(args.package_dir),
         )
     else:
         for option, value in urdf_only.items():

@@ -31,7 +31,8 @@ as in :class:`~qpucm.Scenario` (``lam`` [1/s], ``dt`` [s]) or plain numbers (``t
     on_robot = [["no_spin"]]     # levels appended on a robot; [stack.hard]: phase key -> hard tasks
     [run]                        # CLI defaults: robot ("none"), backend, solver, projector
     [robot]                      # instead of [run] robot: name = "ur5", or urdf = "arm.urdf" (next to
-    mount_frame = "tool0"        # the file), mount_frame, mount_offset_mm, mount_rpy_deg, locked_joints
+    mount_frame = "tool0"        # the file), mount_frame, mount_offset_mm, mount_rpy_deg, locked_joints,
+                                 # package_dirs (its package:// meshes; relative: to the file)
 
 Path segments (``path[0]`` is the first ``[[path]]``). The "current end" is ``O_r = (0, 0, 0)``
 before the first segment, then the end of the previous one; a segment that does not start
@@ -710,13 +711,14 @@ def _field_of(argument: str, doc: dict[str, Any], given: dict[str, tuple[float, 
     return argument
 
 
-_ROBOT_KEYS = ("name", "urdf", "mount_frame", "mount_offset_mm", "mount_rpy_deg", "locked_joints")
+_ROBOT_KEYS = ("name", "urdf", "mount_frame", "mount_offset_mm", "mount_rpy_deg", "locked_joints", "package_dirs")
 #: from_urdf's arguments -> the [robot] keys they come from (for the errors).
 _ROBOT_FIELDS = {
     "path": "urdf",
     "mount_frame": "mount_frame",
     "locked_joints": "locked_joints",
     "mount": "mount_rpy_deg",
+    "package_dirs": "package_dirs",
 }
 
 
@@ -741,12 +743,16 @@ def _robot(t: _Table, folder: FilePath, tool: Tool) -> str | UrdfArm:
     locked = t.get("locked_joints", [])
     if not (isinstance(locked, list) and all(isinstance(j, str) for j in locked)):
         raise t.fail("locked_joints", "an array of joint names")
+    dirs = t.get("package_dirs", [])
+    if not (isinstance(dirs, list) and all(isinstance(d, str) for d in dirs)):
+        raise t.fail("package_dirs", "an array of directories")
     arm = UrdfArm(
         str(urdf if urdf.is_absolute() else folder / urdf),
         t.string("mount_frame"),
         tuple(t.vector("mount_offset_mm", (0.0, 0.0, 0.0), 1.0)),
         tuple(t.vector("mount_rpy_deg", (0.0, 0.0, 0.0), 1.0)),
         tuple(locked),
+        tuple(str(FilePath(d) if FilePath(d).is_absolute() else folder / d) for d in dirs),
     )
     try:
         arm.load(tool)

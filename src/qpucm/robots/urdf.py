@@ -303,6 +303,7 @@ class UrdfArm:
         mount_offset_mm: R_e's origin in ``mount_frame`` [mm].
         mount_rpy_deg: R_e's roll, pitch, yaw in ``mount_frame`` [deg] (see :func:`mount_pose`).
         locked_joints: joints held fixed.
+        package_dirs: directories holding the URDF's ``package://`` meshes (see :func:`from_urdf`).
     """
 
     path: str
@@ -310,11 +311,12 @@ class UrdfArm:
     mount_offset_mm: tuple[float, float, float] = (0.0, 0.0, 0.0)
     mount_rpy_deg: tuple[float, float, float] = (0.0, 0.0, 0.0)
     locked_joints: tuple[str, ...] = ()
+    package_dirs: tuple[str, ...] = ()
 
     def load(self, tool: Tool | None = None) -> Robot:
         """The arm, with ``tool`` (see :func:`from_urdf`); its base at the world's origin."""
         mount = mount_pose(self.mount_offset_mm, self.mount_rpy_deg)
-        return from_urdf(self.path, self.mount_frame, mount, self.locked_joints, tool=tool)
+        return from_urdf(self.path, self.mount_frame, mount, self.locked_joints, self.package_dirs, tool=tool)
 
     def table(self) -> dict[str, object]:
         """This arm as a scenario file's ``[robot]`` table (the file's path made absolute): what a run
@@ -325,6 +327,7 @@ class UrdfArm:
             "mount_offset_mm": list(self.mount_offset_mm),
             "mount_rpy_deg": list(self.mount_rpy_deg),
             "locked_joints": list(self.locked_joints),
+            "package_dirs": [os.path.abspath(d) for d in self.package_dirs],
         }
 
     def __str__(self) -> str:
