@@ -10,7 +10,7 @@ from test_hqp_inequality import STACKS, _measures
 
 import qpucm
 from qpucm.backend_options import backend_label, parse_backend
-from qpucm.cli import _parser, main
+from qpucm.cli import build_parser, main
 from qpucm.errors import InvalidArgumentError, UnknownNameError
 from qpucm.hierarchy.hierarchical_qp import HierarchicalQP
 from qpucm.hierarchy.hqp import SOLVERS, Level, solver_names
@@ -91,7 +91,7 @@ def test_the_solver_option_takes_a_qpsolvers_solver_and_lists_the_installed_ones
     capsys: pytest.CaptureFixture[str],
 ) -> None:
     for command in ("run", "drive"):
-        args = _parser().parse_args([command, "paper-rcm-helix", "--solver", "qpsolvers:piqp"])
+        args = build_parser().parse_args([command, "paper-rcm-helix", "--solver", "qpsolvers:piqp"])
         assert args.solver == "qpsolvers:piqp"
     with pytest.raises(SystemExit) as exit_:
         main(["run", "--solver", "qpsolvers:clarbel"])
