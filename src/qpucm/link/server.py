@@ -31,118 +31,21 @@ import selectors
 import socket
 import time
 from dataclasses import dataclass, field
-from typing import Any
 
 import numpy as np
-import pinocchio as pin
 
-from .._validate import choice, positive
+from .._validate import positive
 from ..errors import InvalidArgumentError
-from ..robots import ROBOTS, Robot, load
 from . import protocol as P
+from .log_throttle import LogThrottle
+from .sim_robot import SimRobot
 
 __all__ = ["SimServer", "SimRobot"]
 
 log = logging.getLogger("qpucm.serve-sim")
 
 _MAX_OUTBUF = 256 * 1024  # [bytes] queued to a client that does not read; messages are dropped beyond
-_LOG_INTERVAL = 1.0  # [s] between two log lines of the same kind of fault (the rest are counted)
 _LINE_TEXT = 2 * P.MAX_TEXT  # [characters] of a fault's text in a log line or an error: a sentence and a client's text
-
-
-class SimRobot:
-    """The simulated robot: a pose (no robot) or a joint configuration, and its velocity limits.
-
-    Args:
-        robot: "none", "hexapod" or "panda".
-        max_linear_speed, max_angular_speed: without a robot, the largest ``||v||`` [m/s] and
-            ``||omega||`` [rad/s] accepted (the scenarios' defaults, 0.05 and 1).
-    """
-
-    def __init__(self, robot: str, max_linear_speed: float = 0.05, max_angular_speed: float = 1.0) -> None:
-        self.name = choice("robot", robot, ("none", *ROBOTS))
-        self.max_linear_speed = positive("max_linear_speed", max_linear_speed)
-        self.max_angular_speed = positive("max_angular_speed", max_angular_speed)
-        self.robot: Robot | None = None if robot == "none" else load(robot)
-        self.oMe = pin.SE3.Identity()
-        self.q = None if self.robot is None else self.robot.q_nominal.copy()
-        self._data = None if self.robot is None else self.robot.data()
-        self.initialised = False
-
-    @property
-    def size(self) -> int:
-        """The size of a command: 6 (a twist) or the robot's nv."""
-        return 6 if self.robot is None else self.robot.nv
-
-    def check_start(self, start: tuple[float, ...], base: tuple[float, ...]) -> None:
-        """Raise :class:`~qpucm.link.protocol.ProtocolError` naming the field unless ``start`` (a
-        pose, or nq joint positions; may be empty) and ``base`` (a pose; empty without a robot or to
-        keep the base) are valid for this robot. Changes nothing."""
-        if self.robot is None:
-            if base:
-                raise P.ProtocolError("malformed", "hello.base: robot 'none' has no base; send none")
-            if start:
-                P.pose_from_wire(start, "hello.start")
-            return
-        if base:
-            P.pose_from_wire(base, "hello.base")
-        if start and (len(start) != self.robot.nq or not P.finite(start)):
-            raise P.ProtocolError(
-                "malformed",
-                f"hello.start: expected {self.robot.nq} finite joint positions [rad or m], got {len(start)} values"
-                + ("" if P.finite(start) else " with NaN or inf"),
-            )
-
-    def reset(self, start: tuple[float, ...], base: tuple[float, ...]) -> None:
-        """Place the robot's base (12 floats) and put it at ``start`` (a pose, 12 floats, or q,
-        clipped to the joint limits). Checks both first (:meth:`check_start`): on an error nothing
-        has changed."""
-        self.check_start(start, base)
-        if self.robot is None:
-            self.oMe = P.pose_from_wire(start, "hello.start")
-            return
-        if base:
-            self.robot = self.robot.placed(P.pose_from_wire(base, "hello.base"))
-            self._data = self.robot.data()
-        self.q = np.clip(np.asarray(start, dtype=float), self.robot.q_min, self.robot.q_max)
-
-    def check(self, v: tuple[float, ...]) -> tuple[str, str] | None:
-        """None if ``v`` is a valid command, else ``(reason, text)``."""
-        if len(v) != self.size:
-            return "bad_command", f"velocity of size {len(v)}, expected {self.size}"
-        if not P.finite(v):
-            return "nonfinite", "velocity with NaN or inf"
-        a = np.asarray(v)
-        if self.robot is None:
-            lin, ang = float(np.linalg.norm(a[:3])), float(np.linalg.norm(a[3:]))
-            if lin > self.max_linear_speed * (1 + 1e-9) or ang > self.max_angular_speed * (1 + 1e-9):
-                return "over_limit", (
-                    f"twist |v| {lin:.3g} m/s, |w| {ang:.3g} rad/s beyond "
-                    f"{self.max_linear_speed:g} m/s, {self.max_angular_speed:g} rad/s"
-                )
-        else:
-            over = np.abs(a) > self.robot.v_max * (1 + 1e-9)
-            if np.any(over):
-                j = int(np.argmax(over))
-                return "over_limit", f"joint {j} velocity {a[j]:.3g} beyond its limit {self.robot.v_max[j]:.3g}"
-        return None
-
-    def integrate(self, v: np.ndarray, h: float) -> None:
-        """Move with velocity ``v`` for ``h`` [s], exactly as :func:`qpucm.simulate` does (plus the
-        joint position limits, which a real robot enforces)."""
-        if self.robot is None:
-            self.oMe = self.oMe * pin.exp6(v * h)
-        else:
-            assert self.q is not None
-            q = pin.integrate(self.robot.model, self.q, v * h)
-            self.q = np.clip(q, self.robot.q_min, self.robot.q_max)
-
-    def pose(self) -> pin.SE3:
-        """The pose ``oMe`` of R_e in the world."""
-        if self.robot is None:
-            return self.oMe
-        assert self.q is not None
-        return self.robot.pose(self.q, self._data)
 
 
 @dataclass
@@ -159,40 +62,6 @@ class _Client:
     last_command_at: float = 0.0  # [s, monotonic]: the last command (valid or not), or the hello
     dropped: int = 0  # messages not queued because the client does not read
     broken: bool = False
-
-
-class _Throttle:
-    """Log lines by kind: the first of a kind at once, then at most one line per ``interval`` [s]
-    that counts the ones not logged, so that a flood of faults cannot grow the log without bound."""
-
-    def __init__(self, logger: logging.Logger, interval: float = _LOG_INTERVAL) -> None:
-        self.log = logger
-        self.interval = interval
-        self._open: dict[str, list[Any]] = {}  # kind -> [window end [s, monotonic], suppressed, last line, level]
-
-    def __call__(self, kind: str, level: int, line: str) -> None:
-        """Log ``line`` unless a line of ``kind`` was logged less than ``interval`` ago."""
-        window = self._open.get(kind)
-        if window is None:
-            self.log.log(level, "%s", line)
-            self._open[kind] = [time.monotonic() + self.interval, 0, "", level]
-        else:
-            window[1] += 1
-            window[2] = line
-
-    def flush(self, force: bool = False) -> None:
-        """Close the windows that have ended (all if ``force``): log what they suppressed."""
-        now = time.monotonic()
-        for kind, (until, suppressed, last, level) in list(self._open.items()):
-            if not force and now < until:
-                continue
-            if suppressed:
-                elapsed = now - (until - self.interval)
-                times = "time" if suppressed == 1 else "times"
-                self.log.log(level, "%s repeated %d %s in %.1f s; the last: %s", kind, suppressed, times, elapsed, last)
-                self._open[kind] = [now + self.interval, 0, "", level]
-            else:
-                del self._open[kind]
 
 
 class SimServer:
@@ -260,7 +129,7 @@ class SimServer:
         self._rx_at = 0.0  # [s, monotonic] when the data being handled arrived
         self._first_state_seq = 0
         self._running = False
-        self._say = _Throttle(log)
+        self._say = LogThrottle(log)
         # the robot's command state
         self._velocity = np.zeros(self.sim.size)
         self._active: P.Command | None = None
