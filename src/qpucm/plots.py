@@ -66,7 +66,7 @@ def _style(i: int, n: int, length: int) -> dict[str, Any]:
     }
 
 
-def _figure(figsize: tuple[float, float]) -> Figure:
+def new_figure(figsize: tuple[float, float]) -> Figure:
     fig = Figure(figsize=figsize, layout="constrained")
     FigureCanvasAgg(fig)
     return fig
@@ -186,7 +186,7 @@ def plot_path_3d(result: Result, ax: Axes3D | None = None) -> Figure:
     """
     sc, tr = result.scenario, result.trajectory
     if ax is None:
-        fig = _figure((7.5, 7.0))
+        fig = new_figure((7.5, 7.0))
         ax = fig.add_subplot(projection="3d")
     else:
         parent = ax.figure
@@ -236,7 +236,7 @@ def plot_path_3d(result: Result, ax: Axes3D | None = None) -> Figure:
     return fig
 
 
-def _auto_scale(ax: Axes, values: Sequence[np.ndarray]) -> None:
+def auto_scale(ax: Axes, values: Sequence[np.ndarray]) -> None:
     """Log scale if the positive finite ``values`` span more than 2 decades, else linear."""
     v = np.concatenate([np.ravel(x) for x in values])
     pos = v[np.isfinite(v) & (v > 0)]
@@ -283,7 +283,7 @@ def _top_axis(ax: Axes, results: dict[str, Result], ucm: bool, single: bool) -> 
         ax.set_ylim(bottom=0.0, top=max(sc.d_cri * MM * 1.15, ax.get_ylim()[1]))
     else:
         ax.set_ylabel("RCM angle [deg]")
-        _auto_scale(ax, curves)
+        auto_scale(ax, curves)
 
 
 def _bottom_axis(ax: Axes, results: dict[str, Result], single: bool) -> None:
@@ -304,7 +304,7 @@ def _bottom_axis(ax: Axes, results: dict[str, Result], single: bool) -> None:
         curves += [d_pf, tr.e_app_mm]
     ax.set_ylabel("error [mm]")
     ax.set_xlabel("time [s]")
-    _auto_scale(ax, curves)
+    auto_scale(ax, curves)
 
 
 def _clearance_axis(ax: Axes, results: dict[str, Result], single: bool) -> None:
@@ -347,7 +347,7 @@ def _clearance_axis(ax: Axes, results: dict[str, Result], single: bool) -> None:
 def _errors_figure(results: dict[str, Result], title: str, single: bool) -> Figure:
     ucm = all(r.scenario.mode == "ucm" for r in results.values())
     clearance = any(r.scenario.obstacles for r in results.values())
-    fig = _figure((10.0, 8.0) if clearance else (10.0, 6.0))
+    fig = new_figure((10.0, 8.0) if clearance else (10.0, 6.0))
     axes = list(fig.subplots(3 if clearance else 2, 1, sharex=True))
     top, bottom = axes[0], axes[1]
     _top_axis(top, results, ucm, single)
@@ -404,7 +404,7 @@ def plot_joints(result: Result) -> Figure:
         raise ValueError("result: expected a run on a robot (robot='hexapod' or 'panda'), got robot=None")
     tr = result.trajectory
     n = robot.nq
-    fig = _figure((8.0, 1.5 * n + 0.6))
+    fig = new_figure((8.0, 1.5 * n + 0.6))
     axes = fig.subplots(n, 1, sharex=True, squeeze=False)[:, 0]
     for j, ax in enumerate(axes):
         joint = robot.model.joints[j + 1]

@@ -82,9 +82,6 @@ import math
 import os
 import pathlib
 import re
-import sys
-from collections.abc import Iterator, Mapping
-from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path as FilePath
 from typing import Any
@@ -106,11 +103,18 @@ from .robots import ROBOTS, UrdfArm
 from .scenario import LIMITS, MAX_OBSTACLES, Scenario, aligned_start, check_field, check_relations
 from .stack import CLEARANCE_STACK, PAPER_STACK, PHASE_KEYS, Stack
 from .tasks.registry import BUILTIN_TASKS
-
-if sys.version_info >= (3, 11):
-    import tomllib
-else:  # pragma: no cover
-    import tomli as tomllib
+from .toml_table import (
+    DEG,
+    MISSING,
+    MM,
+    RUNAWAY,
+    UNIT_SCALE,
+    ScenarioFileError,
+    TomlTable,
+    is_number,
+    parse_toml,
+    read_text,
+)
 
 __all__ = [
     "RunOptions",
@@ -124,11 +128,8 @@ __all__ = [
     "read_text",
 ]
 
-MM, DEG = 1e-3, math.pi / 180.0
-_MISSING: Any = type("_Missing", (), {"__repr__": lambda self: "nothing"})()
-_SCALE = {"": 1.0, "_mm": MM, "_mm_s": MM, "_deg": DEG, "_deg_s": DEG}
 # numeric Scenario fields: the unit suffix a file may use instead of SI
-_NUMERIC = {
+NUMERIC_FIELDS = {
     **dict.fromkeys(("lam", "gamma", "beta", "ucm_damping", "dt", "duration", "stall_time"), ""),
     **dict.fromkeys(("d_min", "d_max", "d_cri", "approach_tolerance", "path_window", "lost_distance"), "_mm"),
     **dict.fromkeys(("d_influence", "d_safety"), "_mm"),
@@ -138,7 +139,7 @@ _NUMERIC = {
     "max_tilt": "_deg",  # the tilt task's limit
     "max_depth": "_mm",  # the depth task's limit
 }
-_TOP = (
+TOP_KEYS = (
     "name", "description", "mode", "base",
     "tool", "incision", "start", "path", "obstacle", "gains", "ucm", "stack", "run", "robot",
 )  # fmt: skip
@@ -165,34 +166,12 @@ _PATH_KEYS = {
 }
 _CSV_COLUMNS = ("x_mm", "y_mm", "z_mm")
 _UNIT = {"_mm": "mm", "_mm_s": "mm/s", "_deg": "deg", "_deg_s": "deg/s"}
-#: Deepest nesting of arrays and inline tables in a TOML file (the parser recurses on each level).
-MAX_NESTING = 32
 #: Smallest tool dimension [mm]: a smaller one is most likely a value in metres.
 MIN_TOOL_MM = 1.0
 #: Range of a tool diameter [mm] (the paper's tip is 0.5 mm; :class:`~qpucm.geometry.ToolBody` takes <= 50).
 MIN_DIAMETER_MM, MAX_DIAMETER_MM = 0.05, 50.0
 #: Range of an obstacle dimension (a radius, a side) [mm]; the largest is :data:`qpucm.obstacles.shapes.MAX_SIZE`.
 MIN_OBSTACLE_MM, MAX_OBSTACLE_MM = 0.01, MAX_SIZE / MM
-# strings and comments, whose brackets do not nest (a multi-line one keeps its newlines)
-_NOT_NESTING = re.compile(r'"""(?:\\.|[^\\])*?"""|\'\'\'.*?\'\'\'|"(?:\\.|[^"\\\n])*"|\'[^\'\n]*\'|#[^\n]*', re.S)
-# what a computation on a file's values may raise beyond InvalidArgumentError (a number too large,
-# a structure too deep or too big): reported as the table it came from
-_RUNAWAY = (ArithmeticError, MemoryError, RecursionError)
-
-
-def _show(value: object) -> str:
-    """``repr(value)`` on one line, at most 80 characters."""
-    s = " ".join(repr(value).split())
-    return s if len(s) <= 80 else s[:77] + "..."
-
-
-class ScenarioFileError(InvalidArgumentError):
-    """A scenario file is invalid: ``file``, the dotted TOML ``field``, what was ``expected``."""
-
-    def __init__(self, file: str, field: str, expected: str, value: object) -> None:
-        super().__init__(field, expected, value)
-        self.file, self.field = file, field
-        self.args = (" ".join(f"{file}: {field}: expected {expected}, got {_show(value)}".split()),)
 
 
 @dataclass(frozen=True)
@@ -205,106 +184,7 @@ class RunOptions:
     projector: str = "exact"
 
 
-class _Table:
-    """One TOML table (``field`` is its dotted name) with typed, unit-aware getters."""
-
-    def __init__(self, file: str, field: str, data: object, keys: tuple[str, ...] | None = None) -> None:
-        self.file, self.field = file, field
-        if not isinstance(data, dict):
-            raise ScenarioFileError(file, field, "a table", data)
-        self.data: dict[str, Any] = data
-        if keys is not None:
-            self.check(keys)
-
-    def check(self, keys: tuple[str, ...], what: str = "") -> None:
-        """Every key is one of ``keys``."""
-        for key in self.data:
-            if key not in keys:
-                what = what or f"a key of [{self.field}]"
-                raise ScenarioFileError(self.file, self.at(key), f"{what}, one of {', '.join(keys)}", key)
-
-    def at(self, key: str) -> str:
-        return f"{self.field}.{key}" if self.field else key
-
-    def fail(self, key: str, expected: str) -> ScenarioFileError:
-        return ScenarioFileError(self.file, self.at(key), expected, self.data.get(key, _MISSING))
-
-    def get(self, key: str, default: Any = _MISSING) -> Any:
-        if key not in self.data and default is _MISSING:
-            raise self.fail(key, "a value (required)")
-        return self.data.get(key, default)
-
-    def choice(self, key: str, valid: tuple[str, ...], default: Any = _MISSING) -> str:
-        v = self.get(key, default)
-        if v not in valid:
-            raise self.fail(key, "one of " + ", ".join(repr(x) for x in valid))
-        return str(v)
-
-    def string(self, key: str, default: Any = _MISSING) -> str:
-        v = self.get(key, default)
-        if not isinstance(v, str):
-            raise self.fail(key, "a string")
-        return v
-
-    def number(self, key: str, default: Any = _MISSING, sign: str = "") -> float:
-        """A finite number; ``sign`` ">0", ">=0" or "<0" checks it (in the file's unit)."""
-        v = self.get(key, default)
-        if isinstance(v, int) and not isinstance(v, bool) and not _is_number(v):
-            raise self.fail(key, "a number within the range of a float (|x| < 1.8e308)")
-        if not _is_number(v):
-            raise self.fail(key, "a number")
-        if (sign == ">0" and v <= 0) or (sign == ">=0" and v < 0) or (sign == "<0" and v >= 0):
-            raise self.fail(key, f"a number {sign[0]} 0" if sign != ">=0" else "a number >= 0")
-        return float(v)
-
-    def vector(self, key: str, default: Any = _MISSING, scale: float = MM) -> np.ndarray:
-        """Three numbers times ``scale``; ``default`` (already scaled) if the key is absent."""
-        if key not in self.data and default is not _MISSING:
-            return np.array(default, dtype=float)
-        v = self.get(key)
-        if not (isinstance(v, list) and len(v) == 3 and all(_is_number(x) for x in v)):
-            raise self.fail(key, "an array of 3 numbers")
-        return np.array(v, dtype=float) * scale
-
-    def points(self, key: str) -> np.ndarray:
-        v = self.get(key)
-        ok = isinstance(v, list) and len(v) >= 2
-        if not (ok and all(isinstance(p, list) and len(p) == 3 and all(map(_is_number, p)) for p in v)):
-            raise self.fail(key, "an array of at least 2 points [x, y, z]")
-        return np.array(v, dtype=float) * MM
-
-    @contextmanager
-    def blame(self, rename: Mapping[str, str] | None = None) -> Iterator[None]:
-        """Re-raise a constructor's InvalidArgumentError as the key of this table it came from
-        (the argument's name, with a unit suffix, or its key in ``rename``)."""
-        try:
-            yield
-        except ScenarioFileError:
-            raise
-        except _RUNAWAY as e:
-            expected = f"values small enough to compute with ({type(e).__name__}: {e})"
-            raise ScenarioFileError(self.file, self.field, expected, self.data) from None
-        except InvalidArgumentError as e:
-            argument = (rename or {}).get(e.argument, e.argument)
-            for key in (argument, *(argument + suffix for suffix in _SCALE)):
-                if key in self.data:
-                    si = key != argument and re.search(r"\d", e.expected)
-                    expected = e.expected + (" (limits in SI: m, rad)" if si else "")
-                    raise ScenarioFileError(self.file, self.at(key), expected, self.data[key]) from None
-            raise ScenarioFileError(self.file, self.field or e.argument, e.expected, e.value) from None
-
-
-def _is_number(x: object) -> bool:
-    """A finite int or float, not a bool (TOML's ``true`` is no number), nor an int beyond float."""
-    if not isinstance(x, int | float) or isinstance(x, bool):
-        return False
-    try:
-        return math.isfinite(x)
-    except OverflowError:  # an int of hundreds of digits
-        return False
-
-
-def _tool(t: _Table) -> tuple[Tool, tuple[float, float] | None]:
+def _tool(t: TomlTable) -> tuple[Tool, tuple[float, float] | None]:
     """The ``[tool]`` table: the tool and its body's ``(base, tip)`` diameters [m] (None: the paper's)."""
     kind = t.choice("kind", tuple(_TOOL_KEYS))
     t.check(("kind", *_TOOL_KEYS[kind], *_DIAMETER_KEYS), f"a key of a {kind} [tool]")
@@ -322,7 +202,7 @@ def _tool(t: _Table) -> tuple[Tool, tuple[float, float] | None]:
         return SplineTool(t.points("points_mm")), diameters
 
 
-def _diameters(t: _Table) -> tuple[float, float] | None:
+def _diameters(t: TomlTable) -> tuple[float, float] | None:
     """``diameter_mm``, or ``base_diameter_mm`` and ``tip_diameter_mm``, in m (None if neither)."""
     given = [k for k in _DIAMETER_KEYS if k in t.data]
     if not given:
@@ -336,7 +216,7 @@ def _diameters(t: _Table) -> tuple[float, float] | None:
     return base, tip
 
 
-def _dimension(t: _Table, key: str, low: float, high: float, what: str) -> float:
+def _dimension(t: TomlTable, key: str, low: float, high: float, what: str) -> float:
     """A number of mm in ``[low, high]``, in m; below ``low`` with a hint if it reads as metres."""
     mm = t.number(key, sign=">0")
     if not low <= mm <= high:
@@ -345,7 +225,7 @@ def _dimension(t: _Table, key: str, low: float, high: float, what: str) -> float
     return mm * MM
 
 
-def _position(t: _Table, key: str, default: Any = _MISSING) -> np.ndarray:
+def point_field(t: TomlTable, key: str, default: Any = MISSING) -> np.ndarray:
     """A point [m] (``key`` in mm) within :data:`MAX_OBSTACLE_MM` of the origin of its frame."""
     p = t.vector(key, default)
     if np.max(np.abs(p)) > MAX_SIZE:
@@ -359,10 +239,10 @@ def _obstacles(file: str, data: object, folder: FilePath) -> tuple[Obstacle, ...
         raise ScenarioFileError(file, "obstacle", "[[obstacle]] tables (an array of tables)", data)
     if len(data) > MAX_OBSTACLES:
         raise ScenarioFileError(file, "obstacle", f"at most {MAX_OBSTACLES} [[obstacle]] tables", f"{len(data)} tables")
-    return tuple(_obstacle(_Table(file, f"obstacle[{i}]", d), i, folder) for i, d in enumerate(data))
+    return tuple(_obstacle(TomlTable(file, f"obstacle[{i}]", d), i, folder) for i, d in enumerate(data))
 
 
-def _obstacle(t: _Table, index: int, folder: FilePath) -> Obstacle:
+def _obstacle(t: TomlTable, index: int, folder: FilePath) -> Obstacle:
     """One ``[[obstacle]]``: a shape in mm and degrees, placed in R_r."""
     kind = t.choice("kind", tuple(_OBSTACLE_KEYS))
     t.check(("kind", "name", *_OBSTACLE_KEYS[kind]), f"a key of a {kind} [[obstacle]]")
@@ -373,28 +253,28 @@ def _obstacle(t: _Table, index: int, folder: FilePath) -> Obstacle:
     rpy = t.vector("rpy_deg", np.zeros(3), DEG)
     with t.blame(_OBSTACLE_ARGUMENTS):
         if kind == "sphere":
-            return Sphere(_size(t, "radius_mm", "a radius"), _position(t, "center_mm"), label)
+            return Sphere(_size(t, "radius_mm", "a radius"), point_field(t, "center_mm"), label)
         if kind in ("capsule", "cylinder"):
             shape = Capsule if kind == "capsule" else Cylinder
-            radius, a, b = _size(t, "radius_mm", "a radius"), _position(t, "a_mm"), _position(t, "b_mm")
+            radius, a, b = _size(t, "radius_mm", "a radius"), point_field(t, "a_mm"), point_field(t, "b_mm")
             if np.linalg.norm(b - a) <= 1e-9:
                 raise t.fail("b_mm", "an axis end point distinct from a_mm")
             return shape(radius, a, b, label)
         if kind == "box":
-            return Box(_sides(t), _position(t, "center_mm"), rpy, label)
+            return Box(_sides(t), point_field(t, "center_mm"), rpy, label)
         if kind == "mesh":
-            return Mesh(_vertices(t), _position(t, "center_mm", np.zeros(3)), rpy, label)
-        return _mesh(t, folder, _position(t, "center_mm", np.zeros(3)), rpy, name)
+            return Mesh(_vertices(t), point_field(t, "center_mm", np.zeros(3)), rpy, label)
+        return _mesh(t, folder, point_field(t, "center_mm", np.zeros(3)), rpy, name)
 
 
-def _size(t: _Table, key: str, what: str) -> float:
+def _size(t: TomlTable, key: str, what: str) -> float:
     return _dimension(t, key, MIN_OBSTACLE_MM, MAX_OBSTACLE_MM, what)
 
 
-def _sides(t: _Table) -> np.ndarray:
+def _sides(t: TomlTable) -> np.ndarray:
     """``size_mm``: three side lengths [m]."""
     v = t.get("size_mm")
-    if not (isinstance(v, list) and len(v) == 3 and all(_is_number(x) for x in v)):
+    if not (isinstance(v, list) and len(v) == 3 and all(is_number(x) for x in v)):
         raise t.fail("size_mm", "an array of 3 numbers")
     low, high = MIN_OBSTACLE_MM, MAX_OBSTACLE_MM
     if not all(low <= x <= high for x in v):
@@ -402,7 +282,7 @@ def _sides(t: _Table) -> np.ndarray:
     return np.array(v, dtype=float) * MM
 
 
-def _vertices(t: _Table) -> np.ndarray:
+def _vertices(t: TomlTable) -> np.ndarray:
     """``vertices_mm``: at least 4 and at most :data:`~qpucm.obstacles.shapes.MAX_VERTICES` points [m]
     (counted before they are read)."""
     v = t.get("vertices_mm")
@@ -411,7 +291,7 @@ def _vertices(t: _Table) -> np.ndarray:
         raise ScenarioFileError(t.file, t.at("vertices_mm"), expected, f"{len(v)} points")  # not their repr
     if not (isinstance(v, list) and len(v) >= 4):
         raise t.fail("vertices_mm", f"an array of 4 to {power_text(MAX_VERTICES)} points [x, y, z]")
-    if not all(isinstance(p, list) and len(p) == 3 and all(map(_is_number, p)) for p in v):
+    if not all(isinstance(p, list) and len(p) == 3 and all(map(is_number, p)) for p in v):
         raise t.fail("vertices_mm", "an array of points [x, y, z] (3 numbers each)")
     pts = np.array(v, dtype=float)
     if np.max(np.abs(pts)) > MAX_OBSTACLE_MM:
@@ -419,7 +299,7 @@ def _vertices(t: _Table) -> np.ndarray:
     return pts * MM
 
 
-def _mesh(t: _Table, folder: FilePath, center: np.ndarray, rpy: np.ndarray, name: str | None) -> Mesh:
+def _mesh(t: TomlTable, folder: FilePath, center: np.ndarray, rpy: np.ndarray, name: str | None) -> Mesh:
     """A mesh file's convex hull; its size is checked before it is read."""
     written = t.string("file")
     scale = t.number("scale", 1.0, ">0")
@@ -444,12 +324,12 @@ def _mesh(t: _Table, folder: FilePath, center: np.ndarray, rpy: np.ndarray, name
         raise
 
 
-def _pose(t: _Table) -> pin.SE3:
+def _pose(t: TomlTable) -> pin.SE3:
     rpy = t.vector("rpy_deg", np.zeros(3), DEG)
     return pin.SE3(pin.rpy.rpyToMatrix(*rpy), t.vector("position_mm", np.zeros(3)))
 
 
-def _csv_points(t: _Table, folder: FilePath) -> np.ndarray:
+def _csv_points(t: TomlTable, folder: FilePath) -> np.ndarray:
     name = t.string("file")
     file = folder / name
     if not file.is_file():
@@ -488,7 +368,7 @@ def _csv_points(t: _Table, folder: FilePath) -> np.ndarray:
     return np.array(pts) * MM
 
 
-def _segment(t: _Table, end: np.ndarray, folder: FilePath) -> Path:
+def _segment(t: TomlTable, end: np.ndarray, folder: FilePath) -> Path:
     """One ``[[path]]`` segment; ``end`` is the current end of the path [m], in R_r."""
     kind = t.choice("kind", tuple(_PATH_KEYS))
     t.check(("kind", *_PATH_KEYS[kind]), f"a key of a {kind} segment")
@@ -524,7 +404,7 @@ def _path(file: str, data: object, folder: FilePath) -> Path:
         raise ScenarioFileError(file, "path", "one or more [[path]] tables (an array of tables)", data)
     end, parts = np.zeros(3), []
     for i, d in enumerate(data):
-        parts.append(_segment(_Table(file, f"path[{i}]", d), end, folder))
+        parts.append(_segment(TomlTable(file, f"path[{i}]", d), end, folder))
         end = parts[-1].end
     try:
         return concat(*parts)
@@ -534,13 +414,13 @@ def _path(file: str, data: object, folder: FilePath) -> Path:
 
 def _gains(file: str, doc: dict[str, Any]) -> tuple[dict[str, tuple[float, str]], str | None]:
     """[gains] and [ucm]: ``{field: (SI value, dotted TOML key)}`` and the UCM weight kind."""
-    names = {**{f: (f, "") for f in _NUMERIC}, **{f + u: (f, u) for f, u in _NUMERIC.items() if u}}
+    names = {**{f: (f, "") for f in NUMERIC_FIELDS}, **{f + u: (f, u) for f, u in NUMERIC_FIELDS.items() if u}}
     ucm = {k: v for k, v in names.items() if k.startswith(("d_min", "d_max", "d_cri"))}
     ucm["damping"] = ("ucm_damping", "")
     given: dict[str, tuple[float, str]] = {}
     weight = None
     for table, valid in (("gains", names), ("ucm", ucm)):
-        t = _Table(file, table, doc.get(table, {}), (*valid, *(("weight",) if table == "ucm" else ())))
+        t = TomlTable(file, table, doc.get(table, {}), (*valid, *(("weight",) if table == "ucm" else ())))
         for key in t.data:
             if key == "weight":
                 weight = t.choice("weight", ("smooth", "paper"))
@@ -553,25 +433,25 @@ def _gains(file: str, doc: dict[str, Any]) -> tuple[dict[str, tuple[float, str]]
     return given, weight
 
 
-def _plausible(t: _Table, key: str, name: str, unit: str, value: float) -> float:
+def _plausible(t: TomlTable, key: str, name: str, unit: str, value: float) -> float:
     """``value`` (as written, with the key's ``unit`` suffix) in SI, if it is in the field's
     :data:`~qpucm.scenario.LIMITS`; else an error in the key's unit, with a hint at the suffix
     whose unit the value reads as (``v_tis = 1.5``: ``v_tis_mm_s = 1.5``)."""
     try:
-        return check_field(name, value * _SCALE[unit])
+        return check_field(name, value * UNIT_SCALE[unit])
     except InvalidArgumentError as e:
         if not unit:
-            alternative = _NUMERIC[name]
+            alternative = NUMERIC_FIELDS[name]
             if alternative:
                 try:
-                    check_field(name, value * _SCALE[alternative])
+                    check_field(name, value * UNIT_SCALE[alternative])
                 except InvalidArgumentError:
                     raise t.fail(key, e.expected) from None
                 si = e.expected.split(" (is ")[0]
                 raise t.fail(key, f"{si} (in {_UNIT[alternative]}? write {name}{alternative} = {value:g})") from None
             raise t.fail(key, e.expected) from None
         low, high, _, what = LIMITS[name]
-        raise t.fail(key, f"{what} {range_text(low, high, _UNIT[unit], _SCALE[unit])}") from None
+        raise t.fail(key, f"{what} {range_text(low, high, _UNIT[unit], UNIT_SCALE[unit])}") from None
 
 
 def _check_radii(file: str, values: dict[str, float], given: dict[str, tuple[float, str]]) -> None:
@@ -587,7 +467,7 @@ def _check_radii(file: str, values: dict[str, float], given: dict[str, tuple[flo
         raise ScenarioFileError(file, field, expected, values[name] / scale)
 
 
-def _stack(t: _Table) -> Stack:
+def _stack(t: TomlTable) -> Stack:
     """A ``[stack]`` table: phase keys to levels of built-in task names (the others the paper's)."""
     t.check((*PHASE_KEYS, "on_robot", "hard"))
     known = tuple(BUILTIN_TASKS)
@@ -611,7 +491,7 @@ def _stack(t: _Table) -> Stack:
     given: dict[str, tuple[tuple[str, ...], ...]] = {
         key: levels(key, t.data[key]) for key in PHASE_KEYS if key in t.data
     }
-    hard_table = _Table(t.file, t.at("hard"), t.data.get("hard", {}), PHASE_KEYS)
+    hard_table = TomlTable(t.file, t.at("hard"), t.data.get("hard", {}), PHASE_KEYS)
     hard = {
         key: tuple(name for level in levels(f"hard.{key}", [value]) for name in level)
         for key, value in hard_table.data.items()
@@ -626,7 +506,7 @@ def _stack(t: _Table) -> Stack:
 
 def _start(file: str, doc: dict[str, Any], tool: Tool, incision: pin.SE3) -> pin.SE3:
     """[start]: an explicit oMe, or the aligned start with the tip ``offset_mm`` before O_r."""
-    t = _Table(file, "start", doc.get("start", {}), ("offset_mm", "position_mm", "rpy_deg"))
+    t = TomlTable(file, "start", doc.get("start", {}), ("offset_mm", "position_mm", "rpy_deg"))
     if "offset_mm" in t.data and len(t.data) > 1:
         raise t.fail("offset_mm", "either offset_mm or position_mm and rpy_deg, not both")
     if t.data and "offset_mm" not in t.data:
@@ -635,22 +515,24 @@ def _start(file: str, doc: dict[str, Any], tool: Tool, incision: pin.SE3) -> pin
         return aligned_start(tool, incision, t.number("offset_mm", 2.0) * MM)
 
 
-def _scenario(file: str, doc: dict[str, Any], folder: FilePath) -> tuple[Scenario, RunOptions]:
-    top = _Table(file, "", doc)
-    for key in (k for k in doc if k not in _TOP):
-        what, valid = ("a known table", _TOP[4:]) if isinstance(doc[key], dict | list) else ("a known key", _TOP[:4])
+def scenario_of(file: str, doc: dict[str, Any], folder: FilePath) -> tuple[Scenario, RunOptions]:
+    top = TomlTable(file, "", doc)
+    for key in (k for k in doc if k not in TOP_KEYS):
+        what, valid = (
+            ("a known table", TOP_KEYS[4:]) if isinstance(doc[key], dict | list) else ("a known key", TOP_KEYS[:4])
+        )
         raise ScenarioFileError(file, key, f"{what}, one of {', '.join(valid)}", key)
     base = scenarios.load(top.choice("base", tuple(scenarios.names()))) if "base" in doc else None
     if base is None:
         top.get("tool"), top.get("path")
     if "tool" in doc or base is None:
-        tool, diameters = _tool(_Table(file, "tool", doc["tool"]))
+        tool, diameters = _tool(TomlTable(file, "tool", doc["tool"]))
     else:
         tool, diameters = base.tool, base.tool_diameter
     path = _path(file, doc["path"], folder) if "path" in doc or base is None else base.path
     obstacles = _obstacles(file, doc["obstacle"], folder) if "obstacle" in doc else base.obstacles if base else ()
     if "incision" in doc or base is None:
-        incision = _pose(_Table(file, "incision", doc.get("incision", {}), ("position_mm", "rpy_deg")))
+        incision = _pose(TomlTable(file, "incision", doc.get("incision", {}), ("position_mm", "rpy_deg")))
     else:
         incision = base.incision
     if base is not None and not {"tool", "incision", "start"} & set(doc):
@@ -659,7 +541,7 @@ def _scenario(file: str, doc: dict[str, Any], folder: FilePath) -> tuple[Scenari
         start = _start(file, doc, tool, incision)
     given, weight = _gains(file, doc)
     defaults = base or Scenario(tool=tool, incision=incision, path=path, start=start)
-    values = {f: given[f][0] if f in given else getattr(defaults, f) for f in _NUMERIC}
+    values = {f: given[f][0] if f in given else getattr(defaults, f) for f in NUMERIC_FIELDS}
     _check_radii(file, values, given)
     try:
         check_relations(values, given)
@@ -676,7 +558,7 @@ def _scenario(file: str, doc: dict[str, Any], folder: FilePath) -> tuple[Scenari
         "ucm_weight": weight or defaults.ucm_weight,
         "name": top.string("name", stem),
         "description": top.string("description", defaults.description),
-        "stack": _stack(_Table(file, "stack", doc["stack"])) if "stack" in doc else defaults.stack,
+        "stack": _stack(TomlTable(file, "stack", doc["stack"])) if "stack" in doc else defaults.stack,
         "obstacles": obstacles,
         "tool_diameter": diameters,
         **values,
@@ -689,11 +571,11 @@ def _scenario(file: str, doc: dict[str, Any], folder: FilePath) -> tuple[Scenari
         sc = dataclasses.replace(defaults, **fields)
     except InvalidArgumentError as e:
         raise ScenarioFileError(file, _field_of(e.argument, doc, given), e.expected, e.value) from None
-    run = _run(_Table(file, "run", doc.get("run", {}), ("robot", "backend", "solver", "projector")))
+    run = _run(TomlTable(file, "run", doc.get("run", {}), ("robot", "backend", "solver", "projector")))
     if "robot" in doc:
         if "robot" in doc.get("run", {}):
             raise ScenarioFileError(file, "run.robot", "no robot in [run] beside a [robot] table", doc["run"]["robot"])
-        run = dataclasses.replace(run, robot=_robot(_Table(file, "robot", doc["robot"]), folder, sc.tool))
+        run = dataclasses.replace(run, robot=_robot(TomlTable(file, "robot", doc["robot"]), folder, sc.tool))
     return sc, run
 
 
@@ -729,10 +611,10 @@ def robot_table(data: object, file: str, tool: Tool) -> str | UrdfArm:
     Raises:
         ScenarioFileError: naming ``file`` and the table's key.
     """
-    return _robot(_Table(file, "robot", data), FilePath(file).parent, tool)
+    return _robot(TomlTable(file, "robot", data), FilePath(file).parent, tool)
 
 
-def _robot(t: _Table, folder: FilePath, tool: Tool) -> str | UrdfArm:
+def _robot(t: TomlTable, folder: FilePath, tool: Tool) -> str | UrdfArm:
     """The ``[robot]`` table: a robot ``name``, or a URDF arm (built once here, to check it)."""
     t.check(_ROBOT_KEYS)
     if "name" in t.data:
@@ -761,7 +643,7 @@ def _robot(t: _Table, folder: FilePath, tool: Tool) -> str | UrdfArm:
     return arm
 
 
-def _run(t: _Table) -> RunOptions:
+def _run(t: TomlTable) -> RunOptions:
     robot = t.choice("robot", ("none", *ROBOTS), "none")
     backend = t.choice("backend", BACKENDS, "projection")
     solver = t.choice("solver", solver_names()) if "solver" in t.data else None  # also qpsolvers:NAME installed
@@ -773,48 +655,13 @@ def _run(t: _Table) -> RunOptions:
     return RunOptions(None if robot == "none" else robot, backend, solver, projector)
 
 
-def parse_toml(source_text: str, source: str = "<string>") -> dict[str, Any]:
-    """TOML text as a dict; a syntax error is a :class:`ScenarioFileError` naming the line, and so
-    are arrays or inline tables nested more than :data:`MAX_NESTING` deep."""
-    depth, lines = 0, 1
-    for token in re.finditer(r"[\[\]{}\n]", _NOT_NESTING.sub(lambda s: "\n" * s[0].count("\n"), source_text)):
-        c = token[0]
-        lines += c == "\n"
-        depth += 1 if c in "[{" else -1 if c in "]}" else 0
-        if depth > MAX_NESTING:
-            line = source_text.splitlines()[lines - 1]
-            expected = f"valid TOML with arrays and inline tables nested at most {MAX_NESTING} deep"
-            raise ScenarioFileError(source, f"line {lines}", expected, line)
-    try:
-        return tomllib.loads(source_text)
-    except RecursionError:  # nested deeper than the scan above saw
-        raise ScenarioFileError(source, "file", "valid TOML nested less deep", "a RecursionError") from None
-    except tomllib.TOMLDecodeError as e:
-        m = re.search(r"^(.*) \(at line (\d+), column (\d+)\)$", str(e))
-        if m is None:
-            raise ScenarioFileError(source, "end of file", "valid TOML", str(e)) from None
-        line = source_text.splitlines()[int(m[2]) - 1] if source_text.splitlines() else ""
-        raise ScenarioFileError(source, f"line {m[2]}", f"valid TOML ({m[1]} at column {m[3]})", line) from None
-    except ValueError as e:  # e.g. an integer of more than 4300 digits (Python's limit on int(str))
-        raise ScenarioFileError(source, "file", f"valid TOML ({str(e).split(';')[0]})", "ValueError") from None
-
-
-def read_text(path: str | os.PathLike[str]) -> str:
-    """A file's UTF-8 text; an unreadable file is a :class:`ScenarioFileError`."""
-    name = os.fspath(path)
-    try:
-        return FilePath(name).read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as e:
-        raise ScenarioFileError(name, "file", "a readable UTF-8 TOML file", type(e).__name__) from None
-
-
 def loads_with_run(source_text: str, source: str = "<string>") -> tuple[Scenario, RunOptions]:
     """Parse a TOML scenario; relative CSV files are found next to ``source`` (else the cwd)."""
     doc = parse_toml(source_text, source)
     folder = FilePath(source).parent if not source.startswith("<") else FilePath.cwd()
     try:
-        return _scenario(source, doc, folder)
-    except _RUNAWAY as e:  # a table's blame() names the table; this is the last net
+        return scenario_of(source, doc, folder)
+    except RUNAWAY as e:  # a table's blame() names the table; this is the last net
         raise ScenarioFileError(source, "file", "values small enough to compute with", type(e).__name__) from None
 
 

@@ -64,7 +64,7 @@ def incision_geometry(tool: Tool, oMe: pin.SE3, incision_world: Vec3) -> Incisio
     r = oMe.actInv(incision_world)
     proj = tool.project(r)
     out = np.empty(14)
-    _incision_numbers(r, proj.point, proj.tangent, proj.curvature, out)
+    incision_numbers(r, proj.point, proj.tangent, proj.curvature, out)
     r_norm, d_norm, p_norm, den, angle = out[9:14].tolist()
     status = geometry_status(r_norm, proj.s, den)
     return IncisionGeometry(
@@ -88,7 +88,7 @@ def geometry_status(r_norm: float, s: float, denominator: float) -> str:
 
 
 @kernel
-def _incision_numbers(
+def incision_numbers(
     r: Vector3, point: Vector3, tangent: Vector3, curvature: Vector3, out: NDArray[np.float64]
 ) -> None:
     """Writes ``u_er`` [0:3] (zero if ``V_er`` is), ``d_rcm`` [3:6], ``u_et'`` [6:9] (the tangent,

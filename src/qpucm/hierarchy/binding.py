@@ -21,9 +21,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .._jit import kernel
-from .hqp import ExplicitBounds, _violation_kernel
+from .hqp import ExplicitBounds, violation_kernel
 from .linalg import Array
-from .projection import _hierarchy_kernel
+from .projection import hierarchy_kernel
 from .qp_daqp import CLOSED_FORM_TOL, closed_form_holds, closed_form_point, row_basis
 
 #: How many times the rows the new point crosses are added to those held.
@@ -54,7 +54,7 @@ def binding_point(
     """``(holds, adaptive)`` as :func:`~qpucm.hierarchy.qp_daqp.closed_form_point`, which wrote ``x`` and did
     not hold: the point with the crossed rows held (see the module docstring), written to ``x`` and ``info``
     (level ``l``'s inequality rows are ``Gl[ends[l]:ends[l + 1]]`` between ``lower`` and ``upper``)."""
-    if _violation_kernel(x, *hard) > CLOSED_FORM_TOL:
+    if violation_kernel(x, *hard) > CLOSED_FORM_TOL:
         return False, False  # a hard constraint binds: the QP's affair
     sides = np.zeros(Gl.shape[0])  # +1: held at its lower bound, -1: at its upper one
     level = -1
@@ -99,7 +99,7 @@ def _next_level_keeps_them(
     n = Js[level].shape[1]
     head = level + 2
     v, info = np.zeros(n), np.empty((head, 5))
-    _hierarchy_kernel(Js[:head], ts[:head], fixed[:head], True, True, True, *damping, v, info)
+    hierarchy_kernel(Js[:head], ts[:head], fixed[:head], True, True, True, *damping, v, info)
     above = row_basis(np.zeros((0, n)), Js[:level]) if level else np.zeros((0, n))
     return _multipliers_positive(above, Js[level], sides, Js[level + 1], ts[level + 1], info[level + 1, 2], v)
 

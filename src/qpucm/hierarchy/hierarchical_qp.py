@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
-from .hqp import HardConstraints, HQPProblem, HQPResult, Level, SolverPath, _checked, check_solver
+from .hqp import HardConstraints, HQPProblem, HQPResult, Level, SolverPath, check_solver, checked_result
 from .qp_cascade import Cascade
 from .qp_daqp import DaqpHierarchical
 
@@ -48,7 +48,7 @@ class HierarchicalQP:
         """
         problem = HQPProblem.build(levels, hard)
         result = self._path.solve(problem)
-        return _checked(result, problem, self.solver)
+        return checked_result(result, problem, self.solver)
 
 
 def _make_solver_path(solver: str) -> SolverPath:

@@ -415,11 +415,11 @@ def extend_basis(C: Array, J: Array) -> Array:
     Directions of ``J`` whose part outside ``rowspace(C)`` is below ``RANK_TOL ||J||_F``
     count as dependent (they are already fixed, up to round-off).
     """
-    return np.asarray(_extend_basis_kernel(np.ascontiguousarray(C, dtype=float), np.ascontiguousarray(J, dtype=float)))
+    return np.asarray(extend_basis_kernel(np.ascontiguousarray(C, dtype=float), np.ascontiguousarray(J, dtype=float)))
 
 
 @kernel
-def _extend_basis_kernel(C: Array, J: Array) -> Array:
+def extend_basis_kernel(C: Array, J: Array) -> Array:
     """:func:`extend_basis` compiled (the rows of the right singular vectors of the rest, by
     decreasing singular value, from :func:`~qpucm.hierarchy.linalg.jacobi_svd`)."""
     scale = np.sqrt(np.sum(J * J))
@@ -462,7 +462,7 @@ def scale_of(levels: Sequence[Level], n: int) -> Array:
     if not levels:
         return np.ones(n)
     G, _, _, ends = stacked_inequalities(levels, n)
-    return np.asarray(_level_scale_kernel(tuple(lv.J for lv in levels), G, ends, SCALE_SPREAD))
+    return np.asarray(level_scale_kernel(tuple(lv.J for lv in levels), G, ends, SCALE_SPREAD))
 
 
 def kept_bounds(lower: Array, upper: Array, Gx: Array) -> tuple[Array, Array]:
@@ -496,7 +496,7 @@ def no_ends(count: int) -> NDArray[np.int64]:
 
 
 @kernel
-def _level_scale_kernel(Js: tuple[Array, ...], G: Array, ends: NDArray[np.int64], spread: float) -> Array:
+def level_scale_kernel(Js: tuple[Array, ...], G: Array, ends: NDArray[np.int64], spread: float) -> Array:
     """:func:`column_scale` of the levels ``Js`` with their inequality rows ``G[ends[i]:ends[i + 1]]``
     (:func:`stacked_inequalities`)."""
     sq = np.zeros(Js[0].shape[1])
@@ -541,11 +541,11 @@ def _equilibrated(sq: Array, spread: float) -> Array:
 
 def violation(x: Array, lower: Array, upper: Array, G: Array, g_lower: Array, g_upper: Array) -> float:
     """:meth:`HQPProblem.violation` of explicit bounds (``+-inf`` where there is none)."""
-    return float(_violation_kernel(x, lower, upper, G, g_lower, g_upper))
+    return float(violation_kernel(x, lower, upper, G, g_lower, g_upper))
 
 
 @kernel
-def _violation_kernel(x: Array, lower: Array, upper: Array, G: Array, g_lower: Array, g_upper: Array) -> float:
+def violation_kernel(x: Array, lower: Array, upper: Array, G: Array, g_lower: Array, g_upper: Array) -> float:
     """:meth:`HQPProblem.violation`: the worst of ``max(lo - v, v - up) / (1 + |finite bound|)`` over
     ``v = [x; G x]`` (the smaller finite bound's magnitude of each row), or 0."""
     worst = 0.0
@@ -569,7 +569,7 @@ def _violation_kernel(x: Array, lower: Array, upper: Array, G: Array, g_lower: A
     return worst
 
 
-def _checked(result: HQPResult, problem: HQPProblem, solver: str) -> HQPResult:
+def checked_result(result: HQPResult, problem: HQPProblem, solver: str) -> HQPResult:
     """Guard the contract: a finite x of the right shape, feasible when "ok"."""
     x = result.x
     if x.shape != (problem.n,) or not math.isfinite(float(x.sum())):

@@ -433,7 +433,7 @@ class Quadprog:
         self._quadprog = require("quadprog", "quadprog", "quadprog")
 
     def __call__(self, key: int, qp: LevelQP) -> Outcome:
-        eps = _tikhonov(qp.H)
+        eps = tikhonov_shift(qp.H)
         H = qp.H + eps * np.eye(qp.n) if eps > 0.0 else qp.H
         A, b, index = qp.one_sided()
         # quadprog: min 1/2 x'Hx - a'x  s.t.  C'x >= rhs, the first meq of them equalities
@@ -461,7 +461,7 @@ class Quadprog:
         return Outcome(np.asarray(x), "ok", "found", multipliers)
 
 
-def _tikhonov(H: Array) -> float:
+def tikhonov_shift(H: Array) -> float:
     """``eps`` to add to ``H`` for quadprog (0 unless ``H`` is numerically singular)."""
     eig = np.linalg.eigvalsh(H)
     scale = max(1.0, float(eig[-1]))

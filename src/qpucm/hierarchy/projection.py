@@ -93,7 +93,7 @@ class ProjectionHierarchy:
         v = np.zeros(n)
         info = np.empty((len(levels), 5))
         d = self.damping
-        adaptive = _hierarchy_kernel(
+        adaptive = hierarchy_kernel(
             tuple(Js), tuple(ts), tuple(fixed), self.projector == "exact", False, velocity,
             d.rcond, d.atol, d.threshold, d.max_damping, v, info,
         )  # fmt: skip
@@ -101,7 +101,7 @@ class ProjectionHierarchy:
 
 
 @kernel
-def _hierarchy_kernel(
+def hierarchy_kernel(
     Js: tuple[Array, ...],
     targets: tuple[Array, ...],
     fixed: tuple[float, ...],

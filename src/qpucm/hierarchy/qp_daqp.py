@@ -95,23 +95,23 @@ from .hqp import (
     HQPResult,
     Level,
     QPStatus,
-    _extend_basis_kernel,
-    _level_scale_kernel,
-    _violation_kernel,
     column_scale,
     extend_basis,
+    extend_basis_kernel,
     failure,
     infeasibility,
     kept_bounds,
     level_label,
+    level_scale_kernel,
     no_ends,
     no_rows,
     require,
     stacked_inequalities,
+    violation_kernel,
 )
 from .level_solvers import daqp_code
 from .linalg import matvec
-from .projection import _hierarchy_kernel
+from .projection import hierarchy_kernel
 
 RHO_SOFT = 1e-6
 """DAQP's soft-constraint weight ``rho`` in the hierarchical mode (see the module docstring)."""
@@ -335,7 +335,7 @@ def _first_part(
     (:func:`~qpucm.hierarchy.hqp.column_scale`), then :func:`_assemble_part` of the levels
     ``[0, end)`` with nothing kept; ``(A, bupper, blower, break_points, S)``."""
     n = lower.shape[0]
-    S = _level_scale_kernel(Js, Gl, ends, spread)
+    S = level_scale_kernel(Js, Gl, ends, spread)
     A, bu, bl, breaks = _assemble_part(
         G, g_upper, g_lower, np.zeros((0, n)), np.zeros(0), Js, ts, Gl, l_lower, l_upper, ends, weights,
         dampings, 0, end, lower, upper, S, min_norm,
@@ -682,7 +682,7 @@ def direct_problem(
     info: Array,
 ) -> tuple[Array, Array, Array, NDArray[np.int32], Array, Array, Array, bool, bool]:
     """The ``hqp`` backend's step in one call, for levels that all take part: each level's damping
-    (the hierarchy's with strict null spaces, :func:`~qpucm.hierarchy.projection._hierarchy_kernel`,
+    (the hierarchy's with strict null spaces, :func:`~qpucm.hierarchy.projection.hierarchy_kernel`,
     whose ``(rank, sigma_min, damping, adaptive, dropped)`` land in ``info``, times the level's weight),
     then, if no level but the last is damped, the one DAQP problem of :class:`DirectSolve` (its first part).
 
@@ -697,7 +697,7 @@ def direct_problem(
     rcond, atol, threshold, max_damping = damping
     lower, upper, G, g_lower, g_upper = hard
     n = lower.shape[0]
-    adaptive = _hierarchy_kernel(
+    adaptive = hierarchy_kernel(
         Js, ts, fixed, True, True, False, rcond, atol, threshold, max_damping, np.zeros(n), info
     )
     count = len(Js)
@@ -746,7 +746,7 @@ def closed_form_point(
     rcond, atol, threshold, max_damping = damping
     lower, upper = hard[0], hard[1]
     x[:] = 0.0
-    adaptive = _hierarchy_kernel(Js, ts, fixed, True, True, True, rcond, atol, threshold, max_damping, x, info)
+    adaptive = hierarchy_kernel(Js, ts, fixed, True, True, True, rcond, atol, threshold, max_damping, x, info)
     holds = closed_form_holds(x, info, Gl, l_lower, l_upper, hard)
     for i in range(x.shape[0]):
         x[i] = min(max(x[i], lower[i]), upper[i])
@@ -769,10 +769,10 @@ def closed_form_holds(v: Array, info: Array, Gl: Array, l_lower: Array, l_upper:
         if info[lv, 4] > DROPPED_TOL:
             return False
     lower, upper, G, g_lower, g_upper = hard
-    if _violation_kernel(v, lower, upper, G, g_lower, g_upper) > CLOSED_FORM_TOL:
+    if violation_kernel(v, lower, upper, G, g_lower, g_upper) > CLOSED_FORM_TOL:
         return False
     free = np.full(v.shape[0], np.inf)
-    return _violation_kernel(v, -free, free, Gl, l_lower, l_upper) <= CLOSED_FORM_TOL
+    return violation_kernel(v, -free, free, Gl, l_lower, l_upper) <= CLOSED_FORM_TOL
 
 
 @kernel
@@ -790,7 +790,7 @@ def row_basis(C: Array, Js: tuple[Array, ...]) -> Array:
     (:func:`~qpucm.hierarchy.hqp.extend_basis`)."""
     basis = C
     for J in Js:
-        basis = _extend_basis_kernel(basis, J)
+        basis = extend_basis_kernel(basis, J)
     return basis
 
 
@@ -825,7 +825,7 @@ def _feasible_clipped(
     for i in range(x.shape[0]):
         if not np.isfinite(x[i]):
             return np.zeros(0)
-    if _violation_kernel(x, lower, upper, G, g_lower, g_upper) > tol:
+    if violation_kernel(x, lower, upper, G, g_lower, g_upper) > tol:
         return np.zeros(0)
     return np.minimum(np.maximum(x, lower), upper)
 

@@ -18,7 +18,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from .hqp import QPSOLVERS_PREFIX, Array, require
-from .level_solvers import EPS_ABS, EPS_REL, Outcome, _tikhonov
+from .level_solvers import EPS_ABS, EPS_REL, Outcome, tikhonov_shift
 
 if TYPE_CHECKING:
     from .qp_cascade import LevelQP
@@ -61,7 +61,7 @@ class QpsolversLevel:
             # no constraint at all: qpsolvers would hand it to SciPy's LSQR (1e-6 relative at its defaults)
             x = np.asarray(np.linalg.lstsq(qp.H, -qp.f, rcond=None)[0], dtype=float)
             return Outcome(x, "ok", "unconstrained (least squares)", np.zeros(qp.n + qp.G.shape[0]))
-        eps = _tikhonov(qp.H) if self.name in STRICTLY_CONVEX else 0.0
+        eps = tikhonov_shift(qp.H) if self.name in STRICTLY_CONVEX else 0.0
         H = qp.H + eps * np.eye(qp.n) if eps > 0.0 else qp.H
         out = self._solve(qp, H, qp.f, A, b, index)
         if eps > 0.0 and out.x is not None:  # centred on the first answer: bias O(eps^2)

@@ -15,8 +15,8 @@ from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.patches import Patch
 
-from ..plots import _figure
-from .plot import _CATEGORIES, REACHABLE, _panel
+from ..plots import new_figure
+from .plot import CATEGORY_COLOURS, REACHABLE, draw_panel
 
 if TYPE_CHECKING:
     from .design import DesignResult
@@ -37,7 +37,7 @@ def pareto_figure(result: DesignResult) -> Figure:
     front = np.array([e.key in {p.key for p in result.pareto} for e in evaluations])
     best = np.array([e.key == result.best.key for e in evaluations])
     has = np.isfinite(clearance)
-    fig = _figure((11.0, 4.6))
+    fig = new_figure((11.0, 4.6))
     ax1, ax2 = fig.subplots(1, 2)
     lo = float(np.min(clearance[has])) if has.any() else 0.0
     hi = float(np.max(clearance[has])) if has.any() else 1.0
@@ -125,11 +125,11 @@ def side_by_side(maps: Sequence[ReachMap], titles: Sequence[str] | None = None) 
     eu, ev = r.extents[0], r.extents[1]
     w = 4.2
     h = max(2.4, min(2.0 * w, w * ev / eu))
-    fig = _figure((w * len(maps) + 1.4, h + 1.3))
+    fig = new_figure((w * len(maps) + 1.4, h + 1.3))
     axes = fig.subplots(1, len(maps), squeeze=False)[0]
     mesh = None
     for ax, m, title in zip(axes, maps, titles, strict=True):
-        mesh = _panel(ax, m, None, clearance_range) or mesh
+        mesh = draw_panel(ax, m, None, clearance_range) or mesh
         ax.set_title(
             f"{title}\nreachable {m.reachable_area_mm2:.4g} mm^2 ({m.reachable_cells} of {m.region.count} cells)",
             fontsize=9,
@@ -140,11 +140,11 @@ def side_by_side(maps: Sequence[ReachMap], titles: Sequence[str] | None = None) 
         Patch(
             color=REACHABLE if mesh is None else "#21918c", label="reachable" + ("" if mesh is None else " (colour)")
         ),
-        Patch(color=_CATEGORIES(1), label="unreachable"),
-        Patch(color=_CATEGORIES(0), label="unreachable (screened)"),
+        Patch(color=CATEGORY_COLOURS(1), label="unreachable"),
+        Patch(color=CATEGORY_COLOURS(0), label="unreachable (screened)"),
     ]
     if any(m.failed.any() for m in maps):
-        handles.append(Patch(color=_CATEGORIES(2), label="run failed"))
+        handles.append(Patch(color=CATEGORY_COLOURS(2), label="run failed"))
     if maps[0].spec.setup.obstacles:
         handles.append(Line2D([], [], color="k", lw=1.5, label="obstacle, its cut"))
         handles.append(Line2D([], [], color="k", lw=1.5, ls="--", label="obstacle, projected"))

@@ -44,7 +44,7 @@ from .._validate import positive
 from ..errors import InvalidArgumentError
 from ..geometry import CurvedTool, SplineTool, Tool
 from ..scenario import aligned_start
-from ..scenario_file import MIN_TOOL_MM, MM, ScenarioFileError, _is_number, _Table, parse_toml, read_text
+from ..scenario_file import MIN_TOOL_MM, MM, ScenarioFileError, TomlTable, is_number, parse_toml, read_text
 from ..sweep.cases import KEY_LENGTH
 from .region import MAX_CELLS
 from .spec import ReachSpec, loads_spec
@@ -99,7 +99,7 @@ def _bounds(name: str, value: object) -> tuple[float, float]:
 
 
 def _signed_bounds(name: str, value: object) -> tuple[float, float]:
-    if not (isinstance(value, Sequence) and len(value) == 2 and all(_is_number(v) for v in value)):
+    if not (isinstance(value, Sequence) and len(value) == 2 and all(is_number(v) for v in value)):
         raise InvalidArgumentError(name, "a range (low, high) [m]", value)
     low, high = float(value[0]), float(value[1])
     if low > high:
@@ -243,7 +243,7 @@ class SplineFamily(Family):
         object.__setattr__(self, "points", int(k))
         object.__setattr__(self, "spacing", positive("spacing", self.spacing))
         given = self.offsets
-        if isinstance(given, Sequence) and len(given) == 2 and all(_is_number(v) for v in given):
+        if isinstance(given, Sequence) and len(given) == 2 and all(is_number(v) for v in given):
             ranges = [_signed_bounds("offsets", given)] * k
         elif isinstance(given, Sequence) and len(given) == k:
             ranges = [_signed_bounds("offsets", r) for r in given]
@@ -419,13 +419,13 @@ class DesignSpec:
 # -- TOML -----------------------------------------------------------------------------------------
 
 
-def _range_mm(t: _Table, key: str, sign: str = ">0") -> tuple[float, float]:
+def _range_mm(t: TomlTable, key: str, sign: str = ">0") -> tuple[float, float]:
     return _range_of(t.file, t.at(key), t.get(key), sign)
 
 
 def _range_of(file: str, field: str, v: object, sign: str) -> tuple[float, float]:
     """A range ``[low, high]`` in mm (``sign`` ">0": lengths) as ``(low, high)`` [m]."""
-    if not (isinstance(v, list) and len(v) == 2 and all(_is_number(x) for x in v)):
+    if not (isinstance(v, list) and len(v) == 2 and all(is_number(x) for x in v)):
         raise ScenarioFileError(file, field, "a range [low, high] in mm (an array of 2 numbers)", v)
     low, high = float(v[0]), float(v[1])
     if sign == ">0" and low < MIN_TOOL_MM:
@@ -440,7 +440,7 @@ def _range_of(file: str, field: str, v: object, sign: str) -> tuple[float, float
 
 
 def _family(file: str, data: object) -> CurvedFamily | SplineFamily:
-    t = _Table(file, "family", data)
+    t = TomlTable(file, "family", data)
     kind = t.choice("kind", tuple(_FAMILY_KEYS))
     t.check(_FAMILY_KEYS[kind], f"a key of a {kind} [family]")
     with t.blame({"radius": "radius_mm", "arc_length": "arc_length_mm", "offsets": "offset_mm"}):
@@ -464,7 +464,7 @@ def _family(file: str, data: object) -> CurvedFamily | SplineFamily:
 
 def _design(file: str, data: object) -> dict[str, Any]:
     """The ``[design]`` table as :class:`DesignSpec` keyword arguments (SI)."""
-    t = _Table(file, "design", data, _DESIGN_KEYS)
+    t = TomlTable(file, "design", data, _DESIGN_KEYS)
     out: dict[str, Any] = {}
     for key, least in (("budget", 1), ("grid", 2), ("popsize", 1), ("seed", 0)):
         if key in t.data:

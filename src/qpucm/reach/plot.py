@@ -22,7 +22,7 @@ from matplotlib.patches import Patch, Polygon
 from scipy.spatial import ConvexHull, QhullError
 
 from ..obstacles import Obstacle
-from ..plots import _figure, obstacle_colour
+from ..plots import new_figure, obstacle_colour
 
 if TYPE_CHECKING:
     from .map import ReachMap
@@ -33,7 +33,7 @@ __all__ = ["MAX_PANELS", "heat_map", "outline"]
 MAX_PANELS = 9
 REACHABLE = "#2a9d8f"  # without obstacles
 R_Y = np.array([0.0, 1.0, 0.0])
-_CATEGORIES = ListedColormap(["#e6e6e6", "#a6a6a6", "#8b0000"])  # screened, unreachable after a run, failed
+CATEGORY_COLOURS = ListedColormap(["#e6e6e6", "#a6a6a6", "#8b0000"])  # screened, unreachable after a run, failed
 
 
 def _hull(points: np.ndarray) -> np.ndarray | None:
@@ -66,14 +66,14 @@ def outline(obstacle: Obstacle, origin: np.ndarray, directions: np.ndarray) -> t
     return _hull((vertices - origin) @ directions.T), False
 
 
-def _panel(ax: Axes, m: ReachMap, k: int | None, clearance_range: tuple[float, float]) -> object:
+def draw_panel(ax: Axes, m: ReachMap, k: int | None, clearance_range: tuple[float, float]) -> object:
     """Draw one panel (``k``: a box's z slice, None for a plane); returns the clearance mesh (or None)."""
     r = m.region
     eu, ev = (1e3 * e for e in r.edges()[:2])
     sl = (slice(None), slice(None)) if k is None else (k, slice(None), slice(None))
     reach = m.reachable[sl]
     code = np.where(m.failed[sl], 2.0, np.where(m.screened[sl], 0.0, 1.0))
-    ax.pcolormesh(eu, ev, np.ma.masked_where(reach, code), cmap=_CATEGORIES, vmin=-0.5, vmax=2.5)
+    ax.pcolormesh(eu, ev, np.ma.masked_where(reach, code), cmap=CATEGORY_COLOURS, vmin=-0.5, vmax=2.5)
     mesh = None
     if m.spec.setup.obstacles:
         clearance = m.field("min_clearance_mm")[sl]
@@ -128,14 +128,14 @@ def heat_map(m: ReachMap) -> Figure:
     eu, ev = r.extents[0], r.extents[1]
     w = 5.2 if cols == 1 else 3.4
     h = max(2.4, min(2.0 * w, w * ev / eu)) if eu > 0 else w
-    fig = _figure((w * cols + 1.2, h * rows + 1.1))
+    fig = new_figure((w * cols + 1.2, h * rows + 1.1))
     axes = fig.subplots(rows, cols, squeeze=False)
     finite = m.field("min_clearance_mm")[m.reachable]
     finite = finite[np.isfinite(finite)]
     clearance_range = (float(finite.min()), float(finite.max())) if finite.size else (0.0, 1.0)
     mesh = None
     for n, k in enumerate(slices):
-        mesh = _panel(axes[n // cols, n % cols], m, k, clearance_range) or mesh
+        mesh = draw_panel(axes[n // cols, n % cols], m, k, clearance_range) or mesh
     for n in range(len(slices), rows * cols):
         axes[n // cols, n % cols].set_axis_off()
     if mesh is not None:
@@ -144,12 +144,12 @@ def heat_map(m: ReachMap) -> Figure:
         Patch(color=REACHABLE, label="reachable")
         if mesh is None
         else Patch(color="#21918c", label="reachable (colour)"),
-        Patch(color=_CATEGORIES(1), label="unreachable"),
+        Patch(color=CATEGORY_COLOURS(1), label="unreachable"),
     ]
     if m.screened.any():
-        handles.append(Patch(color=_CATEGORIES(0), label="unreachable (screened)"))
+        handles.append(Patch(color=CATEGORY_COLOURS(0), label="unreachable (screened)"))
     if m.failed.any():
-        handles.append(Patch(color=_CATEGORIES(2), label="run failed"))
+        handles.append(Patch(color=CATEGORY_COLOURS(2), label="run failed"))
     if m.spec.setup.obstacles:
         handles.append(Line2D([], [], color="k", lw=1.5, label="obstacle, its cut"))
         handles.append(Line2D([], [], color="k", lw=1.5, ls="--", label="obstacle, projected"))

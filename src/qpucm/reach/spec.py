@@ -57,22 +57,22 @@ from ..paths import Line
 from ..robots import ROBOTS, Robot, UrdfArm
 from ..scenario import LIMITS, Scenario, aligned_start, check_field, check_relations
 from ..scenario_file import (
-    _RUNAWAY,
-    _TOP,
     MM,
+    RUNAWAY,
+    TOP_KEYS,
     RunOptions,
     ScenarioFileError,
-    _is_number,
-    _position,
-    _scenario,
-    _Table,
+    TomlTable,
+    is_number,
     load_any,
     parse_toml,
+    point_field,
     read_text,
+    scenario_of,
 )
 from ..stack import Stack
 from ..sweep.cases import KEY_LENGTH, case_key, scenario_identity
-from ..sweep.spec import _scenario as _scenario_name
+from ..sweep.spec import scenario_field
 from .region import MAX_CELLS, BoxRegion, PlaneRegion, Region, cells_for
 
 __all__ = ["NEAR_INCISION", "RCM_INCISION_TOLERANCE", "ReachCase", "ReachSpec", "load_spec", "loads_spec"]
@@ -371,21 +371,21 @@ def _case(setup: str, options: dict[str, Any], point: Any) -> ReachCase:
 # -- TOML -----------------------------------------------------------------------------------------
 
 
-def _numbers(t: _Table, key: str, n: int, what: str) -> list[float]:
+def _numbers(t: TomlTable, key: str, n: int, what: str) -> list[float]:
     v = t.get(key)
-    if not (isinstance(v, list) and len(v) == n and all(_is_number(x) for x in v)):
+    if not (isinstance(v, list) and len(v) == n and all(is_number(x) for x in v)):
         raise t.fail(key, f"{what} (an array of {n} numbers)")
     return [float(x) for x in v]
 
 
-def _direction(t: _Table, key: str, default: list[float]) -> np.ndarray:
+def _direction(t: TomlTable, key: str, default: list[float]) -> np.ndarray:
     v = np.array(_numbers(t, key, 3, "a direction in R_r") if key in t.data else default)
     if float(np.linalg.norm(v)) <= 1e-12:
         raise t.fail(key, "a direction in R_r (a non-zero vector)")
     return v / np.linalg.norm(v)
 
 
-def _extent(t: _Table, key: str) -> tuple[float, float]:
+def _extent(t: TomlTable, key: str) -> tuple[float, float]:
     low, high = _numbers(t, key, 2, "a range [low, high] in mm")
     if not low < high:
         raise t.fail(key, "a range [low, high] with low < high (a region of zero extent has no cell)")
@@ -394,7 +394,7 @@ def _extent(t: _Table, key: str) -> tuple[float, float]:
     return low * MM, high * MM
 
 
-def _counts(t: _Table, extents: list[float], max_cases: int) -> tuple[str, tuple[int, ...]]:
+def _counts(t: TomlTable, extents: list[float], max_cases: int) -> tuple[str, tuple[int, ...]]:
     """(key, cells per axis) from ``resolution_mm`` or ``cells``, counted against ``max_cases``."""
     given = [k for k in ("resolution_mm", "cells") if k in t.data]
     if not given:
@@ -408,8 +408,8 @@ def _counts(t: _Table, extents: list[float], max_cases: int) -> tuple[str, tuple
             raise t.fail("cells", f"an array of {n} integers >= 1 (cells per axis)")
         counts = tuple(v)
     else:
-        sizes = [v] * n if _is_number(v) else v
-        if not (isinstance(sizes, list) and len(sizes) == n and all(_is_number(h) for h in sizes)):
+        sizes = [v] * n if is_number(v) else v
+        if not (isinstance(sizes, list) and len(sizes) == n and all(is_number(h) for h in sizes)):
             raise t.fail(key, f"a cell size in mm, or an array of {n} (one per axis)")
         if not all(h > 0 for h in sizes):
             raise t.fail(key, "cell sizes > 0 mm")
@@ -433,11 +433,11 @@ def _count(n: int) -> str:
 
 
 def _region(file: str, data: object, max_cases: int) -> Region:
-    t = _Table(file, "region", data)
+    t = TomlTable(file, "region", data)
     kind = t.choice("kind", tuple(_REGION_KEYS))
     t.check(_REGION_KEYS[kind], f"a key of a {kind} [region]")
     if kind == "plane":
-        origin = _position(t, "origin_mm", np.zeros(3))
+        origin = point_field(t, "origin_mm", np.zeros(3))
         u = _direction(t, "u_axis", [1.0, 0.0, 0.0])
         v = _direction(t, "v_axis", [0.0, 1.0, 0.0])
         if abs(float(u @ v)) > 1e-6:
@@ -447,7 +447,7 @@ def _region(file: str, data: object, max_cases: int) -> Region:
         ranges = [_extent(t, "u_range_mm"), _extent(t, "v_range_mm")]
         key, counts = _counts(t, [hi - lo for lo, hi in ranges], max_cases)
         return PlaneRegion(origin, u, v, ranges[0], ranges[1], cells=counts)
-    low, high = _position(t, "min_mm"), _position(t, "max_mm")
+    low, high = point_field(t, "min_mm"), point_field(t, "max_mm")
     for i, axis in enumerate("xyz"):
         if not low[i] < high[i]:
             expected = f"a corner above min_mm on every axis ({axis}: a box of zero extent has no cell)"
@@ -458,7 +458,7 @@ def _region(file: str, data: object, max_cases: int) -> Region:
 
 def _reach(file: str, data: object) -> dict[str, Any]:
     """The ``[reach]`` table as :class:`ReachSpec` keyword arguments (SI)."""
-    t = _Table(file, "reach", data, _REACH_KEYS)
+    t = TomlTable(file, "reach", data, _REACH_KEYS)
     out: dict[str, Any] = {"speed": t.number("speed_mm_s", 10.0, ">0") * MM}
     try:
         check_field("v_tis", out["speed"])
@@ -484,17 +484,19 @@ def _canonical(doc: dict[str, Any]) -> str:
 
 def _setup(source: str, doc: dict[str, Any], folder: pathlib.Path) -> tuple[Scenario, RunOptions, str]:
     """The setup: ``scenario = NAME | FILE`` or the scenario file's tables in ``doc``; and its identity."""
-    known = ("scenario", *_TOP)
+    known = ("scenario", *TOP_KEYS)
     for key in doc:
         if key not in known:
-            expected = "a key of a reach spec: scenario, [region], [reach], or a scenario file's: " + ", ".join(_TOP)
+            expected = "a key of a reach spec: scenario, [region], [reach], or a scenario file's: " + ", ".join(
+                TOP_KEYS
+            )
             raise ScenarioFileError(source, key, expected, key)
     if "scenario" in doc:
-        t = _Table(source, "", doc)
+        t = TomlTable(source, "", doc)
         other = next((k for k in doc if k != "scenario"), None)
         if other is not None:
             raise t.fail(other, "nothing beside scenario = ... but [region] and [reach] (or the setup's tables here)")
-        name = _scenario_name(t, folder)
+        name = scenario_field(t, folder)
         sc, run = load_any(name)
         return sc, run, scenario_identity(name)
     setup = dict(doc)
@@ -502,8 +504,8 @@ def _setup(source: str, doc: dict[str, Any], folder: pathlib.Path) -> tuple[Scen
     if "path" not in setup and "base" not in setup:
         setup["path"] = [{"kind": "line", "end_mm": [0.0, 1.0, 0.0]}]  # each point has its own path
     try:
-        sc, run = _scenario(source, setup, folder)
-    except _RUNAWAY as e:
+        sc, run = scenario_of(source, setup, folder)
+    except RUNAWAY as e:
         raise ScenarioFileError(source, "file", "values small enough to compute with", type(e).__name__) from None
     return sc, run, identity
 

@@ -23,7 +23,7 @@ from ..backend_options import parse_backend
 from ..errors import InvalidArgumentError
 from ..scenario import LIMITS, Scenario, check_field, check_relations
 from ..scenario_file import ScenarioFileError, load_any
-from .spec import _STRINGS, RandomBlock, SweepSpec
+from .spec import STRING_FIELDS, RandomBlock, SweepSpec
 
 __all__ = ["Case", "case_key", "check_cases", "expand", "load_base", "parameter_points", "scenario_identity"]
 
@@ -135,7 +135,7 @@ def _show_case(params: dict[str, Any]) -> str:
 
 def _check_value(name: str, value: Any) -> None:
     """A grid value as the Scenario checks its field on its own."""
-    if name in _STRINGS:
+    if name in STRING_FIELDS:
         choice(name, value, ("rcm", "ucm") if name == "mode" else ("smooth", "paper"))
     else:
         check_field(name, value)

@@ -27,7 +27,7 @@ from matplotlib.ticker import ScalarFormatter
 from .. import scenarios
 from ..errors import InvalidArgumentError, QpucmError
 from ..metrics import MODE_METRICS, SUMMARISED
-from ..plots import _auto_scale, _figure
+from ..plots import auto_scale, new_figure
 from ..tables import format_number
 from . import store
 
@@ -165,7 +165,7 @@ def _log_axis(values: Sequence[float]) -> bool:
 def metric_vs_parameter(sweep: Sweep, parameter: str) -> Figure:
     """Each metric against ``parameter``: a panel per metric, a colour per backend and robot."""
     metrics = sweep.metrics or ["pf_mm.median"]
-    fig = _figure((7.5, 2.2 * len(metrics) + 0.8))
+    fig = new_figure((7.5, 2.2 * len(metrics) + 0.8))
     axes = fig.subplots(len(metrics), 1, sharex=True, squeeze=False)[:, 0]
     xs_all = [float(r["params"][parameter]) for r in sweep.records]
     for i, (label, rs) in enumerate(sweep.series().items()):
@@ -179,7 +179,7 @@ def metric_vs_parameter(sweep: Sweep, parameter: str) -> Figure:
                 ax.plot(xv, [_mean(y[x == v].tolist()) for v in xv], "-", color=f"C{i}", lw=1.4)
     for ax, m in zip(axes, metrics, strict=True):
         ax.set_ylabel(m, fontsize=8)
-        _auto_scale(ax, [np.array([value(r, m) for r in sweep.records])])
+        auto_scale(ax, [np.array([value(r, m) for r in sweep.records])])
         ax.grid(True, alpha=0.4)
     if _log_axis(xs_all):
         axes[-1].set_xscale("log")
@@ -199,7 +199,7 @@ def heatmap(sweep: Sweep, p1: str, p2: str) -> Figure:
     metrics = sweep.metrics or ["pf_mm.median"]
     v1 = sorted({r["params"][p1] for r in sweep.records})
     v2 = sorted({r["params"][p2] for r in sweep.records})
-    fig = _figure((3.6 * len(series) + 1.0, 2.8 * len(metrics) + 0.6))
+    fig = new_figure((3.6 * len(series) + 1.0, 2.8 * len(metrics) + 0.6))
     axes = fig.subplots(len(metrics), len(series), squeeze=False)
     for j, (label, rs) in enumerate(series.items()):
         for i, m in enumerate(metrics):

@@ -39,7 +39,7 @@ from .._validate import power_text
 from ..backend_options import backend_label, parse_backend
 from ..errors import InvalidArgumentError
 from ..robots import ROBOTS
-from ..scenario_file import _NUMERIC, ScenarioFileError, _is_number, _Table, parse_toml, read_text
+from ..scenario_file import NUMERIC_FIELDS, ScenarioFileError, TomlTable, is_number, parse_toml, read_text
 
 __all__ = ["GRID_FIELDS", "MAX_CASES", "RANDOM_FIELDS", "RandomBlock", "Range", "SweepSpec", "load_spec", "loads_spec"]
 
@@ -47,10 +47,10 @@ __all__ = ["GRID_FIELDS", "MAX_CASES", "RANDOM_FIELDS", "RandomBlock", "Range", 
 MAX_CASES = 10**6
 
 #: Scenario fields a sweep may vary at random (numbers, SI units).
-RANDOM_FIELDS: tuple[str, ...] = tuple(sorted(_NUMERIC))
+RANDOM_FIELDS: tuple[str, ...] = tuple(sorted(NUMERIC_FIELDS))
 #: Scenario fields a grid may vary: the numeric ones and two string choices.
 GRID_FIELDS: tuple[str, ...] = (*RANDOM_FIELDS, "mode", "ucm_weight")
-_STRINGS = ("mode", "ucm_weight")
+STRING_FIELDS = ("mode", "ucm_weight")
 _TOP = ("scenario", "backends", "robots", "replicates", "grid", "random")
 
 
@@ -132,7 +132,7 @@ class SweepSpec:
         raise ScenarioFileError(self.source, largest, f"{limit}, not {product} cases", self.cases)
 
 
-def _strings(t: _Table, key: str, default: tuple[str, ...]) -> list[str]:
+def _strings(t: TomlTable, key: str, default: tuple[str, ...]) -> list[str]:
     v = t.get(key, list(default))
     if not (isinstance(v, list) and v and all(isinstance(x, str) for x in v)):
         raise t.fail(key, "a non-empty array of strings")
@@ -141,7 +141,7 @@ def _strings(t: _Table, key: str, default: tuple[str, ...]) -> list[str]:
     return v
 
 
-def _scenario(t: _Table, folder: pathlib.Path) -> str:
+def scenario_field(t: TomlTable, folder: pathlib.Path) -> str:
     v = t.string("scenario")
     if v.endswith(".toml") or (folder / v).is_file():
         path = (folder / v).resolve()
@@ -153,18 +153,18 @@ def _scenario(t: _Table, folder: pathlib.Path) -> str:
     return v
 
 
-def _grid_value(g: _Table, name: str, x: object) -> Any:
-    if name in _STRINGS:
+def _grid_value(g: TomlTable, name: str, x: object) -> Any:
+    if name in STRING_FIELDS:
         if not isinstance(x, str):
             raise g.fail(name, "an array of strings")
         return x
-    if not _is_number(x):
+    if not is_number(x):
         raise g.fail(name, "an array of finite numbers (SI units)")
     return float(x)  # type: ignore[arg-type]
 
 
 def _grid(file: str, data: object) -> dict[str, tuple[Any, ...]]:
-    g = _Table(file, "grid", data)
+    g = TomlTable(file, "grid", data)
     g.check(GRID_FIELDS, "a Scenario field")
     grid: dict[str, tuple[Any, ...]] = {}
     for name, values in g.data.items():
@@ -177,8 +177,8 @@ def _grid(file: str, data: object) -> dict[str, tuple[Any, ...]]:
     return grid
 
 
-def _range(r: _Table, name: str) -> Range:
-    t = _Table(r.file, r.at(name), r.data[name], ("low", "high", "log"))
+def _range(r: TomlTable, name: str) -> Range:
+    t = TomlTable(r.file, r.at(name), r.data[name], ("low", "high", "log"))
     low, high = t.number("low"), t.number("high")
     log = t.get("log", False)
     if not isinstance(log, bool):
@@ -191,7 +191,7 @@ def _range(r: _Table, name: str) -> Range:
 
 
 def _random(file: str, data: object, grid: dict[str, tuple[Any, ...]]) -> RandomBlock:
-    r = _Table(file, "random", data)
+    r = TomlTable(file, "random", data)
     r.check(("n", "seed", *RANDOM_FIELDS), "n, seed or a numeric Scenario field")
     n, seed = r.get("n"), r.get("seed", 0)
     if not (isinstance(n, int) and not isinstance(n, bool) and n >= 1):
@@ -216,10 +216,10 @@ def loads_spec(text: str, source: str = "<string>", max_cases: int = MAX_CASES) 
     if isinstance(max_cases, bool) or not isinstance(max_cases, int) or max_cases < 1:
         raise InvalidArgumentError("--max-cases", "an integer >= 1", max_cases)
     doc = parse_toml(text, source)
-    t = _Table(source, "", doc)
+    t = TomlTable(source, "", doc)
     t.check(_TOP, "a known key")
     folder = pathlib.Path(source).parent if not source.startswith("<") else pathlib.Path.cwd()
-    scenario = _scenario(t, folder)
+    scenario = scenario_field(t, folder)
     backends = []
     for item in _strings(t, "backends", ("projection",)):
         try:

@@ -12,7 +12,7 @@ from ..geometry.incision import COINCIDENT
 
 
 @kernel
-def _alignment_rows(
+def alignment_rows(
     u: Array, up: Array, r: Array, k: Array, kappa: Array, r_norm: float, p_norm: float, den: float, basis: Array
 ) -> Array:
     """Rows ``b^T L_ercm`` in closed form, one per row ``b`` of ``basis`` (:func:`_alignment_rows_into`)."""
@@ -80,7 +80,7 @@ def _projection_rate(k: Vector3, r: Vector3, den: float) -> tuple[float, float, 
 
 
 @kernel
-def _reduced_record(
+def reduced_record(
     u: Vector3,
     up: Vector3,
     r: Vector3,
@@ -120,7 +120,7 @@ def _reduced_record(
 
 
 @kernel
-def _distance_row(d: Vector3, d_norm: float, r: Vector3, out: Array) -> None:
+def distance_row(d: Vector3, d_norm: float, r: Vector3, out: Array) -> None:
     """Writes ``n^T A`` (6,) to ``out``: the rate of ``||d_rcm||`` per unit twist in R_e, with
     ``n = d_rcm / ||d_rcm||`` and ``A = -(I, -[V_er]x)`` (zero on the centre line, where the norm
     is not differentiable)."""

@@ -19,15 +19,15 @@ from ..geometry.curved_tool import arc_projection
 from ..geometry.incision import (
     COINCIDENT,
     MIN_DENOMINATOR,
-    _incision_numbers,
     geometry_status,
+    incision_numbers,
 )
 from ..geometry.straight_tool import line_projection
 from ..geometry.tool import Tool
 from ..kinematics import NO_ROBOT, Kinematics, chained_into
-from .incision_rows import _distance_row, _reduced_record
+from .incision_rows import distance_row, reduced_record
 
-# the buffer's slots: _incision_numbers' 14 first, then the rest
+# the buffer's slots: incision_numbers' 14 first, then the rest
 U_ER, D, U_ET = 0, 3, 6  # u_er, d_rcm, u_et' (3 each)
 R_NORM, D_NORM, P_NORM, DENOMINATOR, ANGLE = 9, 10, 11, 12, 13  # ||V_er||, ||d_rcm||, ||V_et'||, 1 - d.kappa, angle
 S = 14  # the projection's arc length on the tool [m]
@@ -85,7 +85,7 @@ class IncisionState:
 
     def alignment(self, k: Kinematics) -> tuple[Array, Array, str]:
         """``(B^T L_ercm (m, 6), B^T e_rcm (m,), status)`` at ``k``: the alignment's well-posed rows
-        (``m = 2``, or 0 when the incision is at ``O_e``; see :func:`~.incision_rows._reduced_record`);
+        (``m = 2``, or 0 when the incision is at ``O_e``; see :func:`~.incision_rows.reduced_record`);
         on a robot (``k.J_e`` given) the rows chained with ``J_e`` (m, nv)."""
         out = self._update(k)
         if out[ROWS] == 0.0:
@@ -138,7 +138,7 @@ def _joint_rows(out: Array, J_e: Array, joint: Array) -> None:
 @kernel
 def _incision_rest(r: Array, s: float, point: Vector3, tangent: Vector3, curvature: Vector3, out: Array) -> None:
     """The buffer from the incision ``r`` in R_e and its projection on the tool."""
-    _incision_numbers(r, point, tangent, curvature, out)
+    incision_numbers(r, point, tangent, curvature, out)
     out[S] = s
     r_norm = out[R_NORM]
     out[ROWS] = 0.0
@@ -147,6 +147,6 @@ def _incision_rest(r: Array, s: float, point: Vector3, tangent: Vector3, curvatu
         u_er = (out[U_ER], out[U_ER + 1], out[U_ER + 2])
         u_et = (out[U_ET], out[U_ET + 1], out[U_ET + 2])
         rows, e = out[ALIGNMENT : ALIGNMENT + 12].reshape((2, 6)), out[ALIGNMENT_E : ALIGNMENT_E + 2]
-        _reduced_record(u_er, u_et, r, tangent, curvature, r_norm, out[P_NORM], den, rows, e)
+        reduced_record(u_er, u_et, r, tangent, curvature, r_norm, out[P_NORM], den, rows, e)
         out[ROWS] = 2.0
-    _distance_row((out[D], out[D + 1], out[D + 2]), out[D_NORM], r, out[WALL : WALL + 6])
+    distance_row((out[D], out[D + 1], out[D + 2]), out[D_NORM], r, out[WALL : WALL + 6])

@@ -13,7 +13,7 @@ from ..geometry.incision import COINCIDENT, IncisionGeometry, incision_geometry
 from ..geometry.tool import Tool
 from ..kinematics import Kinematics
 from .incision_point import as_incision_frame
-from .incision_rows import _alignment_rows
+from .incision_rows import alignment_rows
 from .incision_state import IncisionState
 from .task import Space, Task, TaskRecord
 
@@ -32,7 +32,7 @@ def alignment_jacobian(g: IncisionGeometry) -> Array:
     """
     if g.r_norm < COINCIDENT:
         return np.zeros((3, 6))
-    return _alignment_rows(*_inputs(g), _AXES)
+    return alignment_rows(*_inputs(g), _AXES)
 
 
 def _inputs(g: IncisionGeometry) -> tuple[Array, Array, Array, Array, Array, float, float, float]:
@@ -45,7 +45,7 @@ class RCMTask(Task):
     The error ``e_rcm = u_et' x u_er`` (eq 11, in R_e, dimensionless; ``||e_rcm||``
     is the sine of the RCM angle) is driven by ``d e_rcm/dt = -lam e_rcm`` (eq 40).
     :meth:`error` and :meth:`jacobian` return eq 11 and eq 13 (three rows);
-    :meth:`evaluate` exports the two well-posed rows (:func:`~.incision_rows._reduced_record`), read
+    :meth:`evaluate` exports the two well-posed rows (:func:`~.incision_rows.reduced_record`), read
     from :attr:`state` (one compiled evaluation per state, which the tasks of one incision share:
     the controller gives the UCM tasks the alignment's).
 
