@@ -102,6 +102,21 @@ def test_a_urdf_arm_run_replays_from_its_folder(tmp_path: pathlib.Path) -> None:
     assert _visual_model(robot).ngeoms == robot.model.njoints - 1
 
 
+def test_a_robot_beyond_the_replay_budgets_is_drawn_as_spheres(tmp_path: pathlib.Path) -> None:
+    from test_any_arm import SIX_JOINTS
+
+    from qpucm.robots.body_clearance import MAX_GEOMETRIES
+
+    box = '<visual><geometry><box size="0.01 0.01 0.01"/></geometry></visual>'
+    urdf = tmp_path / "boxes.urdf"
+    urdf.write_text(SIX_JOINTS.replace('<link name="l1"/>', f'<link name="l1">{box * (MAX_GEOMETRIES + 1)}</link>'))
+    arm = qpucm.robots.UrdfArm(str(urdf), "flange", locked_joints=("finger_joint",))
+    robot, _ = place_for(arm, qpucm.scenarios.load("bench-rcm-spiral"))
+    with pytest.warns(UserWarning, match=rf"{MAX_GEOMETRIES + 1} <visual> elements, beyond {MAX_GEOMETRIES}"):
+        geom = _visual_model(robot)
+    assert geom.ngeoms == robot.model.njoints - 1  # a sphere at each joint
+
+
 def test_a_broken_robot_table_in_run_json_is_named(tmp_path: pathlib.Path) -> None:
     run_dir = tmp_path / "run"
     out = _qpucm("run", "bench-rcm-spiral", "--single", "--duration", "0.2", "--out", str(run_dir))

@@ -19,6 +19,8 @@ import io
 import json
 import math
 import pathlib
+import warnings
+import xml.etree.ElementTree as ET
 from typing import Any
 
 import numpy as np
@@ -27,6 +29,7 @@ import pinocchio as pin
 from .errors import InvalidArgumentError
 from .obstacles import Capsule
 from .robots import Robot, place_for
+from .robots.body_clearance import MAX_GEOMETRIES
 from .scenario import Scenario
 from .scenario_file import load_any, robot_table
 from .sim import Result
@@ -37,6 +40,9 @@ _MARGIN = 1.2  # the camera stands this much farther than the distance at which 
 _MIN_RADIUS = 5e-3  # [m] the smallest scene radius framed
 OBSTACLE_OPACITY = 0.45
 _BODY_RESOLUTION = 16  # points around each capsule of the tool's body
+#: Most vertices over the meshes a robot is drawn with (counted once Pinocchio has loaded them; the catalog's arms
+#: have 16,000 to 89,000): beyond, the other kind of geometry, else its joints as spheres.
+MAX_REPLAY_VERTICES = 1_000_000
 
 
 def run_record(
@@ -79,14 +85,25 @@ def _visual_model(robot: Robot) -> pin.GeometryModel:
 
     geom = pin.GeometryModel()
     if robot.urdf:
-        for kind in (pin.GeometryType.VISUAL, pin.GeometryType.COLLISION):
+        for kind, tag in ((pin.GeometryType.VISUAL, "visual"), (pin.GeometryType.COLLISION, "collision")):
+            count = _elements(robot.urdf, tag)
+            if count > MAX_GEOMETRIES:
+                warnings.warn(
+                    f"{robot.name}: {count} <{tag}> elements, beyond {MAX_GEOMETRIES}: not drawn", stacklevel=2
+                )
+                continue
             try:
                 found = pin.buildGeomFromUrdfString(robot.model, robot.urdf, kind, None, list(robot.package_dirs))
             except (ValueError, RuntimeError):  # a mesh not found, a file assimp cannot read
                 continue
-            for obj in found.geometryObjects:
-                if not robot.beyond_mount(obj.parentFrame):
-                    geom.addGeometryObject(obj)
+            kept = [obj for obj in found.geometryObjects if not robot.beyond_mount(obj.parentFrame)]
+            vertices = sum(int(o.geometry.num_vertices) for o in kept if isinstance(o.geometry, coal.BVHModelBase))
+            if vertices > MAX_REPLAY_VERTICES:
+                too_many = f"{robot.name}: {tag} meshes of {vertices} vertices, beyond {MAX_REPLAY_VERTICES}: not drawn"
+                warnings.warn(too_many, stacklevel=2)
+                continue
+            for obj in kept:
+                geom.addGeometryObject(obj)
             if geom.ngeoms:
                 return geom
     if robot.name == "hexapod":
@@ -100,6 +117,14 @@ def _visual_model(robot: Robot) -> pin.GeometryModel:
         joint.meshColor = np.array([0.6, 0.6, 0.65, 1.0])
         geom.addGeometryObject(joint)
     return geom
+
+
+def _elements(urdf: str, tag: str) -> int:
+    """How many ``<tag>`` elements (visual or collision) the links of the URDF text ``urdf`` have."""
+    try:
+        return sum(len(link.findall(tag)) for link in ET.fromstring(urdf).findall("link"))
+    except ET.ParseError:
+        return 0
 
 
 def scene_points(sc: Scenario, oMe: np.ndarray) -> np.ndarray:
