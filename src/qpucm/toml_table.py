@@ -23,7 +23,19 @@ if sys.version_info >= (3, 11):
 else:  # pragma: no cover
     import tomli as tomllib
 
-__all__ = ["MISSING", "MM", "DEG", "RUNAWAY", "ScenarioFileError", "TomlTable", "is_number", "parse_toml", "read_text"]
+__all__ = [
+    "DEG",
+    "MAX_NESTING",
+    "MISSING",
+    "MM",
+    "RUNAWAY",
+    "UNIT_SCALE",
+    "ScenarioFileError",
+    "TomlTable",
+    "is_number",
+    "parse_toml",
+    "read_text",
+]
 
 MM, DEG = 1e-3, math.pi / 180.0  # a millimetre and a degree in SI units
 #: A getter's default when a key is required (shown as "nothing" in an error).
