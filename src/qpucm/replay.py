@@ -20,7 +20,6 @@ import json
 import math
 import pathlib
 import warnings
-import xml.etree.ElementTree as ET
 from typing import Any
 
 import numpy as np
@@ -29,7 +28,7 @@ import pinocchio as pin
 from .errors import InvalidArgumentError
 from .obstacles import Capsule
 from .robots import Robot, place_for
-from .robots.body_clearance import MAX_GEOMETRIES
+from .robots.body_clearance import MAX_GEOMETRIES, element_count
 from .scenario import Scenario
 from .scenario_file import load_any, robot_table
 from .sim import Result
@@ -86,7 +85,7 @@ def _visual_model(robot: Robot) -> pin.GeometryModel:
     geom = pin.GeometryModel()
     if robot.urdf:
         for kind, tag in ((pin.GeometryType.VISUAL, "visual"), (pin.GeometryType.COLLISION, "collision")):
-            count = _elements(robot.urdf, tag)
+            count = element_count(robot, tag)
             if count > MAX_GEOMETRIES:
                 warnings.warn(
                     f"{robot.name}: {count} <{tag}> elements, beyond {MAX_GEOMETRIES}: not drawn", stacklevel=2
@@ -117,14 +116,6 @@ def _visual_model(robot: Robot) -> pin.GeometryModel:
         joint.meshColor = np.array([0.6, 0.6, 0.65, 1.0])
         geom.addGeometryObject(joint)
     return geom
-
-
-def _elements(urdf: str, tag: str) -> int:
-    """How many ``<tag>`` elements (visual or collision) the links of the URDF text ``urdf`` have."""
-    try:
-        return sum(len(link.findall(tag)) for link in ET.fromstring(urdf).findall("link"))
-    except ET.ParseError:
-        return 0
 
 
 def scene_points(sc: Scenario, oMe: np.ndarray) -> np.ndarray:

@@ -24,13 +24,7 @@ from .hierarchical_qp import HierarchicalQP
 from .hqp import SCALE_SPREAD, SOLVERS, HardConstraints, Level, no_ends, no_rows
 from .linalg import Damping
 from .projection import MIN_WEIGHT, LevelReport, ProjectionHierarchy, Projector
-from .qp_daqp import (
-    DaqpProblem,
-    DirectSolve,
-    closed_form_point,
-    direct_problem,
-    minimum_norm_point,
-)
+from .qp_daqp import DaqpProblem, DirectSolve, closed_form_point, direct_problem, minimum_norm_point
 
 BackendName = Literal["projection", "hqp"]
 BACKENDS: tuple[BackendName, ...] = ("projection", "hqp")

@@ -83,13 +83,19 @@ class MeshNotFoundError(InvalidArgumentError):
 
 def collision_count(robot: Robot) -> int:
     """The number of ``<collision>`` elements of the robot's links in its URDF (0 without one)."""
+    return element_count(robot, "collision")
+
+
+def element_count(robot: Robot, tag: str) -> int:
+    """The number of ``<tag>`` elements (``collision``, ``visual``) of the robot's links in its URDF (0 without
+    one): counted before Pinocchio loads any mesh."""
     if not robot.urdf:
         return 0
     try:
         root = ET.fromstring(robot.urdf)
     except ET.ParseError:
         return 0
-    return sum(len(link.findall("collision")) for link in root.findall("link"))
+    return sum(len(link.findall(tag)) for link in root.findall("link"))
 
 
 def _hull(obj: pin.GeometryObject) -> coal.CollisionGeometry:
