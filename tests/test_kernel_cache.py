@@ -7,7 +7,6 @@ import os
 import pathlib
 
 import numba
-import numpy as np
 
 from qpucm import _jit
 from qpucm.hierarchy import projection
@@ -28,9 +27,6 @@ def test_the_stamp_follows_every_source_file_content_not_its_time(tmp_path: path
 
 
 def test_every_kernel_of_the_package_is_checked_against_the_package_stamp() -> None:
-    v, info = np.zeros(1), np.empty((1, 5))
-    J, t = np.ones((1, 1)), np.ones(1)
-    projection.hierarchy_kernel((J,), (t,), (0.0,), True, False, True, 1e-6, 1e-12, 1e-3, 1e-3, v, info)
     for kernel in (_jit.dot3, projection.hierarchy_kernel, incision_state._incision_state):
         locator = kernel._cache._impl._locator
         assert type(locator).__name__.startswith("PackageStamped"), type(locator)
