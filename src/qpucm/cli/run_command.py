@@ -23,11 +23,11 @@ def run_command(args: argparse.Namespace) -> int:
     values = base.variants.get(swept, ()) if swept and swept not in overrides and not args.single else ()
     runs = [(base.replace(**{swept: v}), {swept: v}) for v in values] or [(base, {})]
     results: dict[str, Result] = {}
-    written = []
+    written, robot = [], robot_record(args, defaults)
     for sc, variant in runs:
         label = sc.name + "".join(f" {k}={v:g}" for k, v in variant.items())
         r = results[label] = simulate_with_bar(sc, label, **options)
-        record = run_record(args.scenario, {**overrides, **variant}, options["backend"], robot_record(args, defaults))
+        record = run_record(args.scenario, {**overrides, **variant}, options["backend"], robot)
         written += write_run(r, args.out.joinpath(*(f"{k}={v:g}" for k, v in variant.items())), record)
     paper = base.paper
     print(f"\n{base.name}: ours / paper ({paper.source if paper else 'no paper figures'})")
