@@ -56,6 +56,11 @@ for _name, _tool in TOOLS.items():
         assert bounds is not None
         return bounds.G, twist_differences(lambda M: np.array([t.distance(M)]), oMe)
 
+    def _wall_rate(rng: np.random.Generator, t: qpucm.UCMWallTask = _wall, tool: qpucm.Tool = _tool):  # type: ignore[no-untyped-def]
+        oMe = pose_near_incision(tool, rng)
+        rates = [t.rate(qpucm.Kinematics(oMe), x) for x in np.eye(6)]  # the look-ahead's rate, per unit twist
+        return np.array([rates]), twist_differences(lambda M: np.array([t.distance(M)]), oMe)
+
     def _app(rng: np.random.Generator, t: qpucm.ApproachTask = _approach, tool: qpucm.Tool = _tool):  # type: ignore[no-untyped-def]
         oMe = pose_near_incision(tool, rng)
         return record(t, oMe).jacobian, twist_differences(t.error, oMe)
@@ -70,6 +75,7 @@ for _name, _tool in TOOLS.items():
     fd_case(qpucm.RCMTask, f"record, {_name}")(_alignment_record(_rcm, _tool))
     fd_case(qpucm.UCMTask, f"record, {_name}")(_alignment_record(_ucm, _tool))
     fd_case(qpucm.UCMWallTask, f"wall row, {_name}")(_wall_row)
+    fd_case(qpucm.UCMWallTask, f"wall rate, {_name}")(_wall_rate)
     fd_case(qpucm.ApproachTask, f"record, {_name}")(_app)
     fd_case(qpucm.PathFollowingTask, f"record, {_name}")(_pf)
 
@@ -108,6 +114,19 @@ def _chained(rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
     k = qpucm.Kinematics(robot.pose(q), q, robot.jacobian(q))
     chained = ctrl._record(task, k, {})
     return chained.jacobian, joint_differences(lambda x: task.feature(robot.pose(x)), robot.model, q)
+
+
+@fd_case(qpucm.UCMWallTask, "wall rate over the Panda's joints")
+def _wall_rate_joints(rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+    """The look-ahead's rate on a robot: per unit joint velocity (the row chained with ``J_e``)."""
+    sc = qpucm.scenarios.load("paper-ucm-murocs")
+    ctrl = qpucm.Controller(sc, backend="projection", robot="panda")
+    q = ctrl.start_state + rng.normal(size=7) * 0.05
+    robot, wall = ctrl.robot, ctrl.tasks["ucm_wall"]
+    assert robot is not None and isinstance(wall, qpucm.UCMWallTask)
+    k = qpucm.Kinematics(robot.pose(q), q, robot.jacobian(q))
+    rates = [wall.rate(k, x) for x in np.eye(robot.nv)]
+    return np.array([rates]), joint_differences(lambda x: np.array([wall.distance(robot.pose(x))]), robot.model, q)
 
 
 def _concrete_tasks(cls: type = Task) -> set[type]:

@@ -31,7 +31,7 @@ from .progress import RunWatch
 from .run_stack import PHASE_TASKS, RunStack
 from .scenario import Scenario
 from .stack import PhaseKey
-from .tasks import ApproachTask, Bounds, PathFollowingTask, RCMTask, Task, TaskRecord, UCMWeight
+from .tasks import ApproachTask, Bounds, PathFollowingTask, RCMTask, Task, TaskRecord, UCMWallTask, UCMWeight
 
 if TYPE_CHECKING:
     from .robots import Robot
@@ -89,7 +89,9 @@ class Controller:
         )
         self.ucm_weight = UCMWeight(sc.d_min, sc.d_max, sc.ucm_weight)
         self._limits = Limits(sc, self.robot)
-        self._wall = self.tasks.get("ucm_wall") if sc.mode == "ucm" else None
+        wall = self.tasks.get("ucm_wall") if sc.mode == "ucm" else None
+        assert wall is None or isinstance(wall, UCMWallTask)  # a built-in name
+        self._wall = wall
         self._enforced = self.backend.enforces_hard_constraints  # else the hard rows are not built
         self._ucm = sc.mode == "ucm"
         self._watch = RunWatch(sc)
@@ -139,7 +141,7 @@ class Controller:
             if (
                 key == "safe"
                 and self._wall is not None
-                and self._wall_ahead(self._record(self._wall, k, records), d_norm, solution.velocity)
+                and self._wall_ahead(self._wall, k, d_norm, solution.velocity)
             ):
                 key, region = "critical", "critical"  # alignment first for this step
                 solution = self._solve(key, k, records, hard)
@@ -189,10 +191,9 @@ class Controller:
             )
         return rec
 
-    def _wall_ahead(self, wall: TaskRecord, d_norm: float, x: Array) -> bool:
+    def _wall_ahead(self, wall: UCMWallTask, k: Kinematics, d_norm: float, x: Array) -> bool:
         """Whether the command ``x`` would take ``||d_rcm||`` beyond ``d_cri`` within one period."""
-        assert wall.bounds is not None
-        return d_norm + self.scenario.dt * float(wall.bounds.G.dot(x)[0]) >= self.scenario.d_cri  # (.dot: half of @)
+        return d_norm + self.scenario.dt * wall.rate(k, x) >= self.scenario.d_cri
 
     def _report(
         self,

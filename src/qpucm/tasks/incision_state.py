@@ -105,6 +105,13 @@ class IncisionState:
         row = (self._views[2] if k.J_e is None else self._joint_views[1]).copy()
         return float(out[D_NORM]), row, self._status
 
+    def wall_rate(self, k: Kinematics, x: Array) -> float:
+        """``d/dt ||d_rcm||`` [m/s] under the command ``x`` at ``k``: the twist (6,), or the joint
+        velocities (nv,) on a robot (the row of :meth:`wall_row`, not copied)."""
+        self._update(k)
+        row = self._views[2] if k.J_e is None else self._joint_views[1]
+        return float(row.dot(x)[0])  # (.dot: half of @)
+
 
 @kernel
 def _incision_state(M_e: Array, incision: Array, radius: float, J_e: Array, out: Array, joint: Array) -> None:

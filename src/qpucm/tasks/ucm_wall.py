@@ -65,6 +65,11 @@ class UCMWallTask(Task):
         """``d ||d_rcm|| / dt = distance_jacobian @ v_e`` (6,)."""
         return self.state.wall(Kinematics(oMe))[1]
 
+    def rate(self, k: Kinematics, x: Array) -> float:
+        """``d/dt ||d_rcm||`` [m/s] at ``k`` under the command ``x`` (the twist in R_e, or the joint
+        velocities on a robot): the record's row times ``x``, without building the record."""
+        return self.state.wall_rate(k, x)
+
     def evaluate(self, k: Kinematics) -> TaskRecord:
         d_norm, G, status = self.state.wall_row(k)
         upper = np.array([self.bound_gain * (self.d_cri - self.margin - d_norm)])
