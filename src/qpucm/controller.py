@@ -138,11 +138,7 @@ class Controller:
             rows = [self._record(t, k, records).bounds for t in self._stack.hard[key]] if self._enforced else []
             hard = self._limits.hard(k, [b for b in rows if b is not None], events)
             solution = self._solve(key, k, records, hard)
-            if (
-                key == "safe"
-                and self._wall is not None
-                and self._wall_ahead(self._wall, k, d_norm, solution.velocity)
-            ):
+            if key == "safe" and self._wall is not None and self._wall_ahead(self._wall, k, d_norm, solution.velocity):
                 key, region = "critical", "critical"  # alignment first for this step
                 solution = self._solve(key, k, records, hard)
                 events.notes.append("wall ahead: alignment first for this step")
