@@ -253,10 +253,10 @@ class HardConstraints:
 
     def size(self) -> int | None:
         """The number of variables the constraints imply (None if they imply none)."""
-        for v in (self.lower, self.upper):
-            if v is not None:
-                return int(v.shape[0])
-        return None if self.G is None else int(self.G.shape[1])
+        v = self.lower if self.lower is not None else self.upper
+        if v is not None:
+            return v.shape[0]
+        return None if self.G is None else self.G.shape[1]
 
 
 class HQPResult(NamedTuple):

@@ -42,15 +42,20 @@ class Solution(NamedTuple):
     @property
     def levels(self) -> tuple[LevelReport, ...]:
         """One :class:`LevelReport` per level."""
-        return tuple(
-            LevelReport(name, int(rank), sigma, mu, adaptive > 0.0)
-            for name, (rank, sigma, mu, adaptive, _) in zip(self.names, self.info.tolist(), strict=True)
-        )
+        return tuple(_report(name, row) for name, row in zip(self.names, self.info.tolist(), strict=True))
 
     @property
     def damped(self) -> tuple[LevelReport, ...]:
-        """The levels whose adaptive damping was switched on."""
-        return tuple(level for level in self.levels if level.adaptive) if self.adaptive else ()
+        """The levels whose adaptive damping was switched on (only theirs are built: this is read at every step)."""
+        if not self.adaptive:
+            return ()
+        return tuple(_report(name, row) for name, row in zip(self.names, self.info.tolist(), strict=True) if row[3])
+
+
+def _report(name: str, info: list[float]) -> LevelReport:
+    """The report of level ``name`` from its row of :attr:`Solution.info`."""
+    rank, sigma, mu, adaptive, _ = info
+    return LevelReport(name, int(rank), sigma, mu, adaptive > 0.0)
 
 
 class ProjectionHierarchy:
