@@ -112,3 +112,48 @@ def test_every_scenario_runs_on_every_robot_and_backend(name: str, backend: str,
         assert r.trajectory.q.shape == (len(r.trajectory), r.robot.nq)
     if backend == "hqp":
         assert r.metrics["joint_limit_violation"] <= 1e-9
+
+
+@pytest.mark.parametrize("robot", [None, "panda"])
+def test_the_final_check_zeroes_a_non_finite_command_and_scales_a_fast_one(robot: str | None) -> None:
+    """The last bound of every step (``Limits.bounded``): with and without a robot, a NaN command becomes
+    zero ("failed"), one beyond the speed bounds is scaled onto them ("saturated"), one within is left."""
+    from qpucm.command import StepEvents
+    from qpucm.limits import Limits
+
+    sc = qpucm.scenarios.load("paper-rcm-helix")
+    ctrl = qpucm.Controller(sc, robot=robot)
+    limits = Limits(sc, ctrl.robot)
+    J_e = None if ctrl.robot is None else ctrl.robot.jacobian(ctrl.start_state)
+    n = 6 if J_e is None else J_e.shape[1]
+    twist_of = (lambda x: x) if J_e is None else (lambda x: J_e @ x)
+
+    events = StepEvents()
+    v, twist = limits.bounded(np.full(n, np.nan), J_e, events)
+    assert events.status == "failed" and not v.any() and not twist.any()
+
+    rng = np.random.default_rng(3)
+    slow = rng.normal(size=n)
+    slow *= 0.5 * min(
+        sc.max_linear_speed / np.linalg.norm(twist_of(slow)[:3]),
+        sc.max_angular_speed / np.linalg.norm(twist_of(slow)[3:]),
+    )
+    if ctrl.robot is not None:
+        slow *= min(1.0, 0.5 * np.min(ctrl.robot.v_max / np.abs(slow)))
+    events = StepEvents()
+    v, twist = limits.bounded(slow, J_e, events)
+    assert events.status == "ok" and np.array_equal(v, slow)
+    np.testing.assert_allclose(twist, twist_of(slow), rtol=1e-12)
+
+    fast = 40.0 * slow  # beyond a bound
+    events = StepEvents()
+    v, twist = limits.bounded(fast, J_e, events)
+    assert events.status == "saturated"
+    scale = v[0] / fast[0]
+    np.testing.assert_allclose(v, scale * fast, rtol=1e-12)
+    binding = [
+        np.linalg.norm(twist[:3]) / sc.max_linear_speed,
+        np.linalg.norm(twist[3:]) / sc.max_angular_speed,
+        *([] if ctrl.robot is None else np.abs(v) / ctrl.robot.v_max),
+    ]
+    assert max(binding) == pytest.approx(1.0, rel=1e-12)  # on the tightest bound, within every other

@@ -85,22 +85,15 @@ class Limits:
     def bounded(self, v: Array, J_e: Array | None, events: StepEvents) -> tuple[Array, Array]:
         """``(velocity, twist)``: finite, within the speed bounds and the joint velocity limits."""
         if J_e is None or self.robot is None:
-            values = v.tolist()
-            if not math.isfinite(sum(values)):
-                v, values = np.zeros_like(v), [0.0] * 6
-                events.add("failed", "non-finite velocity replaced by zero")
             twist = v
-            vx, vy, vz, wx, wy, wz = values
-            scale = min(
-                1.0, _room(self.max_linear, math.hypot(vx, vy, vz)), _room(self.max_angular, math.hypot(wx, wy, wz))
-            )
+            scale = speed_scale(v, self.max_linear, self.max_angular)
         else:
             twist = np.empty(6)
             scale = _twist_and_scale(v, J_e, self.max_linear, self.max_angular, self.robot.v_max, twist)
-            if math.isnan(scale):  # a non-finite velocity
-                v = np.zeros_like(v)
-                events.add("failed", "non-finite velocity replaced by zero")
-                twist, scale = np.zeros(6), 1.0
+        if math.isnan(scale):  # a non-finite velocity
+            v = np.zeros_like(v)
+            events.add("failed", "non-finite velocity replaced by zero")
+            twist, scale = np.zeros(6), 1.0
         if scale < 1.0 - SPEED_TOL:
             v, twist = v * scale, twist * scale
             events.add("saturated", f"velocity scaled to the speed bounds (by {scale:.3g})")
@@ -125,6 +118,23 @@ def _stacked(rows: Sequence[Bounds], G: Array, lower: Array, upper: Array) -> tu
 
 
 @kernel
+def speed_scale(twist: Array, max_linear: float, max_angular: float) -> float:
+    """The largest ``scale <= 1`` that keeps the linear and angular norms of ``twist`` (6,) [m/s, rad/s]
+    within ``max_linear`` and ``max_angular``; NaN if ``twist`` is not finite."""
+    for i in range(6):
+        if not np.isfinite(twist[i]):
+            return np.nan
+    scale = 1.0
+    lin = np.sqrt(twist[0] ** 2 + twist[1] ** 2 + twist[2] ** 2)
+    ang = np.sqrt(twist[3] ** 2 + twist[4] ** 2 + twist[5] ** 2)
+    if lin > 0.0:
+        scale = min(scale, max_linear / lin)
+    if ang > 0.0:
+        scale = min(scale, max_angular / ang)
+    return scale
+
+
+@kernel
 def _twist_and_scale(v: Array, J_e: Array, max_linear: float, max_angular: float, v_max: Array, twist: Array) -> float:
     """Writes the twist ``J_e v`` (6,) to ``twist`` and returns the largest ``scale <= 1`` that keeps its
     linear and angular norms within their bounds and every joint velocity within ``v_max``; NaN if ``v`` is
@@ -133,13 +143,7 @@ def _twist_and_scale(v: Array, J_e: Array, max_linear: float, max_angular: float
         if not np.isfinite(v[i]):
             return np.nan
     twist[:] = matvec(J_e, v)
-    scale = 1.0
-    lin = np.sqrt(twist[0] ** 2 + twist[1] ** 2 + twist[2] ** 2)
-    ang = np.sqrt(twist[3] ** 2 + twist[4] ** 2 + twist[5] ** 2)
-    if lin > 0.0:
-        scale = min(scale, max_linear / lin)
-    if ang > 0.0:
-        scale = min(scale, max_angular / ang)
+    scale = speed_scale(twist, max_linear, max_angular)
     for i in range(v.shape[0]):
         if abs(v[i]) * scale > v_max[i]:
             scale = v_max[i] / abs(v[i])
@@ -188,8 +192,3 @@ def _joint_bounds(q: Array, q_min: Array, q_max: Array, v_max: Array, gain: floa
         if lower[i] > upper[i]:
             lower[i] = upper[i] = -v_max[i] if q[i] > q_max[i] else v_max[i]
     return beyond
-
-
-def _room(bound: float, norm: float) -> float:
-    """``bound / norm``: the largest scale that keeps a vector of this norm within ``bound`` (inf for 0)."""
-    return bound / norm if norm > 0.0 else math.inf
