@@ -11,6 +11,8 @@ rows over the joint velocities.
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
 
 from .._array import Array
@@ -36,6 +38,13 @@ WALL = 30  # d ||d_rcm|| / dt per unit twist (6)
 SIZE = 36
 
 
+class _Rows(NamedTuple):
+    """Views of the rows the tasks copy: over the twist (of the buffer) or over the joints (chained)."""
+
+    alignment: Array  # the alignment's two rows (2, n)
+    wall: Array  # the wall row (1, n)
+
+
 class IncisionState:
     """The incision's distances and rows at the last state asked for (units: [m], in R_e; the full
     :class:`~qpucm.geometry.incision.IncisionGeometry` of a pose: ``RCMTask.geometry``).
@@ -51,14 +60,10 @@ class IncisionState:
         self._k: Kinematics | None = None
         self._out = out = np.zeros(SIZE)
         self._status = "ok"
-        # views of the buffer, and of the rows chained with J_e (3, nv) on a robot, that the tasks copy
-        self._views = (
-            out[ALIGNMENT : ALIGNMENT + 12].reshape(2, 6),
-            out[ALIGNMENT_E : ALIGNMENT_E + 2],
-            out[WALL : WALL + 6].reshape(1, 6),
-        )
-        self._joint = NO_ROBOT
-        self._joint_views = NO_ROBOT, NO_ROBOT
+        self._e = out[ALIGNMENT_E : ALIGNMENT_E + 2]  # (the same over the twist and the joints)
+        self._twist = _Rows(out[ALIGNMENT : ALIGNMENT + 12].reshape(2, 6), out[WALL : WALL + 6].reshape(1, 6))
+        self._joint = NO_ROBOT  # the alignment's rows and the wall row chained with J_e (3, nv) on a robot
+        self._joint_rows = _Rows(NO_ROBOT, NO_ROBOT)
 
     def _update(self, k: Kinematics) -> Array:
         if k is not self._k:
@@ -66,7 +71,7 @@ class IncisionState:
             J_e = NO_ROBOT if k.J_e is None else k.J_e
             if J_e.shape[1] != self._joint.shape[1]:  # the first state on a robot (its nv)
                 self._joint = np.zeros((3, J_e.shape[1]))
-                self._joint_views = self._joint[:2], self._joint[2:3]
+                self._joint_rows = _Rows(self._joint[:2], self._joint[2:3])
             if radius is None:
                 r = k.oMe.actInv(self.incision_world)
                 proj = self.tool.project(r)
@@ -83,15 +88,15 @@ class IncisionState:
         out = self._update(k)
         return float(out[D_NORM]), float(out[ANGLE])
 
-    def alignment(self, k: Kinematics) -> tuple[Array, Array, str]:
-        """``(B^T L_ercm (m, 6), B^T e_rcm (m,), status)`` at ``k``: the alignment's well-posed rows
-        (``m = 2``, or 0 when the incision is at ``O_e``; see :func:`~.incision_rows.reduced_record`);
+    def alignment(self, k: Kinematics) -> tuple[Array, Array, float, str]:
+        """``(B^T L_ercm (m, 6), B^T e_rcm (m,), ||d_rcm|| [m], status)`` at ``k``: the alignment's well-posed
+        rows (``m = 2``, or 0 when the incision is at ``O_e``; see :func:`~.incision_rows.reduced_record`);
         on a robot (``k.J_e`` given) the rows chained with ``J_e`` (m, nv)."""
         out = self._update(k)
         if out[ROWS] == 0.0:
-            return np.zeros((0, k.n)), np.zeros(0), self._status
-        J = self._views[0] if k.J_e is None else self._joint_views[0]
-        return J.copy(), self._views[1].copy(), self._status
+            return np.zeros((0, k.n)), np.zeros(0), float(out[D_NORM]), self._status
+        J = (self._twist if k.J_e is None else self._joint_rows).alignment
+        return J.copy(), self._e.copy(), float(out[D_NORM]), self._status
 
     def wall(self, k: Kinematics) -> tuple[float, Array, str]:
         """``(||d_rcm|| [m], its rate per unit twist (6,) or, on a robot, per unit joint velocity (nv,),
@@ -102,14 +107,14 @@ class IncisionState:
     def wall_row(self, k: Kinematics) -> tuple[float, Array, str]:
         """:meth:`wall` with the rate as a one-row matrix (1, 6) or (1, nv): the wall task's inequality row."""
         out = self._update(k)
-        row = (self._views[2] if k.J_e is None else self._joint_views[1]).copy()
+        row = (self._twist if k.J_e is None else self._joint_rows).wall.copy()
         return float(out[D_NORM]), row, self._status
 
     def wall_rate(self, k: Kinematics, x: Array) -> float:
         """``d/dt ||d_rcm||`` [m/s] under the command ``x`` at ``k``: the twist (6,), or the joint
         velocities (nv,) on a robot (the row of :meth:`wall_row`, not copied)."""
         self._update(k)
-        row = self._views[2] if k.J_e is None else self._joint_views[1]
+        row = (self._twist if k.J_e is None else self._joint_rows).wall
         return float(row.dot(x)[0])  # (.dot: half of @)
 
 

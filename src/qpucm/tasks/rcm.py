@@ -78,6 +78,6 @@ class RCMTask(Task):
         return alignment_jacobian(self.geometry(oMe))
 
     def evaluate(self, k: Kinematics) -> TaskRecord:
-        J, e2, status = self.state.alignment(k)
+        J, e2, _, status = self.state.alignment(k)
         space: Space = "twist" if k.J_e is None else "joint"
         return TaskRecord(self.name, e2, J, -self.lam * e2, 0.0, 1.0, None, status, space)  # (positional: faster)

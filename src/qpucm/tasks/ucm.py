@@ -46,7 +46,6 @@ class UCMTask(RCMTask):
         self.damping = positive("damping", damping)
 
     def evaluate(self, k: Kinematics) -> TaskRecord:
-        J, e2, status = self.state.alignment(k)
-        d_norm, _ = self.state.distances(k)
+        J, e2, d_norm, status = self.state.alignment(k)
         space: Space = "twist" if k.J_e is None else "joint"
         return TaskRecord(self.name, e2, J, -self.lam * e2, self.damping, self.weight(d_norm), None, status, space)
