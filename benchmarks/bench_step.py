@@ -391,7 +391,7 @@ def time_levels(count: int, backend: str, steps: int, warmup: int, n: int = 18) 
         solve = lambda: h.solve(recs, n)  # noqa: E731
     else:
         b = HQPBackend(backend)
-        solve = lambda: b.solve([[r] for r in recs], box)  # noqa: E731
+        solve = lambda: b.solve(recs, box)  # noqa: E731
     out: list[int] = []
     clock = time.perf_counter_ns
     for k in range(steps + warmup):

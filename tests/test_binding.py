@@ -48,14 +48,14 @@ def _task(rng: np.random.Generator, rows: int, name: str) -> TaskRecord:
     return TaskRecord(name, np.zeros(rows), rng.standard_normal((rows, N)), rng.standard_normal(rows))
 
 
-def _pressing(seed: int) -> list[list[TaskRecord]]:
+def _pressing(seed: int) -> list[TaskRecord]:
     """A floor of 1 or 2 rows that the point of the tasks below it crosses: the first, of 7 or 6 rows, cannot
     be met on the floor's face (8 rows over 7 variables), so it presses on the floor; then a 2-row task."""
     rng = np.random.default_rng(seed)
     rows = 1 + seed % 2
-    tasks = [[_task(rng, 8 - rows, "task")], [_task(rng, 2, "below")]]
+    tasks = [_task(rng, 8 - rows, "task"), _task(rng, 2, "below")]
     free = HQPBackend("quadprog").solve(tasks, WIDE).velocity
-    return [[_floor(rng, rows, free)], *tasks]
+    return [_floor(rng, rows, free), *tasks]
 
 
 @pytest.mark.parametrize("seed", range(30))
@@ -64,13 +64,13 @@ def test_held_rows_give_the_cascades_answer(seed: int) -> None:
     is taken, it is quadprog's to 1e-9 (relative) and it meets the floor; the backend's answer is quadprog's
     either way."""
     levels = _pressing(seed)
-    holds, x = _binding([lv[0] for lv in levels], WIDE)
+    holds, x = _binding(levels, WIDE)
     reference = HQPBackend("quadprog").solve(levels, WIDE)
     assert not reference.problem
     scale = 1.0 + float(np.linalg.norm(reference.velocity))
     if holds:
         np.testing.assert_allclose(x, reference.velocity, atol=1e-9 * scale, rtol=0.0)
-        floor = levels[0][0].bounds
+        floor = levels[0].bounds
         assert floor is not None and np.all(floor.G @ x >= floor.lower - 1e-12)
     backend = HQPBackend().solve(levels, WIDE)  # whichever path it took (DAQP's: to its own tolerance)
     np.testing.assert_allclose(backend.velocity, reference.velocity, atol=1e-8 * scale, rtol=0.0)
@@ -79,7 +79,7 @@ def test_held_rows_give_the_cascades_answer(seed: int) -> None:
 def test_held_rows_are_taken_on_most_draws() -> None:
     """Where the task presses on the floor, its multipliers are positive for the rows it crosses, unless a
     held row is one it does not press on (then the QP answers)."""
-    taken = sum(_binding([lv[0] for lv in _pressing(seed)], WIDE)[0] for seed in range(30))
+    taken = sum(_binding(_pressing(seed), WIDE)[0] for seed in range(30))
     assert taken >= 20, taken  # 23 of 30 when written
 
 
@@ -90,9 +90,9 @@ def test_rows_the_next_level_does_not_press_on_are_left_to_the_qp() -> None:
     rng = np.random.default_rng(3)
     idle = TaskRecord("idle", np.zeros(2), rng.standard_normal((2, N)), np.zeros(2))
     below = _task(rng, 3, "below")
-    free = HQPBackend("quadprog").solve([[idle], [below]], WIDE).velocity
-    levels = [[_floor(rng, 1, free)], [idle], [below]]
-    holds, _ = _binding([lv[0] for lv in levels], WIDE)
+    free = HQPBackend("quadprog").solve([idle, below], WIDE).velocity
+    levels = [_floor(rng, 1, free), idle, below]
+    holds, _ = _binding(levels, WIDE)
     assert not holds
     reference = HQPBackend("quadprog").solve(levels, WIDE)
     np.testing.assert_allclose(HQPBackend().solve(levels, WIDE).velocity, reference.velocity, atol=1e-8, rtol=0.0)

@@ -40,25 +40,25 @@ def _closed(records: list[TaskRecord], hard: HardConstraints) -> np.ndarray:
     return x if holds else np.zeros(0)
 
 
-def _stack(rng: np.random.Generator, case: int) -> list[list[TaskRecord]]:
+def _stack(rng: np.random.Generator, case: int) -> list[TaskRecord]:
     """Random stacks: plain, a damped level in the middle (the UCM level above ``no_spin``), dependent rows
     (8 rows over 7 variables, as rcm + path following + no_spin on the Panda), a near-singular level
     (adaptive damping), and an inequality level that does not bind."""
     if case == 0:
-        return [[_record(rng, 2)], [_record(rng, 3)]]
+        return [_record(rng, 2), _record(rng, 3)]
     if case == 1:
-        return [[_record(rng, 3)], [_record(rng, 2, damping=1e-2)], [_record(rng, 3)]]
+        return [_record(rng, 3), _record(rng, 2, damping=1e-2), _record(rng, 3)]
     if case == 2:
-        return [[_record(rng, 2)], [_record(rng, 3)], [_record(rng, 3)]]
+        return [_record(rng, 2), _record(rng, 3), _record(rng, 3)]
     if case == 3:
         a = _record(rng, 3)
         J = a.jacobian.copy()
         J[2] = J[1] + 1e-4 * rng.standard_normal(N)  # sigma_min ~ 1e-4: adaptively damped
-        return [[TaskRecord("near", np.zeros(3), J, 1e-3 * a.target)], [_record(rng, 3)]]
+        return [TaskRecord("near", np.zeros(3), J, 1e-3 * a.target), _record(rng, 3)]
     G = rng.standard_normal((2, N))
     loose = Bounds(G, np.full(2, -1e6), np.full(2, 1e6))
     inequality = TaskRecord("ineq", np.zeros(0), np.zeros((0, N)), np.zeros(0), bounds=loose)
-    return [[_record(rng, 2)], [inequality], [_record(rng, 3)]]
+    return [_record(rng, 2), inequality, _record(rng, 3)]
 
 
 @pytest.mark.parametrize("case", range(5))
@@ -72,8 +72,7 @@ def test_the_closed_form_is_the_cascades_answer(case: int) -> None:
         levels = _stack(rng, case)
         x = daqp.solve(levels, WIDE).velocity
         y = cascade.solve(levels, WIDE).velocity
-        records = [lv[0] for lv in levels]
-        closed = _closed(records, WIDE)
+        closed = _closed(levels, WIDE)
         if closed.shape[0]:
             taken += 1
             np.testing.assert_array_equal(x, closed)
@@ -83,12 +82,11 @@ def test_the_closed_form_is_the_cascades_answer(case: int) -> None:
 
 def test_a_binding_box_bound_sends_the_step_to_daqp() -> None:
     rng = np.random.default_rng(7)
-    levels = [[_record(rng, 3)], [_record(rng, 3)]]
+    levels = [_record(rng, 3), _record(rng, 3)]
     free = HQPBackend().solve(levels, WIDE).velocity
     cap = 0.5 * float(np.max(np.abs(free)))
     tight = HardConstraints(lower=np.full(N, -cap), upper=np.full(N, cap))
-    records = [lv[0] for lv in levels]
-    assert _closed(records, tight).shape[0] == 0
+    assert _closed(levels, tight).shape[0] == 0
     x = HQPBackend().solve(levels, tight).velocity
     y = HQPBackend("quadprog").solve(levels, tight).velocity
     assert np.max(np.abs(x)) <= cap * (1 + CLOSED_FORM_TOL)
@@ -100,12 +98,12 @@ def test_a_violated_level_inequality_sends_the_step_to_daqp() -> None:
     is not taken."""
     rng = np.random.default_rng(8)
     top, bottom = _record(rng, 2), _record(rng, 2)
-    free = HQPBackend().solve([[top], [bottom]], WIDE).velocity
+    free = HQPBackend().solve([top, bottom], WIDE).velocity
     g = rng.standard_normal((1, N))
     row = Bounds(g, np.array([float(g[0] @ free) + 1.0]), np.array([np.inf]))
     middle = TaskRecord("ineq", np.zeros(0), np.zeros((0, N)), np.zeros(0), bounds=row)
     assert _closed([top, middle, bottom], WIDE).shape[0] == 0
-    x = HQPBackend().solve([[top], [middle], [bottom]], WIDE).velocity
+    x = HQPBackend().solve([top, middle, bottom], WIDE).velocity
     assert float(g[0] @ x) >= row.lower[0] - 1e-7
     np.testing.assert_allclose(top.jacobian @ x, top.target, atol=1e-7)
 

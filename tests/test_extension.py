@@ -130,3 +130,20 @@ def test_a_joint_task_needs_a_robot_and_names_must_be_known() -> None:
     with pytest.raises(qpucm.UnknownNameError, match="'hold_joint'") as err:
         qpucm.Controller(sc, backend="hqp")
     assert "path_following" in err.value.valid and "posture" in err.value.valid
+
+
+@pytest.mark.parametrize("backend", ["projection", "hqp"])
+def test_tasks_sharing_a_level_are_solved_together(backend: str) -> None:
+    """One level of the alignment and the path following (5 rows over the 6 twist components, full rank):
+    the step meets both, as one level (the controller merges the records of a level before the backend)."""
+    sc = SC.replace(stack=qpucm.Stack(inside=(("rcm", "path_following"),)))
+    ctrl = qpucm.Controller(sc, backend=backend)  # type: ignore[arg-type]
+    ctrl.phase = "inside"
+    state = ctrl.start_state
+    cmd = ctrl.step(state)
+    assert cmd.stack == ("rcm", "path_following") and cmd.status in ("ok", "damped")
+    k = qpucm.Kinematics(cmd.oMe)
+    ctrl.path_following.reset()  # the record the step solved (its evaluation advanced the path)
+    for name in ("rcm", "path_following"):
+        rec = ctrl.tasks[name].evaluate(k)
+        np.testing.assert_allclose(rec.jacobian @ cmd.velocity, rec.target, atol=1e-9)

@@ -21,7 +21,7 @@ from ._array import Array
 from ._validate import pose, vector
 from .command import Command, StepErrors, StepEvents
 from .errors import InvalidArgumentError, UnknownNameError
-from .hierarchy.backend import BACKENDS, BackendName, BackendSolution, make_backend
+from .hierarchy.backend import BACKENDS, BackendName, BackendSolution, make_backend, merged
 from .hierarchy.hqp import HardConstraints
 from .hierarchy.projection import Projector
 from .kinematics import Kinematics, chained
@@ -162,7 +162,11 @@ class Controller:
     def _solve(
         self, key: PhaseKey, k: Kinematics, records: dict[str, TaskRecord], hard: HardConstraints
     ) -> BackendSolution:
-        levels = [[self._record(task, k, records) for task in level] for level in self._stack.levels[key]]
+        rec = self._record
+        levels = [  # one record per level: its tasks' merged (a lone task's is its own)
+            rec(level[0], k, records) if len(level) == 1 else merged([rec(task, k, records) for task in level])
+            for level in self._stack.levels[key]
+        ]
         return self.backend.solve(levels, hard)
 
     def _record(self, task: Task, k: Kinematics, records: dict[str, TaskRecord]) -> TaskRecord:

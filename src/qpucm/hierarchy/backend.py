@@ -1,9 +1,9 @@
 """The hierarchy backends behind one interface: chosen by name, checked up front.
 
-A backend solves one control step: ``solve(levels, hard)`` with ``levels`` the task records
-of each priority level (highest first, every record's rows over the same ``n`` command
-variables) and ``hard`` the constraints above every level. Records sharing a level are
-solved as one level (:func:`merged`).
+A backend solves one control step: ``solve(levels, hard)`` with ``levels`` one task record per
+priority level (highest first, every record's rows over the same ``n`` command variables; the
+controller merges the records sharing a level into one, :func:`merged`) and ``hard`` the
+constraints above every level.
 """
 
 from __future__ import annotations
@@ -49,7 +49,9 @@ class HierarchyBackend(Protocol):
     #: whether it solves inequality rows (else only the records' equality rows)
     solves_inequalities: bool
 
-    def solve(self, levels: Sequence[Sequence[TaskRecord]], hard: HardConstraints) -> BackendSolution: ...
+    def solve(self, levels: Sequence[TaskRecord], hard: HardConstraints) -> BackendSolution:
+        """The command for ``levels`` (one record per level, highest priority first) under ``hard``."""
+        ...
 
 
 class ProjectionBackend:
@@ -64,8 +66,8 @@ class ProjectionBackend:
         #: the hierarchy that gives the velocity and the level reports
         self.hierarchy = ProjectionHierarchy(projector)
 
-    def solve(self, levels: Sequence[Sequence[TaskRecord]], hard: HardConstraints) -> BackendSolution:
-        sol = self.hierarchy.solve([merged(level) for level in levels], _size(hard))
+    def solve(self, levels: Sequence[TaskRecord], hard: HardConstraints) -> BackendSolution:
+        sol = self.hierarchy.solve(levels, _size(hard))
         return BackendSolution(sol.velocity, sol.damped)
 
 
@@ -96,12 +98,11 @@ class HQPBackend:
         d = self.damping
         self._damping = (d.rcond, d.atol, d.threshold, d.max_damping)
 
-    def solve(self, levels: Sequence[Sequence[TaskRecord]], hard: HardConstraints) -> BackendSolution:
+    def solve(self, levels: Sequence[TaskRecord], hard: HardConstraints) -> BackendSolution:
         n = _size(hard)
         records: list[TaskRecord] = []
         Js, ts, fixed, weights, inequalities = [], [], [], [], False
-        for level in levels:  # one pass: this runs at every control step
-            r = merged(level)
+        for r in levels:  # one pass: this runs at every control step
             if r.weight >= MIN_WEIGHT and (r.rows or r.bounds is not None):
                 records.append(r)
                 Js.append(r.jacobian)
