@@ -135,8 +135,7 @@ class Controller:
         elif key is None:  # the path's end: stop
             v = np.zeros(k.n)
         else:
-            rows = [self._record(t, k, records).bounds for t in self._stack.hard[key]] if self._enforced else []
-            hard = self._limits.hard(k, [b for b in rows if b is not None], events)
+            hard = self._limits.hard(k, self._hard_rows(key, k, records) if self._enforced else [], events)
             solution = self._solve(key, k, records, hard)
             if key == "safe" and self._wall is not None and self._wall_ahead(self._wall, k, d_norm, solution.velocity):
                 key, region = "critical", "critical"  # alignment first for this step
@@ -168,6 +167,11 @@ class Controller:
             for level in self._stack.levels[key]
         ]
         return self.backend.solve(levels, hard)
+
+    def _hard_rows(self, key: PhaseKey, k: Kinematics, records: dict[str, TaskRecord]) -> list[Bounds]:
+        """The inequality rows of ``key``'s hard tasks at ``k``, over the command's variables."""
+        hard = [self._record(task, k, records) for task in self._stack.hard[key]]
+        return [rec.bounds for rec in hard if rec.bounds is not None]
 
     def _record(self, task: Task, k: Kinematics, records: dict[str, TaskRecord]) -> TaskRecord:
         """``task``'s record at ``k``, over the command's variables (evaluated and chained once per step)."""

@@ -134,13 +134,13 @@ class PathFollowingTask(Task):
         return self._tip.jacobian(oMe)
 
     def evaluate(self, k: Kinematics) -> TaskRecord:
-        oMe, tr, path = k.oMe, self.tracker, self.path
-        d_pf, v_t, J = np.empty(3), np.empty(3), np.empty((3, k.n))
+        tr, path, tip, J_e = self.tracker, self.path, self._tip, k.J_e
+        d_pf, v_t, J = np.empty(3), np.empty(3), np.empty((3, 6 if J_e is None else J_e.shape[1]))
         at_end = _path_following_step(
-            oMe.homogeneous, self._tip.rRo, self._tip.r_p, self._tip.tip,
+            k.oMe.homogeneous, tip.rRo, tip.r_p, tip.tip,
             path._points, path._dirs, path._lens, path._arc, tr.window, tr._progress, tr._cursor,
-            self.v_tis, self.beta, NO_ROBOT if k.J_e is None else k.J_e, d_pf, v_t, J,
+            self.v_tis, self.beta, NO_ROBOT if J_e is None else J_e, d_pf, v_t, J,
         )  # fmt: skip
-        space: Space = "twist" if k.J_e is None else "joint"
+        space: Space = "twist" if J_e is None else "joint"
         status = "end of path" if at_end else "ok"
         return TaskRecord(self.name, d_pf, J, v_t, 0.0, 1.0, None, status, space)  # (positional: faster)
