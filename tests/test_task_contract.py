@@ -94,3 +94,38 @@ class TestUCMTask(TaskContract):
 
     def at_zero(self) -> pin.SE3:
         return qpucm.aligned_start(TOOL, INCISION, offset=-5e-3)
+
+
+def _complete(value: tuple) -> None:  # type: ignore[type-arg]
+    """A named tuple with every field (the hot paths build them by ``tuple.__new__``, which checks nothing)."""
+    assert len(value) == len(type(value)._fields), type(value).__name__  # type: ignore[attr-defined]
+
+
+def test_what_a_step_builds_has_every_field() -> None:
+    """Each phase and region of both modes, on both backends: the Command, its errors, the records of every
+    task the step solved (and the Kinematics and solution they came from) are complete named tuples."""
+    from qpucm.hierarchy.backend import merged
+
+    for name in ("paper-rcm-helix", "paper-ucm-murocs"):
+        sc = qpucm.scenarios.load(name)
+        for backend in ("projection", "hqp"):
+            ctrl = qpucm.Controller(sc, backend=backend)  # type: ignore[arg-type]
+            state, seen = ctrl.start_state, set()
+            for _ in range(int(sc.duration / sc.dt)):
+                k = ctrl._kinematics(state)
+                _complete(k)
+                cmd = ctrl.step(state)
+                _complete(cmd)
+                _complete(cmd.errors)
+                seen.add((cmd.phase, cmd.region))
+                if cmd.phase == "done":
+                    break
+                state = cmd.oMe * pin.exp6(cmd.velocity * sc.dt)
+            assert len(seen) >= (3 if name == "paper-rcm-helix" else 4), seen
+            records = {}
+            levels = [merged([ctrl._record(t, k, records) for t in lv]) for lv in ctrl._stack.levels["safe"]]
+            for rec in records.values():
+                _complete(rec)
+            _complete(ctrl.backend.solve(levels, ctrl._limits.hard(k, [], qpucm.command.StepEvents())))
+            if backend == "projection":
+                _complete(ctrl.backend.hierarchy.solve(levels, 6))

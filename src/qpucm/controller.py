@@ -146,16 +146,10 @@ class Controller:
             self._report(solution, names, hard_names, records, events)
             v = solution.velocity
         v, twist = self._limits.bounded(v, k.J_e, events)
-        return Command(
-            v,
-            twist,
-            k.oMe,
-            phases.phase,
-            region,
-            names,
-            events.status,
-            tuple(events.notes),
-            errors,
+        # the step's named tuples are built by tuple.__new__, every field in order (the named tuples' own
+        # __new__ is a Python call: 0.13 us more each, about seven a step; docs/speed.md)
+        return tuple.__new__(
+            Command, (v, twist, k.oMe, phases.phase, region, names, events.status, tuple(events.notes), errors)
         )
 
     def _solve(
@@ -226,13 +220,13 @@ class Controller:
         e_app = math.nan if app is None else math.hypot(*app.error.tolist())
         d_pf = math.nan if pf is None else math.hypot(*pf.error.tolist())
         alpha = self.ucm_weight(d_norm) if self._ucm and self._phases.phase == "inside" else math.nan
-        return StepErrors(angle, d_norm, d_pf, e_app, alpha, self.path_following.tracker.s)
+        return tuple.__new__(StepErrors, (angle, d_norm, d_pf, e_app, alpha, self.path_following.tracker.s))
 
     def _kinematics(self, state: pin.SE3 | ArrayLike | Kinematics) -> Kinematics:
         if isinstance(state, Kinematics):
             return self._given(state)
         if self.robot is None:
-            return Kinematics(pose("state", state))
+            return tuple.__new__(Kinematics, (pose("state", state), None, None))
         q = vector("state", state, self.robot.model.nq)
         oMe, J_e = self.robot.kinematics(q, self._data)
         return Kinematics(oMe, q, J_e)

@@ -68,7 +68,7 @@ class ProjectionBackend:
 
     def solve(self, levels: Sequence[TaskRecord], hard: HardConstraints) -> BackendSolution:
         sol = self.hierarchy.solve(levels, _size(hard))
-        return BackendSolution(sol.velocity, sol.damped)
+        return tuple.__new__(BackendSolution, (sol.velocity, sol.damped, ""))
 
 
 class HQPBackend:

@@ -102,7 +102,7 @@ class ProjectionHierarchy:
             tuple(Js), tuple(ts), tuple(fixed), self.projector == "exact", False, velocity,
             d.rcond, d.atol, d.threshold, d.max_damping, v, info,
         )  # fmt: skip
-        return Solution(v, info, tuple(names), adaptive)
+        return tuple.__new__(Solution, (v, info, tuple(names), adaptive))
 
 
 @kernel

@@ -143,4 +143,5 @@ class PathFollowingTask(Task):
         )  # fmt: skip
         space: Space = "twist" if J_e is None else "joint"
         status = "end of path" if at_end else "ok"
-        return TaskRecord(self.name, d_pf, J, v_t, 0.0, 1.0, None, status, space)  # (positional: faster)
+        # every field in order, by tuple.__new__ (the named tuple's own __new__ is a Python call; docs/speed.md)
+        return tuple.__new__(TaskRecord, (self.name, d_pf, J, v_t, 0.0, 1.0, None, status, space, ""))

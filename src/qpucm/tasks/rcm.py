@@ -80,4 +80,5 @@ class RCMTask(Task):
     def evaluate(self, k: Kinematics) -> TaskRecord:
         J, e2, _, status = self.state.alignment(k)
         space: Space = "twist" if k.J_e is None else "joint"
-        return TaskRecord(self.name, e2, J, -self.lam * e2, 0.0, 1.0, None, status, space)  # (positional: faster)
+        # every field in order, by tuple.__new__ (the named tuple's own __new__ is a Python call; docs/speed.md)
+        return tuple.__new__(TaskRecord, (self.name, e2, J, -self.lam * e2, 0.0, 1.0, None, status, space, ""))

@@ -48,4 +48,8 @@ class UCMTask(RCMTask):
     def evaluate(self, k: Kinematics) -> TaskRecord:
         J, e2, d_norm, status = self.state.alignment(k)
         space: Space = "twist" if k.J_e is None else "joint"
-        return TaskRecord(self.name, e2, J, -self.lam * e2, self.damping, self.weight(d_norm), None, status, space)
+        weight = self.weight(d_norm)
+        # every field in order, by tuple.__new__ (the named tuple's own __new__ is a Python call; docs/speed.md)
+        return tuple.__new__(
+            TaskRecord, (self.name, e2, J, -self.lam * e2, self.damping, weight, None, status, space, "")
+        )
