@@ -155,9 +155,9 @@ class Controller:
     def _solve(
         self, key: PhaseKey, k: Kinematics, records: dict[str, TaskRecord], hard: HardConstraints
     ) -> BackendSolution:
-        rec = self._record
+        record = self._record
         levels = [  # one record per level: its tasks' merged (a lone task's is its own)
-            rec(level[0], k, records) if len(level) == 1 else merged([rec(task, k, records) for task in level])
+            record(level[0], k, records) if len(level) == 1 else merged([record(t, k, records) for t in level])
             for level in self._stack.levels[key]
         ]
         return self.backend.solve(levels, hard)
