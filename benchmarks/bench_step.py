@@ -296,14 +296,14 @@ def time_floor(steps: int, warmup: int) -> Timing:
     """Frame Jacobian + placement of R_e and one DAQP solve of the Panda's RCM hierarchy (the problem DAQP's
     path builds for the levels of an inside step; the backend's closed form needs no solve there)."""
     from qpucm.hierarchy import hqp, qp_daqp
-    from qpucm.hierarchy.backend import HQPBackend, merged
+    from qpucm.hierarchy.backend import HQPBackend
     from qpucm.hierarchy.hierarchical_qp import HierarchicalQP
 
     steps_seen: list[tuple[list[qpucm.TaskRecord], hqp.HardConstraints]] = []
     solve = HQPBackend.solve
 
-    def levels_of(self: HQPBackend, levels: list[list[qpucm.TaskRecord]], hard: hqp.HardConstraints) -> object:
-        steps_seen.append(([merged(level) for level in levels], hard))
+    def levels_of(self: HQPBackend, levels: list[qpucm.TaskRecord], hard: hqp.HardConstraints) -> object:
+        steps_seen.append((list(levels), hard))
         return solve(self, levels, hard)
 
     HQPBackend.solve = levels_of  # type: ignore[method-assign,assignment]
