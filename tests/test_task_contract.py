@@ -102,8 +102,8 @@ def _complete(value: tuple) -> None:  # type: ignore[type-arg]
 
 
 def test_what_a_step_builds_has_every_field() -> None:
-    """Each phase and region of both modes, on both backends: the Command, its errors, the records of every
-    task the step solved (and the Kinematics and solution they came from) are complete named tuples."""
+    """Each phase and region of both modes, on both backends: the Kinematics, the Command and its errors at every
+    step, then the records of the safe region's tasks and the backend's solution, are complete named tuples."""
     from qpucm.hierarchy.backend import merged
 
     for name in ("paper-rcm-helix", "paper-ucm-murocs"):
