@@ -23,7 +23,7 @@ from .binding import binding_point
 from .hierarchical_qp import HierarchicalQP
 from .hqp import SCALE_SPREAD, SOLVERS, HardConstraints, Level, no_ends, no_rows
 from .linalg import Damping
-from .projection import MIN_WEIGHT, LevelReport, ProjectionHierarchy, Projector
+from .projection import MIN_WEIGHT, LevelReport, ProjectionHierarchy, Projector, damped_reports
 from .qp_daqp import DaqpProblem, DirectSolve, closed_form_point, direct_problem, minimum_norm_point
 
 BackendName = Literal["projection", "hqp"]
@@ -131,12 +131,12 @@ class HQPBackend:
                     tuple(Js), tuple(ts), tuple(fixed), Gl, lo, up, ends, bounds, self._damping, info, closed
                 )
             if holds:
-                return BackendSolution(closed, _damped(records, info) if adaptive else ())
+                return BackendSolution(closed, damped_reports([r.name for r in records], info) if adaptive else ())
         A, bu, bl, breaks, S, C, dampings, whole, adaptive = direct_problem(
             tuple(Js), tuple(ts), tuple(fixed), np.array(weights), Gl, lo, up, ends, bounds, self._damping,
             SCALE_SPREAD, self._direct is not None, info,
         )  # fmt: skip
-        damped = _damped(records, info) if adaptive else ()
+        damped = damped_reports([r.name for r in records], info) if adaptive else ()
         cut = not whole  # the direct path in parts: a cut, or min ||x|| needing a DAQP part of its own
         if self._direct is not None and whole:
             x = self._direct.solve_part(0, DaqpProblem(A, bu, bl, breaks, S, (A.shape, tuple(breaks.tolist()))), bounds)
@@ -164,16 +164,6 @@ class HQPBackend:
             if above.ok:
                 x = above.x
         return BackendSolution(x, damped, "" if res.ok else f"{res.status}: {res.message}")
-
-
-def _damped(records: Sequence[TaskRecord], info: Array) -> tuple[LevelReport, ...]:
-    """The reports of the levels whose adaptive damping was switched on (``info`` as the projection
-    hierarchy's kernel writes it)."""
-    return tuple(
-        LevelReport(r.name, int(rank), sigma, mu, True)
-        for r, (rank, sigma, mu, adaptive, _) in zip(records, info.tolist(), strict=True)
-        if adaptive > 0.0
-    )
 
 
 def _stacked_bounds(records: Sequence[TaskRecord], n: int) -> tuple[Array, Array, Array, NDArray[np.int64]]:

@@ -47,9 +47,13 @@ class Solution(NamedTuple):
     @property
     def damped(self) -> tuple[LevelReport, ...]:
         """The levels whose adaptive damping was switched on (only theirs are built: this is read at every step)."""
-        if not self.adaptive:
-            return ()
-        return tuple(_report(name, row) for name, row in zip(self.names, self.info.tolist(), strict=True) if row[3])
+        return damped_reports(self.names, self.info) if self.adaptive else ()
+
+
+def damped_reports(names: Sequence[str], info: Array) -> tuple[LevelReport, ...]:
+    """The reports of the levels ``names`` whose adaptive damping was switched on, from ``info`` (levels, 5)
+    as :func:`hierarchy_kernel` writes it (the HQP backend's levels carry the same dampings)."""
+    return tuple(_report(name, row) for name, row in zip(names, info.tolist(), strict=True) if row[3] > 0.0)
 
 
 def _report(name: str, info: list[float]) -> LevelReport:
